@@ -1,0 +1,28 @@
+# The two commands: `make demo` (main job on a small default) and `make test`.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+SIM := $(VENV)/bin/simscenes
+OUT ?= out/demo
+
+.PHONY: setup demo test bench clean
+
+$(VENV)/.setup-done: pyproject.toml scripts/setup.sh
+	VENV=$(VENV) bash scripts/setup.sh
+	touch $@
+
+setup: $(VENV)/.setup-done
+
+demo: setup
+	$(SIM) generate configs/scenes/tiny.yaml --out $(OUT)/data --overwrite --quiet
+	$(SIM) info $(OUT)/data
+	$(SIM) preview $(OUT)/data --out $(OUT)/preview.png
+	@echo "demo written to $(OUT)/"
+
+test: setup
+	$(PY) -m pytest -q tests
+
+bench: setup
+	$(PY) benchmarks/render.py
+
+clean:
+	rm -rf out .pytest_cache

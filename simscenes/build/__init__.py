@@ -1,0 +1,17 @@
+"""Procedural scene builders (seeded)."""
+from .indoor import build_indoor
+from .outdoor import build_outdoor
+from .occluders import make_occluders
+
+
+def build_scene(cfg):
+    """Build the static scene for a DatasetConfig (occluders are added separately)."""
+    import numpy as np
+
+    rng = np.random.default_rng([cfg.seed, 1])
+    if cfg.scene.kind == "indoor":
+        return build_indoor(cfg.scene.indoor, cfg.scene.textures, rng)
+    return build_outdoor(cfg.scene.outdoor, cfg.scene.textures, rng)
+
+
+__all__ = ["build_scene", "build_indoor", "build_outdoor", "make_occluders"]

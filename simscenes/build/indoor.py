@@ -1,0 +1,137 @@
+"""Indoor scenes: rooms in a row along x, joined by doors, with furniture."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..scene import Box2D, Light, Scene
+from .primitives import Quad, box_quads, mesh_from_quads, prism_quads, quad
+
+WALL_GAP = 0.2  # thickness of the wall between adjacent rooms (the door reveal depth)
+WALL_KINDS = ("plaster", "posters", "bricks", "tiles", "noise")
+FURNITURE = ("table", "shelf", "box", "column", "cabinet")
+
+
+def _wall_with_door(x: float, y0: float, y1: float, h: float, door, inward: int) -> list[Quad]:
+    """Wall plane x = const spanning [y0, y1], optional door (d0, d1, dh); faces +x if inward>0."""
+    spans = [(y0, y1, 0.0, h)] if door is None else [
+        (y0, door[0], 0.0, h), (door[1], y1, 0.0, h), (door[0], door[1], door[2], h)]
+    quads = []
+    for a, b, z0, z1 in spans:
+        if b - a < 1e-6 or z1 - z0 < 1e-6:
+            continue
+        if inward > 0:  # normal +x
+            quads.append(quad((x, a, z0), (0, b - a, 0), (0, 0, z1 - z0)))
+        else:  # normal -x
+            quads.append(quad((x, b, z0), (0, a - b, 0), (0, 0, z1 - z0)))
+    return quads
+
+
+def _furniture(kind: str, rng, room: Box2D, h_room: float):
+    """Quads, footprint, texture kind for one piece placed at a random spot (or None)."""
+    w, d = room.x1 - room.x0, room.y1 - room.y0
+    if kind == "table":
+        sx, sy, sz = rng.uniform(0.8, 1.6), rng.uniform(0.6, 1.0), rng.uniform(0.7, 0.8)
+    elif kind == "shelf":
+        sx, sy, sz = rng.uniform(0.8, 1.8), rng.uniform(0.3, 0.45), rng.uniform(1.4, min(2.2, h_room - 0.2))
+    elif kind == "cabinet":
+        sx, sy, sz = rng.uniform(0.5, 1.2), rng.uniform(0.4, 0.6), rng.uniform(0.8, 1.3)
+    elif kind == "box":
+        sx = sy = rng.uniform(0.3, 0.8)
+        sz = rng.uniform(0.3, 0.9)
+    else:
+        sx = sy = 2 * rng.uniform(0.15, 0.35)
+        sz = h_room
+    against_wall = kind in ("shelf", "cabinet") or rng.random() < 0.5
+    if against_wall:
+        side = int(rng.integers(0, 4))
+        if side in (0, 1):  # along a y wall
+            cx = rng.uniform(room.x0 + sx / 2 + 0.05, room.x1 - sx / 2 - 0.05)
+            cy = room.y0 + sy / 2 + 0.02 if side == 0 else room.y1 - sy / 2 - 0.02
+        else:
+            sx, sy = sy, sx
+            cy = rng.uniform(room.y0 + sy / 2 + 0.05, room.y1 - sy / 2 - 0.05)
+            cx = room.x0 + sx / 2 + 0.02 if side == 2 else room.x1 - sx / 2 - 0.02
+    else:
+        cx = rng.uniform(room.x0 + 0.6 + sx / 2, room.x1 - 0.6 - sx / 2) if w > sx + 1.2 else None
+        cy = rng.uniform(room.y0 + 0.6 + sy / 2, room.y1 - 0.6 - sy / 2) if d > sy + 1.2 else None
+        if cx is None or cy is None:
+            return None
+    foot = Box2D(cx - sx / 2, cy - sy / 2, cx + sx / 2, cy + sy / 2)
+    if kind == "table":
+        top = 0.05
+        quads = box_quads((cx, cy, sz - top / 2), (sx, sy, top))
+        leg = 0.06
+        for ex in (-1, 1):
+            for ey in (-1, 1):
+                quads += box_quads((cx + ex * (sx / 2 - leg), cy + ey * (sy / 2 - leg), (sz - top) / 2), (leg, leg, sz - top))
+        return quads, foot, "wood"
+    if kind == "column":
+        return prism_quads((cx, cy, 0.0), sx / 2, sz), foot, "noise"
+    if kind == "shelf":
+        quads = box_quads((cx, cy, sz / 2), (sx, sy, sz))
+        return quads, foot, "posters"
+    return box_quads((cx, cy, sz / 2), (sx, sy, sz)), foot, ("wood" if kind == "cabinet" else "noise")
+
+
+def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
+    """Rooms of random size in [size_min, size_max], joined by doors in the shared walls."""
+    sizes = [rng.uniform(cfg.size_min, cfg.size_max) for _ in range(cfg.rooms)]
+    rooms, x = [], 0.0
+    for sx, sy, sz in sizes:
+        rooms.append((Box2D(x, 0.0, x + sx, sy), sz))
+        x += sx + WALL_GAP
+    doors = []
+    for (a, _), (b, _) in zip(rooms[:-1], rooms[1:]):
+        span = min(a.y1, b.y1)
+        if span < cfg.door_width + 0.4:
+            raise ValueError("indoor: rooms too narrow for indoor.door_width")
+        d0 = rng.uniform(0.2, span - cfg.door_width - 0.2)
+        doors.append((d0, d0 + cfg.door_width, cfg.door_height))
+    meshes, obstacles, lights = [], [], []
+    for i, (r, h) in enumerate(rooms):
+        left = doors[i - 1] if i > 0 else None
+        right = doors[i] if i < len(doors) else None
+        walls = [
+            _wall_with_door(r.x0, r.y0, r.y1, h, left, +1),
+            _wall_with_door(r.x1, r.y0, r.y1, h, right, -1),
+            [quad((r.x1, r.y0, 0), (r.x0 - r.x1, 0, 0), (0, 0, h))],  # y = y0, faces +y
+            [quad((r.x0, r.y1, 0), (r.x1 - r.x0, 0, 0), (0, 0, h))],  # y = y1, faces -y
+        ]
+        for k, wq in enumerate(walls):
+            meshes.append(mesh_from_quads(f"room{i}_wall{k}", wq, WALL_KINDS[int(rng.integers(len(WALL_KINDS)))], rng, tex_cfg))
+        w, d = r.x1 - r.x0, r.y1 - r.y0
+        meshes.append(mesh_from_quads(f"room{i}_floor", [quad((r.x0, r.y0, 0), (w, 0, 0), (0, d, 0))],
+                                      str(rng.choice(["wood", "tiles"])), rng, tex_cfg))
+        meshes.append(mesh_from_quads(f"room{i}_ceiling", [quad((r.x0, r.y1, h), (w, 0, 0), (0, -d, 0))],
+                                      "plaster", rng, tex_cfg))
+        placed: list[Box2D] = []
+        for k in range(cfg.furniture_per_room):
+            kind = FURNITURE[int(rng.integers(len(FURNITURE)))]
+            for _ in range(20):
+                got = _furniture(kind, rng, r, h)
+                if got is None:
+                    continue
+                quads, foot, tex = got
+                if any(_overlap(foot.grown(0.3), p) for p in placed):
+                    continue
+                if any(_overlap(foot, Box2D(r.x0 - 0.01, dd[0] - 0.5, r.x0 + 1.0, dd[1] + 0.5)) for dd in ([left] if left else [])):
+                    continue
+                if right and _overlap(foot, Box2D(r.x1 - 1.0, right[0] - 0.5, r.x1 + 0.01, right[1] + 0.5)):
+                    continue
+                placed.append(foot)
+                meshes.append(mesh_from_quads(f"room{i}_{kind}{k}", quads, tex, rng, tex_cfg))
+                break
+        obstacles += placed
+        lights.append(Light("point", position=(r.x0 + w / 2, r.y0 + d / 2, h - 0.3), intensity=6.0 * w * d / 20.0))
+    for i, ((a, _), dd) in enumerate(zip(rooms[:-1], doors)):  # door reveals
+        x0, x1 = a.x1, a.x1 + WALL_GAP
+        q = [quad((x1, dd[0], 0), (x0 - x1, 0, 0), (0, 0, dd[2])), quad((x0, dd[1], 0), (x1 - x0, 0, 0), (0, 0, dd[2])),
+             quad((x0, dd[1], dd[2]), (x1 - x0, 0, 0), (0, dd[0] - dd[1], 0)), quad((x0, dd[0], 0), (x1 - x0, 0, 0), (0, dd[1] - dd[0], 0))]
+        meshes.append(mesh_from_quads(f"door{i}", q, "wood", rng, tex_cfg))
+    lights.append(Light("directional", direction=(0.3, 0.5, -1.0), intensity=1.5))
+    return Scene("indoor", meshes, lights, [r for r, _ in rooms], obstacles,
+                 ceiling=min(h for _, h in rooms), sky_color=(0.0, 0.0, 0.0))
+
+
+def _overlap(a: Box2D, b: Box2D) -> bool:
+    return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1

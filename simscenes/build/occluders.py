@@ -1,0 +1,167 @@
+"""Dynamic occluders: objects outside the static map, with their own textures and motion.
+
+Each sequence gets its own occluders (instance ids 1..count), planned against that
+sequence's camera path so they never intersect the camera or the static geometry.
+Motion models: ``waypoints`` (walking between random free-space waypoints), ``linear``
+(back and forth along a segment), ``stationary``; with ``coverage_target`` set, occluders
+instead walk ahead of the camera at a distance solved per frame (bisection on exact
+low-resolution casts) so that they cover the target share of pixels.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..scene import NO_SURFACE, STATIC_ID, DynamicObject, KeyframePath, Scene
+from .primitives import box_quads, mesh_from_quads, prism_quads
+
+CAMERA_MARGIN = 0.4  # metres kept between an occluder's footprint and the camera
+
+
+def occluder_coverage(instance) -> float:
+    """Share of pixels showing an occluder (instance id not static and not 'no surface')."""
+    return float(((instance != STATIC_ID) & (instance != NO_SURFACE)).mean())
+
+
+class OccluderError(ValueError):
+    """Occluders cannot be placed as configured."""
+
+
+def _occluder_mesh(kind: str, size: float, rng, tex_cfg, name: str):
+    """Mesh in the object frame (z up, footprint centred at the origin) and footprint radius."""
+    if kind == "person":
+        r = 0.18 * size / 1.7
+        quads = prism_quads((0, 0, 0), r, 0.82 * size, 10) + prism_quads((0, 0, 0.82 * size), 0.6 * r, 0.18 * size, 8)
+        radius = r
+    elif kind == "vehicle":
+        L, W = 2.4 * size, 1.1 * size
+        quads = box_quads((0, 0, 0.35 * size), (L, W, 0.5 * size)) + box_quads((0, 0, 0.8 * size), (0.55 * L, W * 0.95, 0.4 * size))
+        radius = 0.5 * np.hypot(L, W)
+    elif kind == "sign":
+        quads = prism_quads((0, 0, 0), 0.03, 0.6 * size, 6) + box_quads((0, 0, 0.8 * size), (0.7 * size, 0.04, 0.4 * size))
+        radius = 0.35 * size
+    else:  # cart / box
+        quads = box_quads((0, 0, 0.3 * size), (0.7 * size, 0.5 * size, 0.6 * size))
+        radius = 0.5 * np.hypot(0.7 * size, 0.5 * size)
+    tex = tex_cfg.model_copy(update={"style": "rich"})
+    return mesh_from_quads(name, quads, "stripes", rng, tex), float(radius)
+
+
+def _clear_of_cameras(xy, t_idx, cam_xy, radius) -> bool:
+    return bool(np.linalg.norm(xy - cam_xy[t_idx]) > radius + CAMERA_MARGIN)
+
+
+def _wander(scene, rng, cfg, cam_xy, times, radius, speed):
+    """Waypoint / linear / stationary positions (N,2) and yaws for every frame."""
+    n = len(times)
+    for _ in range(200):
+        i = int(rng.integers(n))
+        p = cam_xy[i] + rng.uniform(1.5, 6.0) * np.array([np.cos(a := rng.uniform(-np.pi, np.pi)), np.sin(a)])
+        if scene.is_free(p, radius)[0]:
+            break
+    else:
+        raise OccluderError("no free space for an occluder near the camera path (occluders.size_range too large?)")
+    pos = [p]
+    goal = p
+    for k in range(1, n):
+        dt = times[k] - times[k - 1]
+        cur = pos[-1]
+        if cfg.motion == "stationary":
+            nxt = cur
+        else:
+            if np.linalg.norm(goal - cur) < 0.2 or not scene.is_free(goal, radius)[0]:
+                for _ in range(50):
+                    goal = cur + rng.uniform(1.0, 5.0) * np.array([np.cos(a := rng.uniform(-np.pi, np.pi)), np.sin(a)])
+                    if cfg.motion == "linear":
+                        goal = pos[0] if np.linalg.norm(cur - pos[0]) > 0.5 else cur + (goal - cur)
+                    if scene.is_free(goal, radius)[0]:
+                        break
+            step = goal - cur
+            dist = np.linalg.norm(step)
+            nxt = cur + step * min(1.0, speed * dt / max(dist, 1e-9))
+            if not scene.is_free(nxt, radius)[0]:
+                nxt, goal = cur, cur
+        pos.append(nxt)
+    pos = np.array(pos)
+    d = np.gradient(pos, axis=0) if n > 1 else np.zeros_like(pos)
+    yaw = np.where(np.linalg.norm(d, axis=1) > 1e-6, np.arctan2(d[:, 1], d[:, 0]), 0.0)
+    return pos, yaw
+
+
+def _escort_offsets(rng, count):
+    """Per-occluder (distance factor, lateral angle) for the coverage-steered model."""
+    return rng.uniform(0.8, 1.25, count), rng.uniform(-0.45, 0.45, count)
+
+
+def make_occluders(scene: Scene, poses, times, K, image_hw, cfg, tex_cfg, rng, caster=None) -> list[DynamicObject]:
+    """Occluders for one sequence (camera poses (N,4,4) at ``times``); [] if count == 0.
+
+    ``caster`` (a GroundTruthCaster of the static scene) is required for ``coverage_target``.
+    """
+    if cfg.count == 0:
+        return []
+    cam_xy = poses[:, :2, 3]
+    objects = []
+    for k in range(cfg.count):
+        kind = cfg.kinds[int(rng.integers(len(cfg.kinds)))]
+        size = rng.uniform(*cfg.size_range)
+        mesh, radius = _occluder_mesh(kind, size, rng, tex_cfg, f"occluder{k + 1}")
+        speed = rng.uniform(*cfg.speed_range)
+        if cfg.coverage_target is None:
+            pos, yaw = _wander(scene, rng, cfg, cam_xy, times, radius, speed)
+        else:
+            pos, yaw = np.zeros((len(times), 2)), np.zeros(len(times))
+        objects.append(DynamicObject(mesh, k + 1, KeyframePath(np.asarray(times, float), np.c_[pos, np.zeros(len(pos))], yaw),
+                                     kind=kind, radius=radius))
+    if cfg.coverage_target is not None:
+        if caster is None:
+            raise OccluderError("coverage_target needs a ground-truth caster for steering")
+        _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster)
+    for o in objects:
+        for i, t in enumerate(times):
+            if not _clear_of_cameras(o.path.positions[i, :2], i, cam_xy, o.radius):
+                raise OccluderError(f"occluder {o.instance_id} would touch the camera at frame {i}; "
+                                    "reduce occluders.size_range or count")
+    return objects
+
+
+def _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster):
+    """Place occluders ahead of the camera so each frame's coverage approaches the target."""
+    H, W = image_hw
+    h, w = max(8, H // 4), max(8, W // 4)
+    K_low = np.diag([w / W, h / H, 1.0]) @ K
+    factors, angles = _escort_offsets(rng, len(objects))
+    prev = [None] * len(objects)
+    for i, (T, t) in enumerate(zip(poses, times)):
+        fwd = T[:2, 2] / max(np.linalg.norm(T[:2, 2]), 1e-9)
+        cam = T[:2, 3]
+
+        def place(dist):
+            for j, o in enumerate(objects):
+                d = max(dist * factors[j], o.radius + CAMERA_MARGIN + 0.05)
+                a = np.arctan2(fwd[1], fwd[0]) + angles[j]
+                p = cam + d * np.array([np.cos(a), np.sin(a)])
+                if not scene.is_free(p, o.radius)[0]:
+                    p = prev[j] if prev[j] is not None and np.linalg.norm(prev[j] - cam) > o.radius + CAMERA_MARGIN else None
+                o.path.positions[i, :2] = p if p is not None else cam - 50.0 * fwd  # behind the camera: unseen
+                o.path.yaws[i] = a + np.pi / 2
+
+        def coverage(dist):
+            place(dist)
+            g = caster.cast(K_low, T, h, w, t)
+            return occluder_coverage(g.instance)
+
+        caster.set_dynamic(objects)
+        lo, hi = 0.3, 30.0
+        if coverage(hi) > cfg.coverage_target:
+            dist = hi
+        else:
+            for _ in range(10):  # coverage falls with distance
+                mid = np.sqrt(lo * hi)
+                if coverage(mid) > cfg.coverage_target:
+                    lo = mid
+                else:
+                    hi = mid
+            dist = np.sqrt(lo * hi)
+        place(dist)
+        prev = [o.path.positions[i, :2].copy() for o in objects]
+    caster.set_dynamic(scene.dynamic)

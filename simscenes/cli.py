@@ -1,0 +1,102 @@
+"""``simscenes <verb>``: generate, info, preview."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import numpy as np
+import typer
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Synthetic scenes with exact ground truth for camera relocalization.")
+
+USER_ERRORS = (ValueError, KeyError, FileNotFoundError, RuntimeError)
+
+
+def _fail(err: Exception) -> None:
+    typer.secho(f"error: {err}", fg=typer.colors.RED, err=True)
+    raise typer.Exit(2)
+
+
+@app.command()
+def generate(
+    config: Path = typer.Argument(..., help="Dataset YAML (see configs/scenes/)."),
+    out: Path = typer.Option(..., "--out", help="Target folder (created; resumed if it holds this dataset)."),
+    seed: Optional[int] = typer.Option(None, help="Override the config's seed."),
+    workers: int = typer.Option(1, help="Render worker processes (parallel across frame chunks)."),
+    overwrite: bool = typer.Option(False, help="Delete an existing dataset in --out first."),
+    set_: List[str] = typer.Option([], "--set", help="Override a config field: key.path=value (YAML value)."),
+    quiet: bool = typer.Option(False, help="No progress bar."),
+):
+    """Render a dataset from CONFIG into --out."""
+    from .config import load_config
+    from .generate import generate as run
+
+    try:
+        cfg = load_config(config, set_, seed)
+        path = run(cfg, out, workers=workers, overwrite=overwrite, progress=not quiet)
+    except USER_ERRORS as err:
+        _fail(err)
+    typer.echo(f"wrote {path}")
+
+
+@app.command()
+def info(
+    path: Path = typer.Argument(..., help="Dataset folder."),
+    sparsity: str = typer.Option("dense", help="Sparsity spec: dense, fraction:F, count:N, stride:S, keypoints:orb."),
+    labels: str = typer.Option("observed", help="Label policy: observed, exclude, static_map."),
+    label_stride: int = typer.Option(1, help="Apply the spec on the grid of stride-S cell centres."),
+):
+    """Frames per split, image size, depth range, labelled fraction, occluder coverage."""
+    from .io.dataset import load_dataset
+
+    try:
+        ds = load_dataset(path, sparsity=sparsity, labels=labels, label_stride=label_stride)
+        st = ds.meta["stats"]
+        H, W = ds.image_size
+        typer.echo(f"dataset     {ds.meta['name']}  (format v{ds.meta['format_version']}, seed {ds.meta['seed']})")
+        typer.echo(f"scene       {ds.meta['config']['scene']['kind']}; image {W}x{H}; "
+                   f"fx {ds.K[0, 0]:.2f} fy {ds.K[1, 1]:.2f} cx {ds.K[0, 2]:.2f} cy {ds.K[1, 2]:.2f}")
+        typer.echo(f"depth range {st['depth_range'][0]:.3f} .. {st['depth_range'][1]:.3f} m")
+        for split in ("train", "test"):
+            seqs = ds.sequences(split)
+            if not seqs:
+                continue
+            frac, per = ds.labelled_fraction(split)
+            cov = [c for q in seqs for c in st["per_sequence"][f"{split}/{q}"]["occluder_coverage"]]
+            typer.echo(f"{split:<6} {len(seqs)} sequences, {len(per)} frames; surface pixels "
+                       f"{st['labelled_fraction'][split]:.4f}; labelled [{sparsity}, {labels}, stride {label_stride}] "
+                       f"mean {frac:.5f} (min {min(per):.5f}, max {max(per):.5f}); occluder coverage mean "
+                       f"{np.mean(cov):.4f} (min {min(cov):.4f}, max {max(cov):.4f})")
+    except USER_ERRORS as err:
+        _fail(err)
+
+
+@app.command()
+def preview(
+    path: Path = typer.Argument(..., help="Dataset folder."),
+    out: Path = typer.Option(..., "--out", help="PNG to write."),
+    split: str = typer.Option("train", help="Split to show."),
+    frames: int = typer.Option(4, help="Number of frames (rows)."),
+    sparsity: str = typer.Option("dense", help="Draw the labelled points of this sparsity spec."),
+    labels: str = typer.Option("observed", help="Label policy."),
+    label_stride: int = typer.Option(1, help="Label grid stride."),
+):
+    """Contact sheet: RGB with occluders and labelled points, depth, coordinates, instances."""
+    from .io.dataset import load_dataset
+    from .preview import contact_sheet
+
+    try:
+        ds = load_dataset(path, sparsity=sparsity, labels=labels, label_stride=label_stride)
+        typer.echo(f"wrote {contact_sheet(ds, out, split, frames)}")
+    except USER_ERRORS as err:
+        _fail(err)
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

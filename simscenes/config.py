@@ -1,0 +1,243 @@
+"""Validated dataset configuration (YAML -> pydantic), with ``--set a.b=value`` overrides.
+
+Unknown keys and out-of-range values raise ``ConfigError`` naming the field.
+"""
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+from pathlib import Path
+from typing import Any, Literal, Optional
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+
+class ConfigError(ValueError):
+    """A configuration file or override is invalid; the message names the field."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class CameraConfig(_Strict):
+    """Pinhole camera. Either ``fov_y_deg`` or explicit ``fx, fy, cx, cy`` (pixels)."""
+
+    width: int = Field(160, ge=8, le=8192)
+    height: int = Field(120, ge=8, le=8192)
+    fov_y_deg: float = Field(60.0, gt=0.0, lt=180.0)
+    fx: Optional[float] = Field(None, gt=0.0)
+    fy: Optional[float] = Field(None, gt=0.0)
+    cx: Optional[float] = None
+    cy: Optional[float] = None
+    znear: float = Field(0.05, gt=0.0)
+    zfar: float = Field(1000.0, gt=0.0)
+
+    @model_validator(mode="after")
+    def _explicit_all_or_none(self):
+        given = [v is not None for v in (self.fx, self.fy, self.cx, self.cy)]
+        if any(given) and not all(given):
+            raise ValueError("camera: give all of fx, fy, cx, cy or none of them")
+        if self.zfar <= self.znear:
+            raise ValueError("camera: zfar must exceed znear")
+        return self
+
+
+class TextureConfig(_Strict):
+    """Appearance knobs. ``style``: rich (non-repeating procedural), plain (texture-less), repeated."""
+
+    style: Literal["rich", "plain", "repeated"] = "rich"
+    px_per_m: float = Field(48.0, gt=0.0, le=1024.0)
+    max_size: int = Field(512, ge=8, le=4096)
+    repeat_tile_m: float = Field(0.5, gt=0.0)
+
+
+class IndoorConfig(_Strict):
+    """Rooms in a row along x, joined by doors. Sizes in metres."""
+
+    rooms: int = Field(1, ge=1, le=6)
+    size_min: tuple[float, float, float] = (5.0, 4.0, 2.6)
+    size_max: tuple[float, float, float] = (8.0, 6.0, 3.2)
+    furniture_per_room: int = Field(8, ge=0, le=60)
+    door_width: float = Field(1.0, gt=0.3)
+    door_height: float = Field(2.1, gt=1.0)
+
+    @model_validator(mode="after")
+    def _sizes(self):
+        for a, b, name in zip(self.size_min, self.size_max, "xyz"):
+            if not 0.0 < a <= b:
+                raise ValueError(f"indoor.size_min/size_max: need 0 < min <= max on {name}, got {a}, {b}")
+            if b > 30.0:
+                raise ValueError(f"indoor.size_max: {name} size {b} m exceeds 30 m")
+        if self.size_min[2] < 2.0:
+            raise ValueError("indoor.size_min: ceiling height must be >= 2 m")
+        if self.door_height >= self.size_min[2]:
+            raise ValueError("indoor.door_height must be below the lowest ceiling (indoor.size_min[2])")
+        return self
+
+
+class OutdoorConfig(_Strict):
+    """A street between facades. Sizes in metres."""
+
+    street_length: float = Field(60.0, ge=10.0, le=1000.0)
+    street_width: float = Field(16.0, ge=4.0, le=200.0)
+    buildings_per_side: int = Field(4, ge=1, le=40)
+    building_height_range: tuple[float, float] = (8.0, 20.0)
+    street_furniture: int = Field(12, ge=0, le=200)
+    both_sides: bool = True
+
+    @model_validator(mode="after")
+    def _ranges(self):
+        lo, hi = self.building_height_range
+        if not 2.0 <= lo <= hi:
+            raise ValueError("outdoor.building_height_range: need 2 <= min <= max")
+        return self
+
+
+class SceneConfig(_Strict):
+    kind: Literal["indoor", "outdoor"] = "indoor"
+    indoor: IndoorConfig = IndoorConfig()
+    outdoor: OutdoorConfig = OutdoorConfig()
+    textures: TextureConfig = TextureConfig()
+
+
+class SplitConfig(_Strict):
+    sequences: int = Field(2, ge=1, le=1000)
+    frames: int = Field(16, ge=1, le=100000)
+
+
+class TrajectoryConfig(_Strict):
+    """Camera paths: smooth splines through control points, looking ahead with a smooth offset."""
+
+    train: SplitConfig = SplitConfig()
+    test: SplitConfig = SplitConfig(sequences=1, frames=16)
+    speed_mps: float = Field(0.5, gt=0.0, le=50.0)
+    fps: float = Field(10.0, gt=0.0, le=240.0)
+    frame_step: int = Field(1, ge=1, le=1000)
+    height_range: tuple[float, float] = (1.2, 1.8)
+    pitch_range_deg: tuple[float, float] = (-15.0, 10.0)
+    yaw_offset_deg: float = Field(60.0, ge=0.0, le=180.0)
+    jitter_deg: float = Field(0.5, ge=0.0, le=10.0)
+    jitter_m: float = Field(0.005, ge=0.0, le=1.0)
+    min_clearance_m: float = Field(0.4, gt=0.0)
+    min_view_depth_m: float = Field(0.3, ge=0.0)
+    test_stray_m: float = Field(0.25, ge=0.0)
+    test_stray_deg: float = Field(8.0, ge=0.0, le=180.0)
+    max_attempts: int = Field(200, ge=1)
+
+    @model_validator(mode="after")
+    def _ranges(self):
+        if not 0.0 < self.height_range[0] <= self.height_range[1]:
+            raise ValueError("trajectory.height_range: need 0 < min <= max")
+        if not -89.0 < self.pitch_range_deg[0] <= self.pitch_range_deg[1] < 89.0:
+            raise ValueError("trajectory.pitch_range_deg: need -89 < min <= max < 89")
+        return self
+
+
+class OccluderConfig(_Strict):
+    """Dynamic occluders (not part of the static map)."""
+
+    count: int = Field(0, ge=0, le=64)
+    kinds: list[Literal["person", "box", "vehicle", "sign"]] = ["person", "box"]
+    size_range: tuple[float, float] = (0.5, 1.8)
+    speed_range: tuple[float, float] = (0.3, 1.2)
+    motion: Literal["waypoints", "linear", "stationary"] = "waypoints"
+    splits: Literal["train", "test", "both"] = "test"
+    coverage_target: Optional[float] = None
+    coverage_tolerance: float = Field(0.05, ge=0.0, lt=1.0)
+
+    @model_validator(mode="after")
+    def _ranges(self):
+        if not 0.0 < self.size_range[0] <= self.size_range[1]:
+            raise ValueError("occluders.size_range: need 0 < min <= max")
+        if not 0.0 <= self.speed_range[0] <= self.speed_range[1]:
+            raise ValueError("occluders.speed_range: need 0 <= min <= max")
+        if self.coverage_target is not None and not 0.0 <= self.coverage_target < 1.0:
+            raise ValueError(f"occluders.coverage_target must lie in [0, 1), got {self.coverage_target}")
+        if not self.kinds:
+            raise ValueError("occluders.kinds must not be empty")
+        return self
+
+
+class RenderConfig(_Strict):
+    renderer: Literal["raster"] = "raster"
+    ambient: float = Field(0.35, ge=0.0, le=2.0)
+
+
+class DatasetConfig(_Strict):
+    """Top-level generation config."""
+
+    name: str = "simscenes"
+    seed: int = Field(0, ge=0)
+    scene: SceneConfig = SceneConfig()
+    camera: CameraConfig = CameraConfig()
+    trajectory: TrajectoryConfig = TrajectoryConfig()
+    occluders: OccluderConfig = OccluderConfig()
+    render: RenderConfig = RenderConfig()
+
+    def digest(self) -> str:
+        """Stable hash of the resolved config (identifies a dataset for resume)."""
+        blob = json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def _format_validation(err: ValidationError, source: str) -> str:
+    lines = [f"invalid config ({source}):"]
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"]) or "<root>"
+        lines.append(f"  {loc}: {e['msg']}")
+    return "\n".join(lines)
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    """Apply ``key.path=value`` overrides (values parsed as YAML) to a raw config dict."""
+    data = copy.deepcopy(data)
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"--set expects key.path=value, got {item!r}")
+        key, raw = item.split("=", 1)
+        parts = [p for p in key.strip().split(".") if p]
+        if not parts:
+            raise ConfigError(f"--set: empty key in {item!r}")
+        node = data
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"--set {key}: {p} is not a section")
+        node[parts[-1]] = yaml.safe_load(raw)
+    return data
+
+
+def parse_config(model: type[BaseModel], data: Any, source: str) -> Any:
+    """Validate raw data against ``model``; ConfigError lists every bad field."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"invalid config ({source}): top level must be a mapping")
+    try:
+        return model.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_format_validation(err, source)) from None
+
+
+def read_yaml(path: str | Path) -> dict:
+    """Read a YAML mapping with a clear error for missing or malformed files."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file not found: {path}")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ConfigError(f"config file {path} is not valid YAML: {err}") from None
+    return data or {}
+
+
+def load_config(path: str | Path | None, overrides: list[str] = (), seed: int | None = None) -> DatasetConfig:
+    """Load a dataset config file (or defaults), apply overrides and an optional seed."""
+    data = read_yaml(path) if path is not None else {}
+    data = apply_overrides(data, list(overrides))
+    if seed is not None:
+        data["seed"] = seed
+    return parse_config(DatasetConfig, data, str(path or "defaults"))

@@ -1,0 +1,125 @@
+"""Atomic file writes and strict readers for PNG, EXR and pose text files.
+
+Every writer puts data under a temporary name in the target folder, then renames it,
+so a killed process never leaves a half-written file under a final name.
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+
+class DatasetFileError(ValueError):
+    """A dataset file is missing, unreadable or has unexpected content (message names it)."""
+
+
+def _tmp(path: Path) -> Path:
+    return path.with_name(f".{path.name}.tmp{os.getpid()}")
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    path = Path(path)
+    tmp = _tmp(path)
+    with open(tmp, "wb") as f:
+        f.write(data)
+    os.replace(tmp, path)
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
+
+
+def write_json(path: str | Path, obj) -> None:
+    atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=True) + "\n")
+
+
+def read_json(path: str | Path):
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetFileError(f"missing file: {path}")
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise DatasetFileError(f"corrupt JSON in {path}: {err}") from None
+
+
+def write_png(path: str | Path, img: np.ndarray) -> None:
+    """uint8 RGB (H,W,3) or uint16 / uint8 single-channel (H,W) PNG (lossless, deterministic)."""
+    arr = img[..., ::-1] if img.ndim == 3 else img  # OpenCV wants BGR
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(arr), [cv2.IMWRITE_PNG_COMPRESSION, 3])
+    if not ok:
+        raise DatasetFileError(f"PNG encoding failed for {path}")
+    atomic_write_bytes(path, buf.tobytes())
+
+
+def read_png(path: str | Path, channels: int, dtype) -> np.ndarray:
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetFileError(f"missing file: {path}")
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise DatasetFileError(f"unreadable or corrupt PNG: {path}")
+    if img.dtype != dtype or (img.ndim == 3) != (channels == 3):
+        raise DatasetFileError(f"{path}: expected {channels}-channel {np.dtype(dtype).name}, got {img.dtype} {img.shape}")
+    return img[..., ::-1].copy() if channels == 3 else img
+
+
+def write_exr(path: str | Path, channels: dict[str, np.ndarray]) -> None:
+    """Float32 EXR (ZIP) with named 2-D channels, written atomically."""
+    import OpenEXR
+
+    path = Path(path)
+    tmp = _tmp(path)
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    OpenEXR.File(header, {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}).write(str(tmp))
+    os.replace(tmp, path)
+
+
+def read_exr(path: str | Path, names: tuple[str, ...]) -> np.ndarray:
+    """Read float32 channels ``names`` -> (H, W) for one name, else (H, W, len(names))."""
+    import OpenEXR
+
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetFileError(f"missing file: {path}")
+    try:
+        with OpenEXR.File(str(path)) as f:
+            ch = f.channels()
+            missing = [n for n in names if n not in ch]
+            if missing:
+                raise DatasetFileError(f"{path}: missing EXR channels {missing} (has {sorted(ch)})")
+            arrs = [np.asarray(ch[n].pixels) for n in names]
+    except DatasetFileError:
+        raise
+    except Exception as err:  # OpenEXR raises plain exceptions for truncated/corrupt files
+        raise DatasetFileError(f"unreadable or corrupt EXR: {path} ({err})") from None
+    if any(a.dtype != np.float32 for a in arrs):
+        raise DatasetFileError(f"{path}: expected float32 channels")
+    return arrs[0] if len(arrs) == 1 else np.stack(arrs, axis=-1)
+
+
+def write_pose(path: str | Path, T: np.ndarray) -> None:
+    """4x4 matrix as text, 17 significant digits (float64 round-trips exactly)."""
+    atomic_write_text(path, "\n".join(" ".join(f"{v:.17g}" for v in row) for row in np.asarray(T)) + "\n")
+
+
+def read_pose(path: str | Path) -> np.ndarray:
+    from .. import geometry as geo
+
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetFileError(f"missing file: {path}")
+    try:
+        T = np.array([[float(x) for x in line.split()] for line in path.read_text().splitlines() if line.strip()])
+    except ValueError:
+        raise DatasetFileError(f"{path}: non-numeric pose entry") from None
+    if T.shape != (4, 4):
+        raise DatasetFileError(f"{path}: expected 4 rows of 4 numbers, got shape {T.shape}")
+    try:
+        return geo.check_pose(T, tol=1e-4, name=str(path))
+    except ValueError as err:
+        raise DatasetFileError(str(err)) from None

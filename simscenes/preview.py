@@ -1,0 +1,72 @@
+"""Contact sheet of a few frames: RGB (+ labelled points, occluder outline), depth, coords, instances."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .io.dataset import Dataset
+from .scene import NO_SURFACE
+
+
+def _coords_rgb(coords: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    img = (coords - lo) / np.maximum(hi - lo, 1e-6)
+    img = np.nan_to_num(np.clip(img, 0, 1), nan=0.0)
+    return img
+
+
+def _instance_rgb(inst: np.ndarray) -> np.ndarray:
+    palette = np.random.default_rng(7).random((64, 3)) * 0.8 + 0.2
+    img = np.full(inst.shape + (3,), 0.35)
+    occ = (inst != 0) & (inst != NO_SURFACE)
+    img[occ] = palette[inst[occ] % 64]
+    img[inst == NO_SURFACE] = 0.0
+    return img
+
+
+def contact_sheet(ds: Dataset, out: str | Path, split: str = "train", frames: int = 4) -> Path:
+    """Write a PNG grid (one row per frame) and return its path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    picks = []
+    for seq in ds.sequences(split):
+        n = ds.num_frames(split, seq)
+        picks += [(seq, i) for i in np.linspace(0, n - 1, min(n, 2)).astype(int)]
+    picks = picks[:frames] if picks else []
+    if not picks:
+        raise ValueError(f"split {split!r} has no frames")
+    b = np.array(ds.meta.get("stats", {}).get("depth_range", [0.0, 1.0]))
+    fr = [ds.frame(split, s, i) for s, i in picks]
+    allc = np.concatenate([f.observed_coords.reshape(-1, 3) for f in fr])
+    lo, hi = np.nanpercentile(allc, 2, axis=0), np.nanpercentile(allc, 98, axis=0)
+    fig, axes = plt.subplots(len(fr), 4, figsize=(12, 2.4 * len(fr)), squeeze=False)
+    for row, ((seq, i), f) in enumerate(zip(picks, fr)):
+        ax = axes[row]
+        ax[0].imshow(f.rgb)
+        if f.occluder_mask.any():
+            ax[0].contour(f.occluder_mask, levels=[0.5], colors="red", linewidths=0.8)
+        if not f.label_mask.all():
+            v, u = np.nonzero(f.label_mask)
+            ax[0].scatter(u, v, s=4, c="yellow", edgecolors="black", linewidths=0.3)
+        ax[0].set_title(f"{split}/{seq}/{i}  RGB", fontsize=8)
+        d = np.where(f.observed_depth > 0, f.observed_depth, np.nan)
+        im = ax[1].imshow(d, cmap="turbo", vmin=b[0], vmax=max(b[1], b[0] + 1e-3))
+        fig.colorbar(im, ax=ax[1], fraction=0.046, label="z (m)")
+        ax[1].set_title("depth", fontsize=8)
+        ax[2].imshow(_coords_rgb(f.observed_coords, lo, hi))
+        ax[2].set_title("scene coordinates (XYZ->RGB)", fontsize=8)
+        ax[3].imshow(_instance_rgb(f.instance))
+        ax[3].set_title("instances (grey static, colour occluders)", fontsize=8)
+        for a in ax:
+            a.axis("off")
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(out)
+    return out

@@ -1,0 +1,116 @@
+"""Exact ground truth by ray casting pixel-centre rays with mitsuba (no sampler, no filter).
+
+Rays are built by ``geometry.camera_rays`` through the exact pixel centres of a full K, so
+any fx != fy or principal point is honoured. Depth is planar z computed from the hit
+point (not ray length); coordinates are the hit points (float32, world frame).
+The static map and the dynamic occluders live in two mitsuba scenes, so one cast gives
+both the observed labels and the static-map labels (the frame without occluders).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import geometry as geo
+from ..scene import NO_SURFACE, STATIC_ID, Scene
+from .mitsuba_variant import set_vector_variant
+
+
+@dataclass
+class GroundTruth:
+    depth: np.ndarray  # (H, W) float32 z-depth, 0 = no surface
+    coords: np.ndarray  # (H, W, 3) float32 world XYZ, NaN = no surface
+    instance: np.ndarray  # (H, W) uint16
+    static_depth: np.ndarray  # static-map labels (frame rendered without occluders)
+    static_coords: np.ndarray
+
+
+def _mi_mesh(mi, dr, name: str, vertices: np.ndarray, faces: np.ndarray):
+    m = mi.Mesh(name, len(vertices), len(faces), has_vertex_normals=False)
+    params = mi.traverse(m)
+    params["vertex_positions"] = dr.ravel(mi.Point3f(np.ascontiguousarray(vertices.T, dtype=np.float32)))
+    params["faces"] = dr.ravel(mi.Vector3u(np.ascontiguousarray(faces.T, dtype=np.uint32)))
+    params.update()
+    return m
+
+
+class GroundTruthCaster:
+    """Casts exact labels for a Scene; build once per process, call ``cast`` per frame."""
+
+    def __init__(self, scene: Scene):
+        set_vector_variant()
+        import drjit as dr
+        import mitsuba as mi
+
+        self._mi, self._dr = mi, dr
+        verts, faces = scene.static_merged()
+        self._static = mi.load_dict({"type": "scene", "static": _mi_mesh(mi, dr, "static", verts, faces)})
+        self._objects, self._dyn = [], None
+        self.set_dynamic(scene.dynamic)
+        self._dirs_cam: dict = {}
+
+    def set_dynamic(self, objects) -> None:
+        """Replace the dynamic objects (each sequence has its own occluders)."""
+        mi, dr = self._mi, self._dr
+        self._objects, self._dyn = list(objects), None
+        if not self._objects:
+            return
+        shapes = {f"occ{o.instance_id}": _mi_mesh(mi, dr, f"occ{o.instance_id}", o.mesh.vertices, o.mesh.faces)
+                  for o in self._objects}
+        self._dyn = mi.load_dict({"type": "scene", **shapes})
+        self._dyn_params = mi.traverse(self._dyn)
+        reg = [int(np.array(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s)))[0]) for s in self._dyn.shapes()]
+        self._lut = np.full(max(reg) + 1, NO_SURFACE, np.uint16)
+        for shape, r in zip(self._dyn.shapes(), reg):
+            self._lut[r] = int(shape.id()[3:])
+
+    def _rays(self, K: np.ndarray, T_wc: np.ndarray, H: int, W: int):
+        key = (H, W, tuple(np.round(K.ravel(), 12)))
+        if key not in self._dirs_cam:
+            _, d = geo.camera_rays(K, np.eye(4), H, W)
+            self._dirs_cam[key] = d
+        d_world = (self._dirs_cam[key] @ T_wc[:3, :3].T).astype(np.float32)
+        o = np.repeat(T_wc[:3, 3:4].astype(np.float32), len(d_world), axis=1)
+        mi = self._mi
+        return mi.Ray3f(mi.Point3f(o), mi.Vector3f(np.ascontiguousarray(d_world.T)))
+
+    def _hit(self, scene, ray):
+        si = scene.ray_intersect(ray)
+        valid = np.array(si.is_valid())
+        p = np.array(si.p).T.astype(np.float32)
+        t = np.array(si.t)
+        ids = np.array(self._dr.reinterpret_array(self._mi.UInt32, si.shape))
+        return valid, p, t, ids
+
+    def cast(self, K: np.ndarray, T_wc: np.ndarray, height: int, width: int, t: float = 0.0,
+             with_dynamic: bool = True) -> GroundTruth:
+        """Labels at every pixel centre for camera (K, T_wc) at time ``t`` (seconds)."""
+        T_wc = geo.check_pose(T_wc, tol=1e-4, name="T_wc")
+        ray = self._rays(np.asarray(K, dtype=np.float64), T_wc, height, width)
+        valid, p, dist, _ = self._hit(self._static, ray)
+        p[~valid] = np.nan
+        z = np.where(valid, geo.world_to_zdepth(T_wc, p), 0.0).astype(np.float32)
+        static_coords, static_depth = p.reshape(height, width, 3), z.reshape(height, width)
+        instance = np.where(valid, STATIC_ID, NO_SURFACE).astype(np.uint16)
+        coords, depth = static_coords, static_depth
+        if with_dynamic and self._dyn is not None:
+            self._place_dynamic(t)
+            dvalid, dp, ddist, dids = self._hit(self._dyn, ray)
+            nearer = dvalid & (~valid | (ddist < dist))
+            if nearer.any():
+                coords = static_coords.reshape(-1, 3).copy()
+                coords[nearer] = dp[nearer]
+                depth = static_depth.reshape(-1).copy()
+                depth[nearer] = geo.world_to_zdepth(T_wc, dp[nearer]).astype(np.float32)
+                instance[nearer] = self._lut[dids[nearer]]
+                coords, depth = coords.reshape(height, width, 3), depth.reshape(height, width)
+        return GroundTruth(depth, coords, instance.reshape(height, width), static_depth, static_coords)
+
+    def _place_dynamic(self, t: float) -> None:
+        mi, dr = self._mi, self._dr
+        for o in self._objects:
+            v = o.mesh_at(t).vertices
+            self._dyn_params[f"occ{o.instance_id}.vertex_positions"] = dr.ravel(
+                mi.Point3f(np.ascontiguousarray(v.T, dtype=np.float32)))
+        self._dyn_params.update()

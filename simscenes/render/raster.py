@@ -1,0 +1,107 @@
+"""Raster RGB with pyrender (OSMesa: single-sample rasterisation at pixel centres).
+
+Lighting follows the sequence's time of day; the sky (no surface) is the scene's sky colour.
+"""
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
+import numpy as np  # noqa: E402
+
+from .. import geometry as geo  # noqa: E402
+from ..scene import Mesh, Scene  # noqa: E402
+
+
+def _vertex_normals(m: Mesh) -> np.ndarray:
+    v, f = m.vertices, m.faces
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(n, f[:, k], fn)
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    return (n / np.where(norm > 0, norm, 1.0)).astype(np.float32)
+
+
+def light_scale(time_of_day: float) -> tuple[float, np.ndarray]:
+    """Intensity factor and RGB tint of the key lights for a time of day in [0, 1)."""
+    sun = np.sin(np.pi * (0.15 + 0.7 * time_of_day))  # > 0.45: never fully dark
+    warm = 1.0 - sun
+    return 0.5 + 0.8 * sun, np.array([1.0, 1.0 - 0.25 * warm, 1.0 - 0.5 * warm])
+
+
+class RasterRenderer:
+    """pyrender view of a Scene at a fixed image size and K."""
+
+    def __init__(self, scene: Scene, K: np.ndarray, width: int, height: int,
+                 znear: float = 0.05, zfar: float = 1000.0, ambient: float = 0.35):
+        import pyrender
+
+        self._pr = pyrender
+        self.scene = scene
+        self._ambient = ambient
+        self._pscene = pyrender.Scene(bg_color=[*scene.sky_color, 1.0], ambient_light=[ambient] * 3)
+        for m in scene.static:
+            # pyrender sorts nodes by distance of their pose to the camera and falls back to
+            # set (object-id) order on ties; a per-node centroid pose makes the draw order,
+            # and so the pixels on shared edges, the same in every process.
+            c = m.vertices.mean(axis=0)
+            local = Mesh(m.name, m.vertices - c, m.faces, m.uv, m.texture)
+            self._pscene.add(self._to_mesh(local), pose=geo.make_pose(np.eye(3), c))
+        self._dyn_nodes = []
+        self.set_dynamic(scene.dynamic)
+        self._lights = []
+        for lt in scene.lights:
+            if lt.kind == "directional":
+                light = pyrender.DirectionalLight(color=lt.color, intensity=lt.intensity)
+                d = np.asarray(lt.direction, dtype=np.float64)
+                pose = geo.look_at(np.zeros(3), d, up=(0, 1, 0) if abs(d[2]) > 0.99 * np.linalg.norm(d) else (0, 0, 1))
+                node = self._pscene.add(light, pose=geo.opencv_to_opengl(pose))
+            else:
+                light = pyrender.PointLight(color=lt.color, intensity=lt.intensity)
+                node = self._pscene.add(light, pose=geo.make_pose(np.eye(3), lt.position))
+            self._lights.append((lt, light))
+        K = np.asarray(K, dtype=np.float64)
+        cam = pyrender.IntrinsicsCamera(fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], znear=znear, zfar=zfar)
+        self._cam_node = self._pscene.add(cam, pose=np.eye(4))
+        self._renderer = pyrender.OffscreenRenderer(width, height)
+
+    def set_dynamic(self, objects) -> None:
+        """Replace the dynamic objects (each sequence has its own occluders)."""
+        for _, node in self._dyn_nodes:
+            self._pscene.remove_node(node)
+        self._dyn_nodes = [(o, self._pscene.add(self._to_mesh(o.mesh))) for o in objects]
+
+    def _to_mesh(self, m: Mesh):
+        pr = self._pr
+        # GL reads texture rows with 4-byte alignment: an RGB row of width % 4 != 0 would be
+        # read past its end (uninitialised memory, different in every process). Pad to 4.
+        img, uv = m.texture, m.uv
+        w = img.shape[1]
+        if w % 4:
+            pad = 4 - w % 4
+            img = np.pad(img, ((0, 0), (0, pad), (0, 0)), mode="edge")
+            uv = uv * np.array([w / (w + pad), 1.0], dtype=np.float32)
+        tex = pr.Texture(source=np.ascontiguousarray(img), source_channels="RGB")
+        mat = pr.MetallicRoughnessMaterial(baseColorTexture=tex, metallicFactor=0.0, roughnessFactor=1.0)
+        prim = pr.Primitive(positions=m.vertices.astype(np.float32), normals=_vertex_normals(m),
+                            texcoord_0=uv, indices=m.faces, material=mat)
+        return pr.Mesh([prim], name=m.name)
+
+    def render(self, T_wc: np.ndarray, t: float = 0.0, time_of_day: float = 0.5,
+               with_dynamic: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """RGB (H, W, 3) uint8 and raster z-depth (H, W) float32 for camera T_wc (OpenCV)."""
+        scale, tint = light_scale(time_of_day)
+        for lt, light in self._lights:
+            light.intensity = lt.intensity * scale
+            light.color = np.asarray(lt.color) * tint
+        for o, node in self._dyn_nodes:
+            node.mesh.is_visible = with_dynamic
+            self._pscene.set_pose(node, o.path.pose_at(t))
+        self._pscene.set_pose(self._cam_node, geo.opencv_to_opengl(T_wc))
+        rgb, depth = self._renderer.render(self._pscene, flags=self._pr.RenderFlags.SKIP_CULL_FACES)
+        return rgb, depth
+
+    def close(self) -> None:
+        self._renderer.delete()

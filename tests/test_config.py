@@ -1,0 +1,49 @@
+import pytest
+from conftest import REPO, TINY
+
+from simscenes.config import ConfigError, load_config
+
+
+def test_unknown_key_named(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("camera: {widht: 10}\n")
+    with pytest.raises(ConfigError, match="camera.widht"):
+        load_config(p)
+
+
+@pytest.mark.parametrize("override, field", [
+    ("camera.fov_y_deg=190", "camera.fov_y_deg"),
+    ("camera.fov_y_deg=0", "camera.fov_y_deg"),
+    ("trajectory.train.frames=0", "trajectory.train.frames"),
+    ("scene.indoor.size_min=[-1,3,3]", "size_min"),
+    ("occluders.coverage_target=1.0", "coverage_target"),
+    ("occluders.size_range=[2,1]", "size_range"),
+    ("scene.kind=cave", "scene.kind"),
+])
+def test_out_of_range_values_named(override, field):
+    with pytest.raises(ConfigError, match=field.replace("[", r"\[")):
+        load_config(TINY, [override])
+
+
+def test_set_overrides_apply_and_change_digest():
+    a = load_config(TINY)
+    b = load_config(TINY, ["occluders.count=3", "camera.width=64"])
+    assert b.occluders.count == 3 and b.camera.width == 64
+    assert a.digest() != b.digest()
+    assert load_config(TINY, seed=5).seed == 5
+
+
+def test_bad_files(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_config(tmp_path / "missing.yaml")
+    p = tmp_path / "bad.yaml"
+    p.write_text("camera: [unclosed\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_config(p)
+    with pytest.raises(ConfigError, match="key.path=value"):
+        load_config(TINY, ["camera.width"])
+
+
+def test_shipped_configs_validate():
+    for name in ("tiny", "indoor", "outdoor"):
+        load_config(REPO / f"configs/scenes/{name}.yaml")
