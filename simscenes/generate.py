@@ -73,8 +73,9 @@ def plan(cfg: DatasetConfig) -> tuple[Scene, np.ndarray, list[SequencePlan]]:
         occ = []
         if s.split in occ_splits and cfg.occluders.count > 0:
             rng = np.random.default_rng([cfg.seed, 4, i])
+            ocfg = cfg.occluders if s.split == "test" else cfg.occluders.model_copy(update={"coverage_target": None})
             occ = make_occluders(scene, s.poses, s.timestamps, K, (cfg.camera.height, cfg.camera.width),
-                                 cfg.occluders, cfg.scene.textures, rng, caster)
+                                 ocfg, cfg.scene.textures, rng, caster)
         plans.append(SequencePlan(s.split, s.name, s.poses, s.timestamps, s.time_of_day, s.source_plan, occ))
     return scene, K, plans
 

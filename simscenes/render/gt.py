@@ -44,8 +44,11 @@ class GroundTruthCaster:
         import mitsuba as mi
 
         self._mi, self._dr = mi, dr
-        verts, faces = scene.static_merged()
-        self._static = mi.load_dict({"type": "scene", "static": _mi_mesh(mi, dr, "static", verts, faces)})
+        shapes = {}
+        if scene.static:
+            verts, faces = scene.static_merged()
+            shapes["static"] = _mi_mesh(mi, dr, "static", verts, faces)
+        self._static = mi.load_dict({"type": "scene", **shapes})
         self._objects, self._dyn = [], None
         self.set_dynamic(scene.dynamic)
         self._dirs_cam: dict = {}
