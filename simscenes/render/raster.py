@@ -14,6 +14,22 @@ from .. import geometry as geo  # noqa: E402
 from ..scene import Mesh, Scene  # noqa: E402
 
 
+def _fix_pyrender_program_cache() -> None:
+    """pyrender keys its shader cache on ``OpenGL.contextdata.getContext()``; under OSMesa with
+    PyOpenGL 3.1.10 that returns a new pointer object per call that never compares equal, so
+    every draw recompiled its shader (and the cache grew without bound). Key on the address."""
+    import ctypes
+    import types
+
+    import OpenGL.contextdata
+    import pyrender.shader_program as sp
+
+    def context_id():
+        return ctypes.cast(OpenGL.contextdata.getContext(), ctypes.c_void_p).value
+
+    sp.OpenGL = types.SimpleNamespace(contextdata=types.SimpleNamespace(getContext=context_id))
+
+
 def _vertex_normals(m: Mesh) -> np.ndarray:
     v, f = m.vertices, m.faces
     fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
@@ -38,6 +54,7 @@ class RasterRenderer:
                  znear: float = 0.05, zfar: float = 1000.0, ambient: float = 0.35):
         import pyrender
 
+        _fix_pyrender_program_cache()
         self._pr = pyrender
         self.scene = scene
         self._ambient = ambient
