@@ -48,7 +48,7 @@ def contact_sheet(ds: Dataset, out: str | Path, split: str = "train", frames: in
         ax[0].imshow(f.rgb)
         if f.occluder_mask.any():
             ax[0].contour(f.occluder_mask, levels=[0.5], colors="red", linewidths=0.8)
-        if not f.label_mask.all():
+        if ds.sparsity.mode != "dense":
             v, u = np.nonzero(f.label_mask)
             ax[0].scatter(u, v, s=4, c="yellow", edgecolors="black", linewidths=0.3)
         ax[0].set_title(f"{split}/{seq}/{i}  RGB", fontsize=8)
