@@ -80,11 +80,9 @@ class GroundTruthCaster:
 
     def _hit(self, scene, ray):
         si = scene.ray_intersect(ray)
-        valid = np.array(si.is_valid())
-        p = np.array(si.p).T.astype(np.float32)
-        t = np.array(si.t)
-        ids = np.array(self._dr.reinterpret_array(self._mi.UInt32, si.shape))
-        return valid, p, t, ids
+        valid, ids = si.is_valid(), self._dr.reinterpret_array(self._mi.UInt32, si.shape)
+        self._dr.eval(si.p, si.t, valid, ids)  # one kernel launch for all outputs
+        return np.array(valid), np.array(si.p).T.astype(np.float32), np.array(si.t), np.array(ids)
 
     def cast(self, K: np.ndarray, T_wc: np.ndarray, height: int, width: int, t: float = 0.0,
              with_dynamic: bool = True) -> GroundTruth:
