@@ -16,6 +16,9 @@ demo: setup
 	$(SIM) generate configs/scenes/tiny.yaml --out $(OUT)/data --overwrite --quiet
 	$(SIM) info $(OUT)/data
 	$(SIM) preview $(OUT)/data --out $(OUT)/preview.png
+	$(SIM) train configs/train/tiny.yaml --data $(OUT)/data --out $(OUT)/run --quiet
+	$(SIM) localize $(OUT)/run --data $(OUT)/data --split train --out $(OUT)/poses_train.txt
+	$(SIM) localize $(OUT)/run --data $(OUT)/data --split test --out $(OUT)/poses_test.txt
 	@echo "demo written to $(OUT)/"
 
 test: setup

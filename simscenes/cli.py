@@ -1,4 +1,4 @@
-"""``simscenes <verb>``: generate, info, preview."""
+"""``simscenes <verb>``: generate, info, preview, train, localize."""
 from __future__ import annotations
 
 import sys
@@ -92,6 +92,43 @@ def preview(
         typer.echo(f"wrote {contact_sheet(ds, out, split, frames)}")
     except USER_ERRORS as err:
         _fail(err)
+
+
+@app.command()
+def train(
+    config: Path = typer.Argument(..., help="Training YAML (see configs/train/)."),
+    data: Path = typer.Option(..., "--data", help="Dataset folder (its train split is used)."),
+    out: Path = typer.Option(..., "--out", help="Run folder: checkpoint.pt, losses.csv (resumed if present)."),
+    set_: List[str] = typer.Option([], "--set", help="Override a training field: key.path=value."),
+    quiet: bool = typer.Option(False, help="No progress bar."),
+):
+    """Train the method (resumes from --out/checkpoint.pt when it exists)."""
+    from train.config import load_train_config
+    from train.trainer import Trainer
+
+    try:
+        ckpt = Trainer(load_train_config(config, set_), data, out, progress=not quiet).train()
+    except USER_ERRORS as err:
+        _fail(err)
+    typer.echo(f"wrote {ckpt}")
+
+
+@app.command()
+def localize(
+    run: Path = typer.Argument(..., help="Run folder with checkpoint.pt."),
+    data: Path = typer.Option(..., "--data", help="Dataset folder."),
+    split: str = typer.Option("test", help="Split to localize."),
+    out: Path = typer.Option(..., "--out", help="Pose file: split seq index T_wc(16, row-major) ms."),
+    device: str = typer.Option("auto", help="auto, cpu or cuda."),
+):
+    """Per-frame poses by weighted Kabsch on the predicted maps; prints median errors."""
+    from train.localize import localize as run_localize
+
+    try:
+        r = run_localize(run, data, split, out, device)
+    except USER_ERRORS as err:
+        _fail(err)
+    typer.echo(f"wrote {out}: {r['frames']} frames, median {r['median_t_m']:.3f} m, {r['median_r_deg']:.2f} deg")
 
 
 def main() -> None:

@@ -1,0 +1,147 @@
+"""The method: losses at ground truth, pair counts, sampler, augmentation, learning, resume."""
+import csv
+
+import numpy as np
+import pytest
+import torch
+from conftest import REPO
+
+from simscenes import geometry as geo
+from train import losses as L
+from train.config import load_train_config
+from train.data import DataError, FrameSource, SequenceSampler, collate, rotate_sample
+from train.localize import localize
+from train.trainer import Trainer, TrainingError, forward_losses
+
+TINY = REPO / "configs/train/tiny.yaml"
+
+
+def test_pair_counts_match_paper():
+    along, across = L.pair_indices(2, 8)
+    assert along.shape[1] == 14 and across.shape[1] == 8  # the paper's 2 x 8 batch
+    assert along[:, 0].tolist() == [0, 1] and across[:, 0].tolist() == [0, 8]
+    for K, N in [(1, 16), (4, 4), (16, 1)]:
+        a, c = L.pair_indices(K, N)
+        assert a.shape[1] == K * (N - 1) and c.shape[1] == N * (K - 1)
+
+
+def _gt_batch(tiny_dataset, n=4):
+    src = FrameSource(tiny_dataset, "train", 32)
+    return src, collate([src.load("seq-00", i) for i in range(n)])
+
+
+def test_losses_zero_at_ground_truth_and_positive_off_it(tiny_dataset):
+    src, b = _gt_batch(tiny_dataset)
+    coords = torch.nan_to_num(b["coords"])
+    depth = b["depth"][:, None]
+    assert (depth > 0).all()  # tiny room: every cell has a surface
+    assert L.l3d(coords, b["coords"]).item() == 0.0
+    assert L.ld(depth, b["depth"]).item() == 0.0
+    R, t = L.predicted_pose(coords, depth, torch.ones_like(depth), b["uv"], b["K"])
+    R_gt, t_gt = b["T_wc"][:, :3, :3], b["T_wc"][:, :3, 3]
+    tr, rot = L.pose_terms(R, t, R_gt, t_gt)
+    assert tr.max() < 1e-5 and rot.max() < 1e-3  # acos clamp floor is ~4.5e-4 rad
+    along, across = L.pair_indices(2, 2)
+    assert L.relative_loss(R, t, R_gt, t_gt, along, "sum") < 2e-3
+    # off ground truth every term grows
+    assert L.l3d(coords + 0.1, b["coords"]) > 0.09 and L.ld(depth * 1.1, b["depth"]) > 0.05
+    R2, t2 = L.predicted_pose(coords, depth * 1.3, torch.ones_like(depth), b["uv"], b["K"])
+    tr2, _ = L.pose_terms(R2, t2, R_gt, t_gt)
+    assert tr2.min() > 0.05
+    assert L.relative_loss(R2, t2 + torch.randn_like(t2), R_gt, t_gt, along, "sum") > 0.1
+
+
+def test_sampler_structure_determinism_and_errors():
+    s = SequenceSampler({"a": 10, "b": 10, "c": 3}, K=2, N=4, frame_step=2, seed=1)
+    b = s.batch(7)
+    assert b == s.batch(7) and b != s.batch(8)
+    assert len(b) == 8 and len({q for q, _ in b[:4]}) == 1 and b[0][0] != b[4][0]
+    assert [i for _, i in b[:4]] == [b[0][1] + 2 * j for j in range(4)] and b[3][1] < 10
+    assert "c" not in {q for q, _ in b}  # too short for N=4, step 2
+    with pytest.raises(DataError, match="only 3"):
+        SequenceSampler({"a": 10, "b": 10, "c": 3}, K=4, N=2)
+    with pytest.raises(DataError, match="frames that N"):
+        SequenceSampler({"a": 5, "b": 5}, K=2, N=8)
+
+
+def test_rotation_augmentation_keeps_labels_consistent(tiny_dataset):
+    """GT coordinates projected with the rotated pose land on the rotated pixels."""
+    src = FrameSource(tiny_dataset, "train", 32)
+    s = src.load("seq-01", 2)
+    r = rotate_sample(s, 25.0)
+    A = s.K @ geo.rot_z(np.radians(25.0)).T @ np.linalg.inv(s.K)
+    v = r.depth > 0
+    assert v.sum() >= 8 and (~v).any()  # corners rotate out of the image
+    uv, z = geo.project(r.K, r.T_wc, r.coords.reshape(3, -1).T[v.ravel()])
+    np.testing.assert_allclose(z, r.depth[v], rtol=1e-5)  # z-depth unchanged by rotation about z
+    # each label is the nearest source cell: it projects within half a cell diagonal of its cell centre
+    centres = r.uv.reshape(2, -1).T[v.ravel()]
+    assert np.abs(uv - centres).max() <= 8 * 0.5 * np.sqrt(2) + 1e-6
+    # and exactly where the affine image warp moved the source pixel
+    src_uv, _ = geo.project(s.K, s.T_wc, r.coords.reshape(3, -1).T[v.ravel()])
+    np.testing.assert_allclose(uv, src_uv @ A[:2, :2].T + A[:2, 2], atol=1e-4)
+
+
+def test_learning_reduces_training_error_5x(tiny_dataset, tmp_path):
+    cfg = load_train_config(TINY)
+    tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
+    tr.save()
+    before = localize(tmp_path / "run", tiny_dataset, "train", tmp_path / "p0.txt")
+    tr.train()
+    after = localize(tmp_path / "run", tiny_dataset, "train", tmp_path / "p1.txt")
+    assert after["median_t_m"] * 5 <= before["median_t_m"], (before, after)
+    assert after["median_r_deg"] * 5 <= before["median_r_deg"], (before, after)
+    lines = (tmp_path / "p1.txt").read_text().splitlines()
+    assert lines[0].startswith("# simscenes poses") and len(lines) == 13
+    T = np.array(lines[1].split()[3:19], float).reshape(4, 4)
+    assert geo.is_rotation(T[:3, :3], 1e-6)
+
+
+def test_exact_resume(tiny_dataset, tmp_path):
+    cfg = load_train_config(TINY, ["steps=30", "ckpt_every=10", "rotation_deg=20", "colour_jitter=0.1"])
+    Trainer(cfg, tiny_dataset, tmp_path / "full", progress=False).train()
+    Trainer(cfg, tiny_dataset, tmp_path / "cut", progress=False).train(stop_after=17)  # killed after step 17
+    Trainer(cfg, tiny_dataset, tmp_path / "cut", progress=False).train()  # resumes from checkpoint 10
+
+    def rows(p):
+        with open(p / "losses.csv") as f:
+            return [(int(r["step"]), float(r["total"])) for r in csv.DictReader(f)]
+
+    a, b = rows(tmp_path / "full"), rows(tmp_path / "cut")
+    assert [s for s, _ in b] == list(range(1, 31))
+    np.testing.assert_allclose([v for _, v in b], [v for _, v in a], rtol=1e-5)
+
+
+def test_bad_training_inputs(tiny_dataset, tmp_path):
+    with pytest.raises(DataError, match="only 2"):
+        Trainer(load_train_config(TINY, ["sequences_per_batch=3"]), tiny_dataset, tmp_path / "a", progress=False)
+    with pytest.raises(DataError, match="frames that N"):
+        Trainer(load_train_config(TINY, ["frames_per_sequence=7"]), tiny_dataset, tmp_path / "b", progress=False)
+    with pytest.raises(DataError, match="multiple"):
+        Trainer(load_train_config(TINY, ["image_height=24"]), tiny_dataset, tmp_path / "c", progress=False)
+    run = tmp_path / "d"
+    Trainer(load_train_config(TINY, ["steps=2"]), tiny_dataset, run, progress=False).train()
+    with pytest.raises(TrainingError, match="another config"):
+        Trainer(load_train_config(TINY, ["lr=0.5"]), tiny_dataset, run, progress=False)
+    (run / "checkpoint.pt").write_bytes(b"garbage")
+    with pytest.raises(TrainingError, match="corrupt checkpoint"):
+        Trainer(load_train_config(TINY, ["steps=2"]), tiny_dataset, run, progress=False)
+
+
+def test_nan_loss_is_named(tiny_dataset, tmp_path):
+    tr = Trainer(load_train_config(TINY, ["steps=3"]), tiny_dataset, tmp_path / "n", progress=False)
+    with torch.no_grad():
+        tr.model.depth.body[-1].bias.fill_(float("nan"))
+    with pytest.raises(TrainingError, match="depth head is not finite"):
+        tr.train()
+
+
+def test_no_labels_anywhere_errors(tiny_dataset):
+    src, b = _gt_batch(tiny_dataset)
+    b["coords"][:] = float("nan")
+    b["depth"][:] = 0
+    cfg = load_train_config(TINY)
+    from train.network import RelocNet
+
+    with pytest.raises(TrainingError, match="labels missing everywhere"):
+        forward_losses(RelocNet(8), b, cfg, torch.zeros(3), L.pair_indices(2, 2), 1.0)

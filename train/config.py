@@ -1,0 +1,65 @@
+"""Training configuration (YAML, validated like the dataset config)."""
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from simscenes.config import _Strict, apply_overrides, parse_config, read_yaml
+from simscenes.io.labels import check_policy, parse_sparsity
+
+
+class LossConfig(_Strict):
+    """Weight of each term; 0 switches it off (the paper uses 1 for all)."""
+
+    l3d: float = Field(1.0, ge=0.0)
+    ld: float = Field(1.0, ge=0.0)
+    pose: float = Field(1.0, ge=0.0)
+    along: float = Field(1.0, ge=0.0)
+    across: float = Field(1.0, ge=0.0)
+    relative_reduction: Literal["sum", "mean"] = "sum"
+    pose_warmup_steps: int = Field(0, ge=0)  # pose/relative weights ramp linearly from 0
+
+
+class TrainConfig(_Strict):
+    seed: int = Field(0, ge=0)
+    steps: int = Field(1000, ge=1)
+    image_height: int = Field(120, ge=8)
+    sequences_per_batch: int = Field(2, ge=1)  # K
+    frames_per_sequence: int = Field(8, ge=1)  # N
+    frame_step: int = Field(1, ge=1)
+    sparsity: str = "dense"
+    labels: str = "observed"
+    width: int = Field(32, ge=4, le=512)
+    weights_head: Literal["learned", "uniform"] = "learned"
+    lr: float = Field(1e-4, gt=0.0)
+    betas: tuple[float, float] = (0.9, 0.999)
+    eps: float = Field(1e-8, gt=0.0)
+    weight_decay: float = Field(5e-4, ge=0.0)
+    lr_schedule: Literal["constant", "cosine"] = "constant"
+    rotation_deg: float = Field(30.0, ge=0.0, le=180.0)
+    colour_jitter: float = Field(0.1, ge=0.0, le=1.0)
+    losses: LossConfig = LossConfig()
+    log_every: int = Field(10, ge=1)
+    ckpt_every: int = Field(100, ge=1)
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+
+    @model_validator(mode="after")
+    def _specs(self):
+        parse_sparsity(self.sparsity)
+        check_policy(self.labels)
+        if self.image_height % 8:
+            raise ValueError("image_height must be a multiple of 8 (output stride)")
+        return self
+
+    def digest(self) -> str:
+        import hashlib
+        import json
+
+        keep = self.model_dump(mode="json", exclude={"steps", "log_every", "ckpt_every", "device"})
+        return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def load_train_config(path, overrides=()) -> TrainConfig:
+    data = read_yaml(path) if path is not None else {}
+    return parse_config(TrainConfig, apply_overrides(data, list(overrides)), str(path or "defaults"))

@@ -1,0 +1,166 @@
+"""Training data: simscenes frames -> tensors, the K x N sequence sampler, augmentation.
+
+Labels are the dataset's exact pixel-centre labels at the cell-centre pixels of the output
+grid (stride 8 in network-input pixels = ``label_stride = 8 * factor`` in dataset pixels),
+loaded through ``simscenes.load_dataset`` so sparsity and label policy are the same code as
+``simscenes info``. The input image is downscaled by the integer ``factor``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import torch
+
+import simscenes
+from simscenes import geometry as geo
+
+from .network import OUTPUT_STRIDE
+
+IMAGE_MEAN = np.array([0.485, 0.456, 0.406], np.float32)
+IMAGE_STD = np.array([0.229, 0.224, 0.225], np.float32)
+
+
+class DataError(ValueError):
+    """The dataset cannot serve the requested training setup."""
+
+
+@dataclass
+class Sample:
+    """One frame ready for the network (numpy; collated to torch by ``collate``)."""
+
+    image: np.ndarray  # (3, h_in, w_in) float32, normalised
+    coords: np.ndarray  # (3, h, w) world coords at cells, NaN = no label
+    depth: np.ndarray  # (h, w) z-depth at cells, 0 = no label
+    uv: np.ndarray  # (2, h, w) continuous pixel coords (network-input image) of each cell's ray
+    K: np.ndarray  # (3, 3) intrinsics of the network-input image
+    T_wc: np.ndarray  # (4, 4)
+
+
+class FrameSource:
+    """Frames of one split at the network's input size, labels on the output grid."""
+
+    def __init__(self, root, split: str, image_height: int, sparsity="dense", labels="observed", seed=0):
+        probe = simscenes.load_dataset(root)
+        H, W = probe.image_size
+        if H % image_height:
+            raise DataError(f"dataset height {H} is not an integer multiple of image_height {image_height}")
+        self.factor = H // image_height
+        if W % self.factor or (W // self.factor) % OUTPUT_STRIDE or image_height % OUTPUT_STRIDE:
+            raise DataError(f"input size {W // self.factor}x{image_height} must be a multiple of {OUTPUT_STRIDE}")
+        self.stride = OUTPUT_STRIDE * self.factor  # label grid stride in dataset pixels
+        self.ds = simscenes.load_dataset(root, sparsity=sparsity, labels=labels, label_stride=self.stride, seed=seed)
+        self.split = split
+        self.seqs = self.ds.sequences(split)
+        if not self.seqs:
+            raise DataError(f"{root}: split {split!r} has no sequences")
+        self.lengths = {q: self.ds.num_frames(split, q) for q in self.seqs}
+        s = 1.0 / self.factor
+        self.K = geo.scale_intrinsics(self.ds.K, s, s)
+        self.in_hw = (image_height, W // self.factor)
+        rows, cols = geo.label_grid_indices(H, W, self.stride)
+        self.rows, self.cols = rows, cols
+        uu, vv = np.meshgrid((cols + 0.5) * s, (rows + 0.5) * s)  # exact pixel centres, input scale
+        self.uv = np.stack([uu, vv]).astype(np.float32)
+
+    def frames(self):
+        return [(q, i) for q in self.seqs for i in range(self.lengths[q])]
+
+    def load(self, seq: str, index: int) -> Sample:
+        f = self.ds.frame(self.split, seq, index)
+        img = f.rgb
+        if self.factor > 1:
+            img = cv2.resize(img, (self.in_hw[1], self.in_hw[0]), interpolation=cv2.INTER_AREA)
+        img = ((img.astype(np.float32) / 255.0 - IMAGE_MEAN) / IMAGE_STD).transpose(2, 0, 1)
+        sub = np.ix_(self.rows, self.cols)
+        return Sample(np.ascontiguousarray(img), f.coords[sub].transpose(2, 0, 1).copy(), f.depth[sub].copy(),
+                      self.uv.copy(), self.K.copy(), f.T_wc)
+
+
+def scene_mean(source: FrameSource) -> np.ndarray:
+    """Mean of all labelled world coordinates of the split (subtracted from targets)."""
+    acc, n = np.zeros(3), 0
+    for q, i in source.frames():
+        c = source.load(q, i).coords.reshape(3, -1)
+        v = np.isfinite(c[0])
+        acc += c[:, v].sum(1)
+        n += int(v.sum())
+    if n == 0:
+        raise DataError("no labelled coordinates in the training split (labels missing everywhere)")
+    return acc / n
+
+
+class SequenceSampler:
+    """Each step: K distinct sequences at random, N consecutive frames (``frame_step`` apart) from
+    each; batch order is sequence-major. Deterministic in (seed, step)."""
+
+    def __init__(self, lengths: dict[str, int], K: int, N: int, frame_step: int = 1, seed: int = 0):
+        span = (N - 1) * frame_step + 1
+        self.eligible = [q for q, n in sorted(lengths.items()) if n >= span]
+        if K < 1 or N < 1 or frame_step < 1:
+            raise DataError(f"need K, N, frame_step >= 1 (got {K}, {N}, {frame_step})")
+        if K > len(lengths):
+            raise DataError(f"K = {K} sequences per batch, but the split has only {len(lengths)}")
+        if len(self.eligible) < K:
+            raise DataError(f"only {len(self.eligible)} sequences have the {span} frames that N = {N} "
+                            f"with frame_step {frame_step} needs; K = {K}")
+        self.lengths, self.K, self.N, self.step, self.seed = lengths, K, N, frame_step, seed
+
+    def batch(self, step: int) -> list[tuple[str, int]]:
+        g = torch.Generator().manual_seed(self.seed * 1_000_003 + step)
+        order = torch.randperm(len(self.eligible), generator=g)[: self.K].tolist()
+        out = []
+        for k in order:
+            q = self.eligible[k]
+            last = self.lengths[q] - (self.N - 1) * self.step
+            start = int(torch.randint(0, last, (1,), generator=g))
+            out += [(q, start + j * self.step) for j in range(self.N)]
+        return out
+
+
+def rotate_sample(s: Sample, angle_deg: float) -> Sample:
+    """In-plane rotation by ``angle_deg`` about the optical axis: T' = T Rz, image warped by the
+    exact induced affine map K Rz^T K^-1, label maps moved by nearest neighbour (invalid outside)."""
+    a = np.radians(angle_deg)
+    Rz = geo.rot_z(a)
+    A = s.K @ Rz.T @ np.linalg.inv(s.K)  # input pixel (homog.) -> rotated pixel
+    h_in, w_in = s.image.shape[1:]
+    img = cv2.warpAffine(s.image.transpose(1, 2, 0), A[:2], (w_in, h_in), flags=cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_CONSTANT, borderValue=0.0).transpose(2, 0, 1)
+    # each output cell takes the label of the source cell nearest to A^-1 (its centre)
+    Ainv = np.linalg.inv(A)
+    uv = s.uv.reshape(2, -1)
+    src = Ainv[:2, :2] @ uv + Ainv[:2, 2:3]
+    h, w = s.depth.shape
+    stride = (s.uv[0, 0, 1] - s.uv[0, 0, 0]) if w > 1 else OUTPUT_STRIDE
+    j = np.round((src[0] - s.uv[0, 0, 0]) / stride).astype(int)
+    i = np.round((src[1] - s.uv[1, 0, 0]) / stride).astype(int)
+    inside = (i >= 0) & (i < h) & (j >= 0) & (j < w)
+    depth = np.zeros(h * w, np.float32)
+    coords = np.full((3, h * w), np.nan, np.float32)
+    depth[inside] = s.depth[i[inside], j[inside]]
+    coords[:, inside] = s.coords[:, i[inside], j[inside]]
+    T = s.T_wc @ geo.make_pose(Rz, np.zeros(3))
+    return Sample(np.ascontiguousarray(img, dtype=np.float32), coords.reshape(3, h, w), depth.reshape(h, w),
+                  s.uv.copy(), s.K.copy(), T)
+
+
+def colour_jitter(s: Sample, rng: np.random.Generator, strength: float) -> Sample:
+    """Random brightness/contrast per channel on the normalised image."""
+    if strength <= 0:
+        return s
+    gain = 1.0 + rng.uniform(-strength, strength, (3, 1, 1)).astype(np.float32)
+    bias = rng.uniform(-strength, strength, (3, 1, 1)).astype(np.float32)
+    return Sample(s.image * gain + bias, s.coords, s.depth, s.uv, s.K, s.T_wc)
+
+
+def collate(samples: list[Sample]) -> dict[str, torch.Tensor]:
+    return {
+        "image": torch.from_numpy(np.stack([s.image for s in samples])),
+        "coords": torch.from_numpy(np.stack([s.coords for s in samples])),
+        "depth": torch.from_numpy(np.stack([s.depth for s in samples])),
+        "uv": torch.from_numpy(np.stack([s.uv for s in samples])),
+        "K": torch.from_numpy(np.stack([s.K for s in samples])),
+        "T_wc": torch.from_numpy(np.stack([s.T_wc for s in samples])),
+    }

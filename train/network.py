@@ -1,0 +1,60 @@
+"""Fully convolutional network, output stride 8, three heads (paper Sec. IV-B).
+
+Stem of stride-2 convolutions to 1/8 resolution, three residual blocks (skip connections),
+then three branches: world coordinates (3, offset from the scene mean), depth (1, positive
+via softplus), weights (1, sigmoid). ReLU after every layer except the outputs.
+``width`` scales every channel count so one architecture serves GPU and CPU presets.
+"""
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+OUTPUT_STRIDE = 8
+
+
+def _conv(cin, cout, k=3, s=1):
+    return nn.Sequential(nn.Conv2d(cin, cout, k, s, k // 2), nn.ReLU(inplace=True))
+
+
+class _Residual(nn.Module):
+    def __init__(self, c):
+        super().__init__()
+        self.body = nn.Sequential(_conv(c, c, 3), nn.Conv2d(c, c, 3, 1, 1))
+        self.act = nn.ReLU(inplace=True)
+
+    def forward(self, x):
+        return self.act(x + self.body(x))
+
+
+class _Head(nn.Module):
+    def __init__(self, c, cout):
+        super().__init__()
+        self.body = nn.Sequential(_conv(c, c, 1), _conv(c, c, 1), nn.Conv2d(c, cout, 1))
+
+    def forward(self, x):
+        return self.body(x)
+
+
+class RelocNet(nn.Module):
+    """Image (B,3,H,W), normalised -> coords (B,3,H/8,W/8), depth (B,1,..), weights (B,1,..)."""
+
+    def __init__(self, width: int = 32, depth_init: float = 2.0):
+        super().__init__()
+        w = width
+        self.stem = nn.Sequential(
+            _conv(3, w, 3), _conv(w, 2 * w, 3, 2), _conv(2 * w, 4 * w, 3, 2), _conv(4 * w, 8 * w, 3, 2))
+        self.blocks = nn.Sequential(*[_Residual(8 * w) for _ in range(3)])
+        self.coords = _Head(8 * w, 3)
+        self.depth = _Head(8 * w, 1)
+        self.weights = _Head(8 * w, 1)
+        with torch.no_grad():  # start depth near the scene's typical depth, weights at 0.5
+            self.depth.body[-1].bias.fill_(float(torch.log(torch.expm1(torch.tensor(depth_init)))))
+            self.depth.body[-1].weight.mul_(0.1)
+            self.coords.body[-1].weight.mul_(0.1)
+
+    def forward(self, img_B3HW: torch.Tensor):
+        if img_B3HW.shape[-1] % OUTPUT_STRIDE or img_B3HW.shape[-2] % OUTPUT_STRIDE:
+            raise ValueError(f"input size {tuple(img_B3HW.shape[-2:])} must be a multiple of {OUTPUT_STRIDE}")
+        f = self.blocks(self.stem(img_B3HW))
+        return (self.coords(f), nn.functional.softplus(self.depth(f)) + 1e-3, torch.sigmoid(self.weights(f)))

@@ -1,0 +1,207 @@
+"""Training loop: K x N batches, all loss terms, atomic checkpoints, exact resume.
+
+The batch and the augmentation of step s depend only on (seed, s), and the model is
+initialised from the seed, so a run killed and resumed from its last checkpoint computes the
+same losses as an uninterrupted run (CPU; float tolerance). Per-step losses go to
+``RUN/losses.csv``; the checkpoint is ``RUN/checkpoint.pt`` (written to a temp name, renamed).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from . import losses as L
+from .config import TrainConfig
+from .data import FrameSource, SequenceSampler, colour_jitter, collate, rotate_sample, scene_mean
+from .network import RelocNet
+
+TERMS = ("l3d", "ld", "pose", "along", "across")
+
+
+class TrainingError(RuntimeError):
+    """Training cannot continue (non-finite loss, incompatible checkpoint, ...)."""
+
+
+def pick_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise TrainingError("device 'cuda' requested but no GPU is available")
+    return torch.device(name)
+
+
+def load_checkpoint(path: Path) -> dict:
+    if not path.is_file():
+        raise TrainingError(f"no checkpoint at {path}")
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as err:  # truncated / not a torch file
+        raise TrainingError(f"corrupt checkpoint {path}: {err}") from None
+    for key in ("model", "config", "scene_mean", "step"):
+        if not isinstance(ck, dict) or key not in ck:
+            raise TrainingError(f"checkpoint {path} lacks {key!r}; not a simscenes training checkpoint")
+    return ck
+
+
+def build_model(cfg: TrainConfig, depth_init: float) -> RelocNet:
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(cfg.seed)
+        return RelocNet(cfg.width, depth_init)
+
+
+def forward_losses(model, batch, cfg: TrainConfig, mean: torch.Tensor, pairs, weight_pose: float):
+    """All loss terms (dict of scalars) and the total for one batch on the model's device."""
+    coords_off, depth, weights = model(batch["image"])
+    for name, out in (("coordinates", coords_off), ("depth", depth), ("weights", weights)):
+        if not torch.isfinite(out).all():
+            raise TrainingError(f"network output of the {name} head is not finite (NaN/Inf)")
+    gt_c = batch["coords"] - mean[None, :, None, None]
+    terms = {"l3d": L.l3d(coords_off, gt_c), "ld": L.ld(depth, batch["depth"])}
+    if terms["l3d"] is None and terms["ld"] is None:
+        raise TrainingError("a batch has no labelled cell at all (labels missing everywhere); "
+                            "use a denser sparsity spec or another label policy")
+    zero = coords_off.new_zeros(())
+    terms = {k: (v if v is not None else zero) for k, v in terms.items()}
+    need_pose = any(getattr(cfg.losses, k) > 0 for k in ("pose", "along", "across"))
+    if need_pose:
+        R, t = L.predicted_pose(coords_off + mean[None, :, None, None], depth, weights, batch["uv"], batch["K"],
+                                uniform=cfg.weights_head == "uniform")
+        R_gt, t_gt = batch["T_wc"][:, :3, :3].double(), batch["T_wc"][:, :3, 3].double()
+        tr, rot = L.pose_terms(R, t, R_gt, t_gt)
+        terms["pose"] = (tr + rot).mean().float()
+        terms["along"] = L.relative_loss(R, t, R_gt, t_gt, pairs[0], cfg.losses.relative_reduction).float()
+        terms["across"] = L.relative_loss(R, t, R_gt, t_gt, pairs[1], cfg.losses.relative_reduction).float()
+    else:
+        terms.update(pose=zero, along=zero, across=zero)
+    total = zero
+    for k in TERMS:
+        w = getattr(cfg.losses, k) * (weight_pose if k in ("pose", "along", "across") else 1.0)
+        if w > 0:
+            total = total + w * terms[k]
+    return total, terms
+
+
+class Trainer:
+    """Owns the data, model, optimiser and run folder of one training run."""
+
+    def __init__(self, cfg: TrainConfig, data: str | Path, run: str | Path, progress: bool = True):
+        self.cfg, self.run, self.progress = cfg, Path(run), progress
+        self.device = pick_device(cfg.device)
+        self.source = FrameSource(data, "train", cfg.image_height, cfg.sparsity, cfg.labels, cfg.seed)
+        self.sampler = SequenceSampler(self.source.lengths, cfg.sequences_per_batch, cfg.frames_per_sequence,
+                                       cfg.frame_step, cfg.seed)
+        self.cache: dict = {}
+        self.pairs = L.pair_indices(cfg.sequences_per_batch, cfg.frames_per_sequence, self.device)
+        self.ckpt_path = self.run / "checkpoint.pt"
+        self.step = 0
+        if self.ckpt_path.exists():
+            ck = load_checkpoint(self.ckpt_path)
+            if ck.get("config_digest") != cfg.digest():
+                raise TrainingError(f"{self.ckpt_path} was trained with another config "
+                                    f"(digest {ck.get('config_digest')} != {cfg.digest()}); use another --out")
+            self.mean = np.asarray(ck["scene_mean"])
+            self.model = build_model(cfg, 1.0)
+            self.model.load_state_dict(ck["model"])
+            self.step = int(ck["step"])
+        else:
+            self.mean = scene_mean(self.source)
+            depths = [self._sample(q, i).depth for q, i in self.source.frames()[:: max(1, len(self.source.frames()) // 20)]]
+            d = np.concatenate([x[x > 0] for x in depths]) if depths else np.array([2.0])
+            self.model = build_model(cfg, float(np.median(d)) if d.size else 2.0)
+        self.model.to(self.device)
+        self.opt = torch.optim.Adam(self.model.parameters(), lr=cfg.lr, betas=cfg.betas, eps=cfg.eps,
+                                    weight_decay=cfg.weight_decay)
+        if self.step > 0:
+            self.opt.load_state_dict(ck["optim"])
+        self.mean_t = torch.tensor(self.mean, dtype=torch.float32, device=self.device)
+
+    def _sample(self, q, i):
+        if (q, i) not in self.cache:
+            self.cache[(q, i)] = self.source.load(q, i)
+        return self.cache[(q, i)]
+
+    def batch(self, step: int) -> dict:
+        rng = np.random.default_rng([self.cfg.seed, step])
+        samples = []
+        for q, i in self.sampler.batch(step):
+            s = self._sample(q, i)
+            if self.cfg.rotation_deg > 0:
+                s = rotate_sample(s, rng.uniform(-self.cfg.rotation_deg, self.cfg.rotation_deg))
+            samples.append(colour_jitter(s, rng, self.cfg.colour_jitter))
+        return {k: v.to(self.device) for k, v in collate(samples).items()}
+
+    def _lr(self, step: int) -> float:
+        if self.cfg.lr_schedule == "cosine":
+            return self.cfg.lr * 0.5 * (1 + math.cos(math.pi * step / self.cfg.steps))
+        return self.cfg.lr
+
+    def _weight_pose(self, step: int) -> float:
+        w = self.cfg.losses.pose_warmup_steps
+        return 1.0 if w == 0 else min(1.0, step / w)
+
+    def save(self) -> None:
+        self.run.mkdir(parents=True, exist_ok=True)
+        tmp = self.ckpt_path.with_name(f".checkpoint.pt.tmp{os.getpid()}")
+        torch.save({"model": self.model.state_dict(), "optim": self.opt.state_dict(), "step": self.step,
+                    "config": self.cfg.model_dump(mode="json"), "config_digest": self.cfg.digest(),
+                    "scene_mean": self.mean.tolist(), "K": self.source.K.tolist(),
+                    "image_height": self.cfg.image_height}, tmp)
+        os.replace(tmp, self.ckpt_path)
+
+    def _open_log(self):
+        path = self.run / "losses.csv"
+        rows = []
+        if path.exists() and self.step > 0:  # drop rows past the checkpoint (they will be redone)
+            with open(path) as f:
+                rows = [r for r in csv.DictReader(f) if int(r["step"]) <= self.step]
+        f = open(path, "w", newline="")
+        w = csv.DictWriter(f, fieldnames=["step", "total", *TERMS, "seconds"])
+        w.writeheader()
+        w.writerows(rows)
+        return f, w
+
+    def train(self, stop_after: int | None = None) -> Path:
+        """Run until cfg.steps (or ``stop_after`` more steps, for tests of resume)."""
+        self.run.mkdir(parents=True, exist_ok=True)
+        (self.run / "train_config.json").write_text(json.dumps(self.cfg.model_dump(mode="json"), indent=1))
+        f, log = self._open_log()
+        end = self.cfg.steps if stop_after is None else min(self.cfg.steps, self.step + stop_after)
+        bar = tqdm(total=end, initial=self.step, desc="train", disable=not self.progress)
+        self.model.train()
+        t0 = time.perf_counter()
+        try:
+            while self.step < end:
+                batch = self.batch(self.step)
+                for g in self.opt.param_groups:
+                    g["lr"] = self._lr(self.step)
+                total, terms = forward_losses(self.model, batch, self.cfg, self.mean_t, self.pairs,
+                                              self._weight_pose(self.step))
+                for k, v in [("total", total), *terms.items()]:
+                    if not torch.isfinite(v):
+                        raise TrainingError(f"step {self.step}: loss term {k!r} is {v.item()} (not finite)")
+                self.opt.zero_grad(set_to_none=True)
+                total.backward()
+                self.opt.step()
+                self.step += 1
+                log.writerow({"step": self.step, "total": f"{total.item():.6g}",
+                              **{k: f"{v.item():.6g}" for k, v in terms.items()},
+                              "seconds": f"{time.perf_counter() - t0:.3f}"})
+                if self.step % self.cfg.log_every == 0:
+                    bar.set_postfix({k: f"{v.item():.3f}" for k, v in terms.items()})
+                    f.flush()
+                if self.step % self.cfg.ckpt_every == 0 or self.step == end:
+                    f.flush()
+                    self.save()
+                bar.update(1)
+        finally:
+            f.close()
+            bar.close()
+        return self.ckpt_path
