@@ -75,3 +75,21 @@ def test_coords_equal_backprojected_depth_and_raster_depth_agrees(kind):
     assert np.median(dz) < 1e-4  # 24-bit z-buffer vs exact ray cast
     assert np.mean(dz > 1e-2) < 0.005  # disagreements only on silhouettes
     assert rgb.dtype == np.uint8 and rgb.shape == (64, 80, 3) and rgb.std() > 5
+
+
+def test_closed_room_is_watertight():
+    """A ray through the exact corner edge of two walls once slipped through (indoor.yaml,
+    seed 0, train/seq-00/91, pixel (9, 107)); surfaces now overlap at concave corners."""
+    from conftest import REPO
+
+    from simscenes.build import build_scene
+    from simscenes.config import load_config
+    from simscenes.generate import camera_K
+
+    cfg = load_config(REPO / "configs/scenes/indoor.yaml")
+    T = np.array([[0.6476380889717636, 0.02735946592635685, -0.7614567389794555, 2.019620503448675],
+                  [0.7619401253699629, -0.027826615176063326, 0.6470493990717006, 2.6711907475116408],
+                  [-0.0034858376622295445, -0.9992382794469334, -0.0388678507731619, 1.2261705920764134],
+                  [0.0, 0.0, 0.0, 1.0]])
+    gt = GroundTruthCaster(build_scene(cfg)).cast(camera_K(cfg), T, 120, 160)
+    assert (gt.instance != NO_SURFACE).all()

@@ -41,6 +41,7 @@ class TrainConfig(_Strict):
     colour_jitter: float = Field(0.1, ge=0.0, le=1.0)
     losses: LossConfig = LossConfig()
     log_every: int = Field(10, ge=1)
+    eval_every: int = Field(0, ge=0)  # > 0: median test-split error every so many steps -> eval.csv
     ckpt_every: int = Field(100, ge=1)
     device: Literal["auto", "cpu", "cuda"] = "auto"
 
@@ -56,7 +57,7 @@ class TrainConfig(_Strict):
         import hashlib
         import json
 
-        keep = self.model_dump(mode="json", exclude={"steps", "log_every", "ckpt_every", "device"})
+        keep = self.model_dump(mode="json", exclude={"steps", "log_every", "ckpt_every", "eval_every", "device"})
         return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
 
 

@@ -99,6 +99,7 @@ class Trainer:
         self.sampler = SequenceSampler(self.source.lengths, cfg.sequences_per_batch, cfg.frames_per_sequence,
                                        cfg.frame_step, cfg.seed)
         self.cache: dict = {}
+        self.test_source = None
         self.pairs = L.pair_indices(cfg.sequences_per_batch, cfg.frames_per_sequence, self.device)
         self.ckpt_path = self.run / "checkpoint.pt"
         self.step = 0
@@ -168,6 +169,33 @@ class Trainer:
         w.writerows(rows)
         return f, w
 
+    def _evaluate(self, train_seconds: float) -> None:
+        """Median pose error on the test split (weighted Kabsch), appended to eval.csv."""
+        from simscenes import geometry as geo
+
+        if self.test_source is None:
+            self.test_source = FrameSource(self.source.ds.root, "test", self.cfg.image_height, seed=self.cfg.seed)
+            self.test_samples = [self.test_source.load(q, i) for q, i in self.test_source.frames()]
+        self.model.eval()
+        errs = []
+        with torch.no_grad():
+            for k in range(0, len(self.test_samples), 16):
+                chunk = self.test_samples[k:k + 16]
+                b = {n: v.to(self.device) for n, v in collate(chunk).items()}
+                c, d, w = self.model(b["image"])
+                R, t = L.predicted_pose(c + self.mean_t[None, :, None, None], d, w, b["uv"], b["K"],
+                                        uniform=self.cfg.weights_head == "uniform")
+                T = geo.make_pose(R.cpu().numpy(), t.cpu().numpy())
+                errs += [geo.pose_errors(Ti, s.T_wc) for Ti, s in zip(T, chunk)]
+        self.model.train()
+        e = np.array(errs)
+        path = self.run / "eval.csv"
+        new = not path.exists()
+        with open(path, "a") as f:
+            if new:
+                f.write("step,train_seconds,median_t_m,median_r_deg\n")
+            f.write(f"{self.step},{train_seconds:.1f},{np.median(e[:, 0]):.4f},{np.median(e[:, 1]):.3f}\n")
+
     def train(self, stop_after: int | None = None) -> Path:
         """Run until cfg.steps (or ``stop_after`` more steps, for tests of resume)."""
         self.run.mkdir(parents=True, exist_ok=True)
@@ -197,6 +225,8 @@ class Trainer:
                 if self.step % self.cfg.log_every == 0:
                     bar.set_postfix({k: f"{v.item():.3f}" for k, v in terms.items()})
                     f.flush()
+                if self.cfg.eval_every and self.step % self.cfg.eval_every == 0:
+                    self._evaluate(time.perf_counter() - t0)
                 if self.step % self.cfg.ckpt_every == 0 or self.step == end:
                     f.flush()
                     self.save()

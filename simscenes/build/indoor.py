@@ -7,14 +7,18 @@ from ..scene import Box2D, Light, Scene
 from .primitives import Quad, box_quads, mesh_from_quads, prism_quads, quad
 
 WALL_GAP = 0.2  # thickness of the wall between adjacent rooms (the door reveal depth)
+# Surfaces meeting at a concave corner overlap by this much: a ray through an exact
+# knife edge between two separate quads can slip through (seen with mitsuba/Embree).
+OVERLAP = 1e-3
 WALL_KINDS = ("plaster", "posters", "bricks", "tiles", "noise")
 FURNITURE = ("table", "shelf", "box", "column", "cabinet")
 
 
 def _wall_with_door(x: float, y0: float, y1: float, h: float, door, inward: int) -> list[Quad]:
     """Wall plane x = const spanning [y0, y1], optional door (d0, d1, dh); faces +x if inward>0."""
-    spans = [(y0, y1, 0.0, h)] if door is None else [
-        (y0, door[0], 0.0, h), (door[1], y1, 0.0, h), (door[0], door[1], door[2], h)]
+    e = OVERLAP
+    spans = [(y0 - e, y1 + e, -e, h + e)] if door is None else [
+        (y0 - e, door[0], -e, h + e), (door[1], y1 + e, -e, h + e), (door[0], door[1], door[2], h + e)]
     quads = []
     for a, b, z0, z1 in spans:
         if b - a < 1e-6 or z1 - z0 < 1e-6:
@@ -88,21 +92,22 @@ def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
         d0 = rng.uniform(0.2, span - cfg.door_width - 0.2)
         doors.append((d0, d0 + cfg.door_width, cfg.door_height))
     meshes, obstacles, lights = [], [], []
+    e = OVERLAP
     for i, (r, h) in enumerate(rooms):
         left = doors[i - 1] if i > 0 else None
         right = doors[i] if i < len(doors) else None
         walls = [
             _wall_with_door(r.x0, r.y0, r.y1, h, left, +1),
             _wall_with_door(r.x1, r.y0, r.y1, h, right, -1),
-            [quad((r.x1, r.y0, 0), (r.x0 - r.x1, 0, 0), (0, 0, h))],  # y = y0, faces +y
-            [quad((r.x0, r.y1, 0), (r.x1 - r.x0, 0, 0), (0, 0, h))],  # y = y1, faces -y
+            [quad((r.x1 + e, r.y0, -e), (r.x0 - r.x1 - 2 * e, 0, 0), (0, 0, h + 2 * e))],  # y = y0, faces +y
+            [quad((r.x0 - e, r.y1, -e), (r.x1 - r.x0 + 2 * e, 0, 0), (0, 0, h + 2 * e))],  # y = y1, faces -y
         ]
         for k, wq in enumerate(walls):
             meshes.append(mesh_from_quads(f"room{i}_wall{k}", wq, WALL_KINDS[int(rng.integers(len(WALL_KINDS)))], rng, tex_cfg))
         w, d = r.x1 - r.x0, r.y1 - r.y0
-        meshes.append(mesh_from_quads(f"room{i}_floor", [quad((r.x0, r.y0, 0), (w, 0, 0), (0, d, 0))],
+        meshes.append(mesh_from_quads(f"room{i}_floor", [quad((r.x0 - e, r.y0 - e, 0), (w + 2 * e, 0, 0), (0, d + 2 * e, 0))],
                                       str(rng.choice(["wood", "tiles"])), rng, tex_cfg))
-        meshes.append(mesh_from_quads(f"room{i}_ceiling", [quad((r.x0, r.y1, h), (w, 0, 0), (0, -d, 0))],
+        meshes.append(mesh_from_quads(f"room{i}_ceiling", [quad((r.x0 - e, r.y1 + e, h), (w + 2 * e, 0, 0), (0, -d - 2 * e, 0))],
                                       "plaster", rng, tex_cfg))
         placed: list[Box2D] = []
         for k in range(cfg.furniture_per_room):
@@ -124,7 +129,7 @@ def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
         obstacles += placed
         lights.append(Light("point", position=(r.x0 + w / 2, r.y0 + d / 2, h - 0.3), intensity=6.0 * w * d / 20.0))
     for i, ((a, _), dd) in enumerate(zip(rooms[:-1], doors)):  # door reveals
-        x0, x1 = a.x1, a.x1 + WALL_GAP
+        x0, x1 = a.x1 - e, a.x1 + WALL_GAP + e
         q = [quad((x1, dd[0], 0), (x0 - x1, 0, 0), (0, 0, dd[2])), quad((x0, dd[1], 0), (x1 - x0, 0, 0), (0, 0, dd[2])),
              quad((x0, dd[1], dd[2]), (x1 - x0, 0, 0), (0, dd[0] - dd[1], 0)), quad((x0, dd[0], 0), (x1 - x0, 0, 0), (0, dd[1] - dd[0], 0))]
         meshes.append(mesh_from_quads(f"door{i}", q, "wood", rng, tex_cfg))

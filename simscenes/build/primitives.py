@@ -95,4 +95,6 @@ def mesh_from_quads(name: str, quads: list[Quad], kind: str, rng: np.random.Gene
             p = q.corners[list(tri)]
             if np.linalg.norm(np.cross(p[1] - p[0], p[2] - p[0])) > 1e-12:
                 faces.append([base + tri[0], base + tri[1], base + tri[2]])
-    return Mesh(name, np.concatenate(verts), np.array(faces), np.concatenate(uvs), atlas)
+    # Snap to a 1e-9 m grid: corners computed as origin + edge (x0 + (x1 - x0)) differ from
+    # their neighbours' in the last bit, and rays leak through such hairline gaps.
+    return Mesh(name, np.round(np.concatenate(verts), 9), np.array(faces), np.concatenate(uvs), atlas)
