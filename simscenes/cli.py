@@ -1,4 +1,4 @@
-"""``simscenes <verb>``: generate, info, preview, train, localize."""
+"""``simscenes <verb>``: generate, info, preview, train, localize, evaluate, ablate."""
 from __future__ import annotations
 
 import sys
@@ -129,6 +129,51 @@ def localize(
     except USER_ERRORS as err:
         _fail(err)
     typer.echo(f"wrote {out}: {r['frames']} frames, median {r['median_t_m']:.3f} m, {r['median_r_deg']:.2f} deg")
+
+
+@app.command()
+def evaluate(
+    run: Path = typer.Argument(..., help="Run folder with checkpoint.pt."),
+    data: Path = typer.Option(..., "--data", help="Dataset folder."),
+    split: str = typer.Option("test", help="Split to evaluate."),
+    out: Path = typer.Option(..., "--out", help="Folder for metrics.json and frames.csv."),
+    estimator: List[str] = typer.Option([], "--estimator", help="Estimators (default: all): kabsch-weighted, kabsch-uniform, pnp-ransac."),
+    device: str = typer.Option("auto", help="auto, cpu or cuda."),
+):
+    """Median/mean errors, recalls, failures and ms/frame for each pose estimator."""
+    from train.estimators import ESTIMATORS
+    from train.evaluate import evaluate as run_eval
+
+    try:
+        m = run_eval(run, data, split, out, tuple(estimator) or tuple(ESTIMATORS), device)
+    except USER_ERRORS as err:
+        _fail(err)
+    for name, v in m["estimators"].items():
+        typer.echo(f"{name:<16} median {v['median_t_m']:.3f} m {v['median_r_deg']:.2f} deg  failures {v['failures']}  "
+                   f"{v['ms_per_frame']:.1f} ms/frame  recall {v['recall']}")
+
+
+@app.command()
+def ablate(
+    config: Path = typer.Argument(..., help="Sweep YAML (see configs/ablations/)."),
+    out: Path = typer.Option(..., "--out", help="Sweep folder (finished cells are skipped on re-run)."),
+    quick: bool = typer.Option(False, "--quick", help="The sweep's CI smoke size (same as --size quick)."),
+    size: Optional[str] = typer.Option(None, help="A size from the sweep's `sizes` (quick, cpu, paper)."),
+    quiet: bool = typer.Option(False, help="No progress bar."),
+):
+    """Train and evaluate every setting x variant x seed; write results.csv, results.md, plots.png."""
+    from train.ablate import Sweep
+
+    if quick and size not in (None, "quick"):
+        _fail(ValueError("--quick and --size are exclusive"))
+    try:
+        rep = Sweep(config, out, "quick" if quick else size, progress=not quiet).run()
+    except USER_ERRORS as err:
+        _fail(err)
+    typer.echo(rep["markdown"])
+    bad = [r for r in rep["rows"] if r["status"] != "ok"]
+    if bad:
+        typer.secho(f"{len(bad)} cell(s) crashed or missing; see error.txt under {out}/cells", fg=typer.colors.YELLOW)
 
 
 def main() -> None:

@@ -31,6 +31,7 @@ class TrainConfig(_Strict):
     sparsity: str = "dense"
     labels: str = "observed"
     width: int = Field(32, ge=4, le=512)
+    norm: Literal["none", "batch", "group"] = "none"
     weights_head: Literal["learned", "uniform"] = "learned"
     lr: float = Field(1e-4, gt=0.0)
     betas: tuple[float, float] = (0.9, 0.999)

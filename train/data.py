@@ -78,11 +78,11 @@ class FrameSource:
                       self.uv.copy(), self.K.copy(), f.T_wc)
 
 
-def scene_mean(source: FrameSource) -> np.ndarray:
-    """Mean of all labelled world coordinates of the split (subtracted from targets)."""
+def scene_mean(samples) -> np.ndarray:
+    """Mean of all labelled world coordinates of the training samples (subtracted from targets)."""
     acc, n = np.zeros(3), 0
-    for q, i in source.frames():
-        c = source.load(q, i).coords.reshape(3, -1)
+    for s in samples:
+        c = s.coords.reshape(3, -1)
         v = np.isfinite(c[0])
         acc += c[:, v].sum(1)
         n += int(v.sum())

@@ -3,9 +3,12 @@
 Stem of stride-2 convolutions to 1/8 resolution, three residual blocks (skip connections),
 then three branches: world coordinates (3, offset from the scene mean), depth (1, positive
 via softplus), weights (1, sigmoid). ReLU after every layer except the outputs.
-``width`` scales every channel count so one architecture serves GPU and CPU presets.
+``width`` scales every channel count so one architecture serves GPU and CPU presets;
+``norm`` (none in the paper) optionally adds batch or group normalisation after each conv.
 """
 from __future__ import annotations
+
+import math
 
 import torch
 from torch import nn
@@ -13,14 +16,25 @@ from torch import nn
 OUTPUT_STRIDE = 8
 
 
-def _conv(cin, cout, k=3, s=1):
-    return nn.Sequential(nn.Conv2d(cin, cout, k, s, k // 2), nn.ReLU(inplace=True))
+NORMS = ("none", "batch", "group")
+
+
+def _norm(kind: str, c: int) -> nn.Module:
+    if kind == "batch":
+        return nn.BatchNorm2d(c)
+    if kind == "group":
+        return nn.GroupNorm(math.gcd(8, c), c)
+    return nn.Identity()
+
+
+def _conv(cin, cout, k=3, s=1, norm="none"):
+    return nn.Sequential(nn.Conv2d(cin, cout, k, s, k // 2), _norm(norm, cout), nn.ReLU(inplace=True))
 
 
 class _Residual(nn.Module):
-    def __init__(self, c):
+    def __init__(self, c, norm):
         super().__init__()
-        self.body = nn.Sequential(_conv(c, c, 3), nn.Conv2d(c, c, 3, 1, 1))
+        self.body = nn.Sequential(_conv(c, c, 3, norm=norm), nn.Conv2d(c, c, 3, 1, 1), _norm(norm, c))
         self.act = nn.ReLU(inplace=True)
 
     def forward(self, x):
@@ -39,12 +53,14 @@ class _Head(nn.Module):
 class RelocNet(nn.Module):
     """Image (B,3,H,W), normalised -> coords (B,3,H/8,W/8), depth (B,1,..), weights (B,1,..)."""
 
-    def __init__(self, width: int = 32, depth_init: float = 2.0):
+    def __init__(self, width: int = 32, depth_init: float = 2.0, norm: str = "none"):
         super().__init__()
+        if norm not in NORMS:
+            raise ValueError(f"norm must be one of {NORMS}, got {norm!r}")
         w = width
-        self.stem = nn.Sequential(
-            _conv(3, w, 3), _conv(w, 2 * w, 3, 2), _conv(2 * w, 4 * w, 3, 2), _conv(4 * w, 8 * w, 3, 2))
-        self.blocks = nn.Sequential(*[_Residual(8 * w) for _ in range(3)])
+        self.stem = nn.Sequential(_conv(3, w, 3, norm=norm), _conv(w, 2 * w, 3, 2, norm),
+                                  _conv(2 * w, 4 * w, 3, 2, norm), _conv(4 * w, 8 * w, 3, 2, norm))
+        self.blocks = nn.Sequential(*[_Residual(8 * w, norm) for _ in range(3)])
         self.coords = _Head(8 * w, 3)
         self.depth = _Head(8 * w, 1)
         self.weights = _Head(8 * w, 1)

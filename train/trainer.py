@@ -54,7 +54,7 @@ def load_checkpoint(path: Path) -> dict:
 def build_model(cfg: TrainConfig, depth_init: float) -> RelocNet:
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(cfg.seed)
-        return RelocNet(cfg.width, depth_init)
+        return RelocNet(cfg.width, depth_init, cfg.norm)
 
 
 def forward_losses(model, batch, cfg: TrainConfig, mean: torch.Tensor, pairs, weight_pose: float):
@@ -102,25 +102,23 @@ class Trainer:
         self.test_source = None
         self.pairs = L.pair_indices(cfg.sequences_per_batch, cfg.frames_per_sequence, self.device)
         self.ckpt_path = self.run / "checkpoint.pt"
-        self.step = 0
-        if self.ckpt_path.exists():
-            ck = load_checkpoint(self.ckpt_path)
+        ck = load_checkpoint(self.ckpt_path) if self.ckpt_path.exists() else None
+        if ck is not None:
             if ck.get("config_digest") != cfg.digest():
                 raise TrainingError(f"{self.ckpt_path} was trained with another config "
                                     f"(digest {ck.get('config_digest')} != {cfg.digest()}); use another --out")
-            self.mean = np.asarray(ck["scene_mean"])
+            self.mean, self.step = np.asarray(ck["scene_mean"]), int(ck["step"])
             self.model = build_model(cfg, 1.0)
             self.model.load_state_dict(ck["model"])
-            self.step = int(ck["step"])
         else:
-            self.mean = scene_mean(self.source)
-            depths = [self._sample(q, i).depth for q, i in self.source.frames()[:: max(1, len(self.source.frames()) // 20)]]
-            d = np.concatenate([x[x > 0] for x in depths]) if depths else np.array([2.0])
+            samples = [self._sample(q, i) for q, i in self.source.frames()]
+            self.mean, self.step = scene_mean(samples), 0
+            d = np.concatenate([s.depth[s.depth > 0] for s in samples])
             self.model = build_model(cfg, float(np.median(d)) if d.size else 2.0)
         self.model.to(self.device)
         self.opt = torch.optim.Adam(self.model.parameters(), lr=cfg.lr, betas=cfg.betas, eps=cfg.eps,
                                     weight_decay=cfg.weight_decay)
-        if self.step > 0:
+        if ck is not None:
             self.opt.load_state_dict(ck["optim"])
         self.mean_t = torch.tensor(self.mean, dtype=torch.float32, device=self.device)
 

@@ -1,0 +1,91 @@
+"""Ablation runner: a --quick sweep end to end, resume, shared runs, crashed cells, bad input."""
+import csv
+import json
+
+import pytest
+import yaml
+from conftest import REPO
+
+from simscenes.config import ConfigError
+from train.ablate import Sweep, SweepError
+
+SWEEPS = REPO / "configs/ablations"
+
+
+@pytest.fixture(scope="module")
+def sparsity_sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("abl") / "sparsity"
+    rep = Sweep(SWEEPS / "sparsity.yaml", out, "quick", progress=False).run()
+    return out, rep
+
+
+def test_quick_sparsity_sweep_has_every_cell(sparsity_sweep):
+    out, rep = sparsity_sweep
+    rows = list(csv.DictReader(open(out / "results.csv")))
+    assert len(rows) == 4 * 5 and all(r["status"] == "ok" for r in rows), [r for r in rows if r["status"] != "ok"]
+    md = (out / "results.md").read_text()
+    for name in ("dense", "10pct", "1pct", "count15", "baseline-pnp", "baseline-rigid", "plus-pose", "plus-along", "full"):
+        assert name in md
+    assert "missing" not in md and "crashed" not in md
+    assert (out / "plots.png").stat().st_size > 10000
+    # the count15 cell really trained on 15 labelled cells per frame (same code as simscenes info)
+    m = json.loads((out / "cells/count15/full/seed0/metrics.json").read_text())
+    assert m["estimators"]["kabsch-weighted"]["frames"] == 4
+
+
+def test_sweep_resumes_without_redoing(sparsity_sweep):
+    out, _ = sparsity_sweep
+    runs = sorted((out / "runs").iterdir())
+    stamp = {p: (p / "checkpoint.pt").stat().st_mtime_ns for p in runs}
+    metrics = out / "cells/dense/full/seed0/metrics.json"
+    m0 = metrics.stat().st_mtime_ns
+    Sweep(SWEEPS / "sparsity.yaml", out, "quick", progress=False).run()
+    assert sorted((out / "runs").iterdir()) == runs
+    assert all((p / "checkpoint.pt").stat().st_mtime_ns == t for p, t in stamp.items())
+    assert metrics.stat().st_mtime_ns == m0
+
+
+def test_other_sweep_in_same_folder_refused(sparsity_sweep):
+    out, _ = sparsity_sweep
+    with pytest.raises(SweepError, match="different sweep"):
+        Sweep(SWEEPS / "constraints.yaml", out, "quick", progress=False)
+
+
+def test_occlusion_settings_share_training_and_report_weights(tmp_path):
+    out = tmp_path / "occ"
+    rep = Sweep(SWEEPS / "occlusion.yaml", out, "quick", progress=False).run()
+    assert all(r["status"] == "ok" for r in rep["rows"])
+    assert len(list((out / "runs").iterdir())) == 2  # one training per variant (x 1 seed), 4 eval settings
+    m = json.loads((out / "cells/cov20/train-clean/seed0/metrics.json").read_text())
+    assert 0.0 <= m["weights"]["auc_occluder"] <= 1.0 and m["weights"]["cells_occluder"] > 0
+    assert "weights" not in json.loads((out / "cells/cov00/train-clean/seed0/metrics.json").read_text())
+
+
+def _write_sweep(tmp_path, **changes):
+    cfg = yaml.safe_load((SWEEPS / "sparsity.yaml").read_text())
+    cfg.update(scene=str(REPO / "configs/scenes/indoor.yaml"), train=str(REPO / "configs/train/cpu-small.yaml"))
+    cfg.update(changes)
+    p = tmp_path / "sweep.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    return p
+
+
+def test_crashed_cell_is_recorded_and_sweep_goes_on(tmp_path):
+    p = _write_sweep(tmp_path, settings=[{"name": "dense", "value": 100}],
+                     variants=[{"name": "ok", "estimators": ["kabsch-weighted"]},
+                               {"name": "too-many-seqs", "train": {"sequences_per_batch": 5}}])
+    rep = Sweep(p, tmp_path / "out", "quick", progress=False).run()
+    status = {r["variant"]: r["status"] for r in rep["rows"]}
+    assert status == {"ok": "ok", "too-many-seqs": "crashed"}
+    err = (tmp_path / "out/cells/dense/too-many-seqs/seed0/error.txt").read_text()
+    assert "only 2" in err
+    assert "crashed" in (tmp_path / "out/results.md").read_text()
+
+
+def test_bad_sweep_configs(tmp_path):
+    with pytest.raises(ConfigError, match="unknown estimators"):
+        Sweep(_write_sweep(tmp_path, variants=[{"name": "x", "estimators": ["dsac"]}]), tmp_path / "a", "quick")
+    with pytest.raises(ConfigError, match="settings.0.colour"):
+        Sweep(_write_sweep(tmp_path, settings=[{"name": "x", "value": 1, "colour": 3}]), tmp_path / "b", "quick")
+    with pytest.raises(SweepError, match="no size 'huge'"):
+        Sweep(_write_sweep(tmp_path), tmp_path / "c", "huge")

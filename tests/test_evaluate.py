@@ -1,0 +1,90 @@
+"""Metrics, estimators and weight diagnostics against known truth; evaluate end to end."""
+import json
+
+import numpy as np
+import pytest
+from conftest import REPO
+
+from simscenes import geometry as geo
+from train.data import FrameSource
+from train.estimators import ESTIMATORS, kabsch, pnp_ransac
+from train.metrics import INDOOR_THRESHOLDS, roc_auc, summarize, weight_diagnostics
+
+
+def test_summary_by_hand_with_failures():
+    t = np.array([0.01, 0.03, 0.2, np.inf])
+    r = np.array([1.0, 4.0, 1.0, np.inf])
+    s = summarize(t, r, INDOOR_THRESHOLDS)
+    assert s["frames"] == 4 and s["failures"] == 1
+    assert s["median_t_m"] == pytest.approx((0.03 + 0.2) / 2) and s["median_r_deg"] == pytest.approx(2.5)
+    assert s["mean_t_m"] == np.inf  # failures are never dropped
+    assert s["recall"] == {"2cm_2deg": 0.25, "5cm_5deg": 0.5, "10cm_5deg": 0.5}
+
+
+def test_quaternion_and_matrix_conventions_agree():
+    """An error computed from Cambridge-style world-to-camera quaternions equals the matrix one."""
+    from scipy.spatial.transform import Rotation
+
+    T_gt = geo.make_pose(Rotation.from_euler("xyz", [10, 20, 30], degrees=True).as_matrix(), [1, 2, 3])
+    T_est = T_gt @ geo.make_pose(geo.rot_z(np.radians(7.0)), [0.3, 0.4, 0.0])
+    q_cw = geo.R_to_quat_wxyz(geo.invert_pose(T_est)[:3, :3])  # world-to-camera rotation
+    R_wc = geo.quat_wxyz_to_R(q_cw).T
+    te, re = geo.pose_errors(T_est, T_gt)
+    assert re == pytest.approx(7.0) and te == pytest.approx(0.5)
+    assert geo.rotation_error_deg(R_wc, T_gt[:3, :3]) == pytest.approx(7.0)
+
+
+def _gt_maps(tiny_dataset):
+    src = FrameSource(tiny_dataset, "train", 32)
+    s = src.load("seq-01", 3)
+    return s, s.coords.astype(np.float64), s.depth.astype(np.float64), np.ones_like(s.depth), s.uv.astype(np.float64)
+
+
+def test_each_estimator_recovers_exact_pose_and_pnp_equals_kabsch(tiny_dataset):
+    s, c, d, w, uv = _gt_maps(tiny_dataset)
+    poses = {name: est(c, d, w, uv, s.K) for name, est in ESTIMATORS.items()}
+    for name, T in poses.items():
+        te, re = geo.pose_errors(T, s.T_wc)
+        assert te < 1e-4 and re < 1e-3, (name, te, re)
+    te, re = geo.pose_errors(poses["pnp-ransac"], poses["kabsch-weighted"])
+    assert te < 1e-4 and re < 1e-3
+
+
+def test_pnp_failure_is_reported_as_none(tiny_dataset):
+    s, c, d, w, uv = _gt_maps(tiny_dataset)
+    c[:] = np.nan
+    c[:, 0, :3] = 1.0  # three points: not enough
+    assert pnp_ransac(c, d, w, uv, s.K) is None
+
+
+def test_weight_diagnostics_known_auc():
+    occ = np.zeros((10, 10), bool)
+    occ[:3] = True
+    w = np.where(occ, 0.1, 0.9)
+    d = weight_diagnostics(w, occ)
+    assert d["auc_occluder"] == 1.0 and d["mean_weight_occluder"] == pytest.approx(0.1)
+    assert weight_diagnostics(1 - w, occ)["auc_occluder"] == 0.0
+    assert weight_diagnostics(np.full((10, 10), 0.5), occ)["auc_occluder"] == 0.5  # ties count 1/2
+    # known partial case: positives {0.2, 0.6}, negatives {0.4, 0.8} on (1 - w)
+    assert roc_auc(np.array([0.8, 0.4, 0.6, 0.2]), np.array([True, True, False, False])) == pytest.approx(0.75)
+
+
+def test_evaluate_end_to_end(tiny_dataset, tmp_path):
+    from typer.testing import CliRunner
+
+    from simscenes.cli import app
+    from train.config import load_train_config
+    from train.trainer import Trainer
+
+    Trainer(load_train_config(REPO / "configs/train/tiny.yaml", ["steps=5"]), tiny_dataset, tmp_path / "run",
+            progress=False).train()
+    r = CliRunner().invoke(app, ["evaluate", str(tmp_path / "run"), "--data", str(tiny_dataset), "--split", "test",
+                                 "--out", str(tmp_path / "ev")])
+    assert r.exit_code == 0, r.output
+    m = json.loads((tmp_path / "ev" / "metrics.json").read_text())
+    assert set(m["estimators"]) == set(ESTIMATORS)
+    for v in m["estimators"].values():
+        assert {"median_t_m", "median_r_deg", "mean_t_m", "mean_r_deg", "recall", "failures", "ms_per_frame"} <= set(v)
+        assert v["frames"] == 4
+    rows = (tmp_path / "ev" / "frames.csv").read_text().splitlines()
+    assert len(rows) == 1 + 4 * len(ESTIMATORS)

@@ -1,0 +1,279 @@
+"""``simscenes ablate``: a resumable sweep of settings x variants x seeds -> tables and plots.
+
+A cell (setting, variant, seed) is: generate (or reuse) its training dataset, train (or reuse
+an identical run), generate (or reuse) its evaluation dataset, evaluate its estimators.
+Datasets and runs are keyed by content digests, so settings that only change the evaluation
+data (e.g. test-time occlusion) share one training run. A cell is done iff its metrics.json
+exists; a crashed cell is recorded (error.txt) and the sweep goes on.
+"""
+from __future__ import annotations
+
+import copy
+import csv
+import hashlib
+import json
+import traceback
+from pathlib import Path
+from typing import Literal, Optional
+
+import numpy as np
+from pydantic import Field, model_validator
+from tqdm import tqdm
+
+from simscenes.config import DatasetConfig, _Strict, parse_config, read_yaml
+
+from .config import TrainConfig
+from .estimators import ESTIMATORS
+
+
+class SweepError(ValueError):
+    """The sweep config or its output folder cannot be used."""
+
+
+class Setting(_Strict):
+    name: str
+    value: float  # x-axis position in plots
+    dataset: dict = {}  # overrides of the training (and evaluation) dataset config
+    eval_dataset: dict = {}  # overrides applied to the evaluation dataset only
+    train: dict = {}
+
+
+class Variant(_Strict):
+    name: str
+    dataset: dict = {}
+    train: dict = {}
+    estimators: list[str] = ["kabsch-weighted"]
+
+    @model_validator(mode="after")
+    def _known(self):
+        bad = [e for e in self.estimators if e not in ESTIMATORS]
+        if bad:
+            raise ValueError(f"variant {self.name}: unknown estimators {bad}; choose from {sorted(ESTIMATORS)}")
+        return self
+
+
+class Size(_Strict):
+    dataset: dict = {}
+    train: dict = {}
+    seeds: Optional[list[int]] = None
+
+
+class SweepConfig(_Strict):
+    name: str
+    scene: str  # dataset YAML, relative to the sweep file
+    train: str  # training YAML, relative to the sweep file
+    axis_label: str = "setting"
+    seeds: list[int] = [0]
+    split: Literal["test"] = "test"
+    settings: list[Setting] = Field(min_length=1)
+    variants: list[Variant] = Field(min_length=1)
+    sizes: dict[str, Size] = {}
+
+
+def deep_merge(base: dict, *over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for o in over:
+        for k, v in o.items():
+            out[k] = deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else copy.deepcopy(v)
+    return out
+
+
+def _digest(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def load_sweep(path) -> SweepConfig:
+    cfg = parse_config(SweepConfig, read_yaml(path), str(path))
+    for n in [s.name for s in cfg.settings] + [v.name for v in cfg.variants]:
+        if "/" in n:
+            raise SweepError(f"{path}: names must not contain '/': {n!r}")
+    return cfg
+
+
+class Sweep:
+    """Plans and runs one sweep in ``out``; ``size`` picks an entry of the config's sizes."""
+
+    def __init__(self, path, out, size: str | None = None, progress: bool = True):
+        self.path, self.out, self.progress = Path(path), Path(out), progress
+        self.cfg = load_sweep(self.path)
+        if size is not None and size not in self.cfg.sizes:
+            raise SweepError(f"{path}: no size {size!r}; has {sorted(self.cfg.sizes)}")
+        self.size = self.cfg.sizes.get(size, Size()) if size else Size()
+        self.seeds = self.size.seeds or self.cfg.seeds
+        base = self.path.parent
+        self.scene_raw = read_yaml((base / self.cfg.scene).resolve())
+        self.train_raw = read_yaml((base / self.cfg.train).resolve())
+        ident = {"sweep": self.cfg.model_dump(mode="json"), "size": size, "scene": self.scene_raw, "train": self.train_raw}
+        self.digest = _digest(ident)
+        self._claim()
+
+    def _claim(self):
+        meta = self.out / "sweep.json"
+        if meta.is_file():
+            have = json.loads(meta.read_text()).get("digest")
+            if have != self.digest:
+                raise SweepError(f"{self.out} holds a different sweep (digest {have} != {self.digest}); use another --out")
+        elif self.out.exists() and any(self.out.iterdir()):
+            raise SweepError(f"{self.out} is not empty and holds no sweep.json")
+        self.out.mkdir(parents=True, exist_ok=True)
+        meta.write_text(json.dumps({"digest": self.digest, "name": self.cfg.name}) + "\n")
+
+    def cells(self):
+        for s in self.cfg.settings:
+            for v in self.cfg.variants:
+                for seed in self.seeds:
+                    yield s, v, seed
+
+    def _configs(self, s: Setting, v: Variant, seed: int):
+        train_ds = deep_merge(self.scene_raw, self.size.dataset, v.dataset, s.dataset)
+        eval_ds = deep_merge(train_ds, s.eval_dataset)
+        tcfg = deep_merge(self.train_raw, self.size.train, s.train, v.train, {"seed": seed})
+        return (parse_config(DatasetConfig, train_ds, f"{self.path} [{s.name}/{v.name}] dataset"),
+                parse_config(DatasetConfig, eval_ds, f"{self.path} [{s.name}/{v.name}] eval dataset"),
+                parse_config(TrainConfig, tcfg, f"{self.path} [{s.name}/{v.name}] train"))
+
+    def _dataset(self, cfg: DatasetConfig) -> Path:
+        from simscenes.generate import generate
+
+        path = self.out / "datasets" / cfg.digest()
+        if not (path / "dataset.json").is_file() or json.loads((path / "dataset.json").read_text())["status"] != "complete":
+            generate(cfg, path, progress=False)
+        return path
+
+    def run_cell(self, s: Setting, v: Variant, seed: int) -> Path:
+        from .evaluate import evaluate
+        from .trainer import Trainer
+
+        cell = self.out / "cells" / s.name / v.name / f"seed{seed}"
+        if (cell / "metrics.json").is_file():
+            return cell
+        ds_cfg, ev_cfg, tcfg = self._configs(s, v, seed)
+        train_data = self._dataset(ds_cfg)
+        run = self.out / "runs" / _digest([ds_cfg.digest(), tcfg.digest(), seed])
+        if not (run / "done").is_file():
+            Trainer(tcfg, train_data, run, progress=False).train()
+            (run / "done").write_text("ok\n")
+        eval_data = self._dataset(ev_cfg)
+        evaluate(run, eval_data, self.cfg.split, cell, tuple(v.estimators))
+        (cell / "run.txt").write_text(f"{run}\n{train_data}\n{eval_data}\n")
+        return cell
+
+    def run(self) -> dict:
+        """Run every unfinished cell, then write results.csv, results.md and plots."""
+        cells = list(self.cells())
+        bar = tqdm(cells, desc=f"ablate {self.cfg.name}", disable=not self.progress)
+        for s, v, seed in bar:
+            bar.set_postfix_str(f"{s.name} / {v.name} / seed {seed}")
+            cell = self.out / "cells" / s.name / v.name / f"seed{seed}"
+            try:
+                self.run_cell(s, v, seed)
+                (cell / "error.txt").unlink(missing_ok=True)
+            except Exception:  # a crashed cell is recorded; the sweep goes on
+                cell.mkdir(parents=True, exist_ok=True)
+                (cell / "error.txt").write_text(traceback.format_exc())
+        return self.report()
+
+    def rows(self) -> list[dict]:
+        rows = []
+        for s, v, seed in self.cells():
+            cell = self.out / "cells" / s.name / v.name / f"seed{seed}"
+            base = {"setting": s.name, "value": s.value, "variant": v.name, "seed": seed}
+            if (cell / "metrics.json").is_file():
+                m = json.loads((cell / "metrics.json").read_text())
+                for e in v.estimators:
+                    r = m["estimators"][e]
+                    rows.append({**base, "estimator": e, "status": "ok", "median_t_m": r["median_t_m"],
+                                 "median_r_deg": r["median_r_deg"], "mean_t_m": r["mean_t_m"],
+                                 "mean_r_deg": r["mean_r_deg"], "failures": r["failures"],
+                                 **{f"recall_{k}": x for k, x in r["recall"].items()},
+                                 **({"auc_occluder": m["weights"]["auc_occluder"]} if "weights" in m else {})})
+            else:
+                status = "crashed" if (cell / "error.txt").is_file() else "missing"
+                rows += [{**base, "estimator": e, "status": status} for e in v.estimators]
+        return rows
+
+    def report(self) -> dict:
+        rows = self.rows()
+        keys = sorted({k for r in rows for k in r}, key=lambda k: (k not in ("setting", "value", "variant", "estimator", "seed", "status"), k))
+        with open(self.out / ".results.csv.tmp", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=keys)
+            w.writeheader()
+            w.writerows(rows)
+        (self.out / ".results.csv.tmp").replace(self.out / "results.csv")
+        md = self._markdown(rows)
+        (self.out / "results.md").write_text(md)
+        self._plots(rows)
+        return {"rows": rows, "markdown": md}
+
+    def _markdown(self, rows) -> str:
+        lines = [f"# {self.cfg.name}: median translation (m) / rotation (deg), mean ± std over seeds {self.seeds}", ""]
+        names = [s.name for s in self.cfg.settings]
+        lines += ["| variant | estimator | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
+        for v in self.cfg.variants:
+            for e in v.estimators:
+                cells = []
+                for sname in names:
+                    rs = [r for r in rows if r["variant"] == v.name and r["estimator"] == e and r["setting"] == sname]
+                    ok = [r for r in rs if r["status"] == "ok"]
+                    if not ok:
+                        cells.append(rs[0]["status"] if rs else "-")
+                        continue
+                    t = np.array([r["median_t_m"] for r in ok])
+                    a = np.array([r["median_r_deg"] for r in ok])
+                    sd = f" ± {t.std():.3f} / {a.std():.2f}" if len(ok) > 1 else ""
+                    bad = f" ({len(rs) - len(ok)} failed)" if len(ok) < len(rs) else ""
+                    cells.append(f"{t.mean():.3f} / {a.mean():.2f}{sd}{bad}")
+                lines.append(f"| {v.name} | {e} | " + " | ".join(cells) + " |")
+        return "\n".join(lines) + "\n"
+
+    def _plots(self, rows) -> None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+        for v in self.cfg.variants:
+            for e in v.estimators:
+                xs, ts, tsd, rs_, rsd = [], [], [], [], []
+                for s in self.cfg.settings:
+                    ok = [r for r in rows if r["variant"] == v.name and r["estimator"] == e and r["setting"] == s.name
+                          and r["status"] == "ok"]
+                    if ok:
+                        t = np.array([r["median_t_m"] for r in ok])
+                        a = np.array([r["median_r_deg"] for r in ok])
+                        xs.append(s.value)
+                        ts.append(t.mean())
+                        tsd.append(t.std())
+                        rs_.append(a.mean())
+                        rsd.append(a.std())
+                if xs:
+                    label = f"{v.name} [{e}]"
+                    axes[0].errorbar(xs, ts, yerr=tsd, marker="o", capsize=3, label=label)
+                    axes[1].errorbar(xs, rs_, yerr=rsd, marker="o", capsize=3, label=label)
+        for ax, yl in zip(axes[:2], ("median translation error (m)", "median rotation error (deg)")):
+            ax.set_xlabel(self.cfg.axis_label)
+            ax.set_ylabel(yl)
+            ax.set_yscale("log")
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=7)
+        last = self.cfg.settings[-1]
+        for v in self.cfg.variants:
+            for e in v.estimators:
+                errs = []
+                for seed in self.seeds:
+                    fcsv = self.out / "cells" / last.name / v.name / f"seed{seed}" / "frames.csv"
+                    if fcsv.is_file():
+                        with open(fcsv) as f:
+                            errs += [float(r["t_err_m"]) for r in csv.DictReader(f) if r["estimator"] == e]
+                if errs:
+                    x = np.sort(np.array(errs))
+                    axes[2].plot(x, np.arange(1, len(x) + 1) / len(x), label=f"{v.name} [{e}]")
+        axes[2].set_xscale("log")
+        axes[2].set_xlabel(f"translation error (m), setting {last.name}")
+        axes[2].set_ylabel("fraction of frames (CDF)")
+        axes[2].grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(self.out / ".plots.png.tmp.png", dpi=100)
+        plt.close(fig)
+        (self.out / ".plots.png.tmp.png").replace(self.out / "plots.png")
