@@ -139,13 +139,14 @@ def evaluate(
     out: Path = typer.Option(..., "--out", help="Folder for metrics.json and frames.csv."),
     estimator: List[str] = typer.Option([], "--estimator", help="Estimators (default: all): kabsch-weighted, kabsch-uniform, pnp-ransac."),
     device: str = typer.Option("auto", help="auto, cpu or cuda."),
+    overlays: int = typer.Option(0, help="Also write weights.png: weight heat maps over RGB for this many frames."),
 ):
     """Median/mean errors, recalls, failures and ms/frame for each pose estimator."""
     from train.estimators import ESTIMATORS
     from train.evaluate import evaluate as run_eval
 
     try:
-        m = run_eval(run, data, split, out, tuple(estimator) or tuple(ESTIMATORS), device)
+        m = run_eval(run, data, split, out, tuple(estimator) or tuple(ESTIMATORS), device, overlays=overlays)
     except USER_ERRORS as err:
         _fail(err)
     for name, v in m["estimators"].items():

@@ -102,35 +102,37 @@ def render_frame(T_wc, t, time_of_day):
     return rgb, gt
 
 
+def _write_frame(root: Path, sp: SequencePlan, i: int, rgb, gt) -> None:
+    """All files of one frame, each atomic; meta.json (the completion marker) last."""
+    p = lambda kind: layout.frame_path(root, sp.split, sp.name, i, kind)  # noqa: E731
+    files.write_png(p("color.png"), rgb)
+    files.write_exr(p("depth.exr"), {"Z": gt.depth})
+    files.write_exr(p("coords.exr"), {"X": gt.coords[..., 0], "Y": gt.coords[..., 1], "Z": gt.coords[..., 2]})
+    files.write_png(p("instance.png"), gt.instance)
+    if sp.occluders:
+        files.write_exr(p("static_depth.exr"), {"Z": gt.static_depth})
+        files.write_exr(p("static_coords.exr"), {"X": gt.static_coords[..., 0], "Y": gt.static_coords[..., 1],
+                                                  "Z": gt.static_coords[..., 2]})
+    files.write_pose(p("pose.txt"), sp.poses[i])
+    valid = gt.depth > 0
+    files.write_json(p(layout.META_FILE), {
+        "timestamp": float(sp.timestamps[i]),
+        "occluder_coverage": occluder_coverage(gt.instance),
+        "valid_fraction": float(valid.mean()),
+        "depth_min": float(gt.depth[valid].min()) if valid.any() else 0.0,
+        "depth_max": float(gt.depth[valid].max()) if valid.any() else 0.0,
+    })
+
+
 def _render_chunk(root: str, sp: SequencePlan, indices: list[int]) -> list[int]:
     key = (sp.split, sp.name)
     if _W["dyn_key"] != key:
         _W["gt"].set_dynamic(sp.occluders)
         _W["raster"].set_dynamic(sp.occluders)
         _W["dyn_key"] = key
-    root = Path(root)
-    has_occ = bool(sp.occluders)
     for i in indices:
-        T, t = sp.poses[i], float(sp.timestamps[i])
-        rgb, gt = render_frame(T, t, sp.time_of_day)
-        p = lambda kind: layout.frame_path(root, sp.split, sp.name, i, kind)  # noqa: E731
-        files.write_png(p("color.png"), rgb)
-        files.write_exr(p("depth.exr"), {"Z": gt.depth})
-        files.write_exr(p("coords.exr"), {"X": gt.coords[..., 0], "Y": gt.coords[..., 1], "Z": gt.coords[..., 2]})
-        files.write_png(p("instance.png"), gt.instance)
-        if has_occ:
-            files.write_exr(p("static_depth.exr"), {"Z": gt.static_depth})
-            files.write_exr(p("static_coords.exr"), {"X": gt.static_coords[..., 0], "Y": gt.static_coords[..., 1],
-                                                      "Z": gt.static_coords[..., 2]})
-        files.write_pose(p("pose.txt"), T)
-        valid = gt.depth > 0
-        files.write_json(p(layout.META_FILE), {
-            "timestamp": t,
-            "occluder_coverage": occluder_coverage(gt.instance),
-            "valid_fraction": float(valid.mean()),
-            "depth_min": float(gt.depth[valid].min()) if valid.any() else 0.0,
-            "depth_max": float(gt.depth[valid].max()) if valid.any() else 0.0,
-        })
+        rgb, gt = render_frame(sp.poses[i], float(sp.timestamps[i]), sp.time_of_day)
+        _write_frame(Path(root), sp, i, rgb, gt)
     return indices
 
 

@@ -59,6 +59,7 @@ def test_occlusion_settings_share_training_and_report_weights(tmp_path):
     m = json.loads((out / "cells/cov20/train-clean/seed0/metrics.json").read_text())
     assert 0.0 <= m["weights"]["auc_occluder"] <= 1.0 and m["weights"]["cells_occluder"] > 0
     assert "weights" not in json.loads((out / "cells/cov00/train-clean/seed0/metrics.json").read_text())
+    assert (out / "cells/cov20/train-clean/seed0/weights.png").is_file()
 
 
 def _write_sweep(tmp_path, **changes):

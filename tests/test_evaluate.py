@@ -79,7 +79,7 @@ def test_evaluate_end_to_end(tiny_dataset, tmp_path):
     Trainer(load_train_config(REPO / "configs/train/tiny.yaml", ["steps=5"]), tiny_dataset, tmp_path / "run",
             progress=False).train()
     r = CliRunner().invoke(app, ["evaluate", str(tmp_path / "run"), "--data", str(tiny_dataset), "--split", "test",
-                                 "--out", str(tmp_path / "ev")])
+                                 "--out", str(tmp_path / "ev"), "--overlays", "2"])
     assert r.exit_code == 0, r.output
     m = json.loads((tmp_path / "ev" / "metrics.json").read_text())
     assert set(m["estimators"]) == set(ESTIMATORS)
@@ -88,3 +88,4 @@ def test_evaluate_end_to_end(tiny_dataset, tmp_path):
         assert v["frames"] == 4
     rows = (tmp_path / "ev" / "frames.csv").read_text().splitlines()
     assert len(rows) == 1 + 4 * len(ESTIMATORS)
+    assert (tmp_path / "ev" / "weights.png").stat().st_size > 5000

@@ -154,7 +154,7 @@ class Sweep:
             Trainer(tcfg, train_data, run, progress=False).train()
             (run / "done").write_text("ok\n")
         eval_data = self._dataset(ev_cfg)
-        evaluate(run, eval_data, self.cfg.split, cell, tuple(v.estimators))
+        evaluate(run, eval_data, self.cfg.split, cell, tuple(v.estimators), overlays=4 if ev_cfg.occluders.count else 0)
         (cell / "run.txt").write_text(f"{run}\n{train_data}\n{eval_data}\n")
         return cell
 

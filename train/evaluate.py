@@ -16,9 +16,37 @@ from .localize import Localizer
 from .metrics import summarize, thresholds_for, weight_diagnostics
 
 
+def weight_overlays(samples, out_png: Path) -> None:
+    """RGB with the predicted weight map as a heat map and occluders outlined (one row a frame)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(samples), 2, figsize=(7, 2.6 * len(samples)), squeeze=False)
+    for ax, (rgb, w, occ, title) in zip(axes, samples):
+        H, W = rgb.shape[:2]
+        ax[0].imshow(rgb)
+        if occ is not None and occ.any():
+            ax[0].contour(occ, levels=[0.5], colors="red", linewidths=0.8)
+        ax[0].set_title(title, fontsize=8)
+        ax[1].imshow(rgb)
+        im = ax[1].imshow(w, cmap="magma", vmin=0, vmax=1, alpha=0.65, extent=(0, W, H, 0), interpolation="nearest")
+        fig.colorbar(im, ax=ax[1], fraction=0.046, label="weight")
+        ax[1].set_title("predicted weights", fontsize=8)
+        for a in ax:
+            a.axis("off")
+    fig.tight_layout()
+    tmp = out_png.with_name(f".{out_png.stem}.tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    tmp.replace(out_png)
+
+
 def evaluate(run, data, split: str, out, estimators=tuple(ESTIMATORS), device: str = "auto",
-             thresholds=None) -> dict:
-    """Write ``out/metrics.json`` and ``out/frames.csv``; return the metrics dict."""
+             thresholds=None, overlays: int = 0) -> dict:
+    """Write ``out/metrics.json``, ``out/frames.csv`` (and ``out/weights.png`` with ``overlays``
+    frames, occluded ones first); return the metrics dict."""
     unknown = [e for e in estimators if e not in ESTIMATORS]
     if unknown:
         raise ValueError(f"unknown estimators {unknown}; choose from {sorted(ESTIMATORS)}")
@@ -30,16 +58,21 @@ def evaluate(run, data, split: str, out, estimators=tuple(ESTIMATORS), device: s
     errs = {e: [] for e in estimators}
     times = {e: [] for e in estimators}
     per_seq: dict = {}
+    shown: list = []
     for q, i in src.frames():
         s = src.load(q, i)
         t0 = time.perf_counter()
         c, d, w = loc.predict(collate([s]))
         net_ms = 1000 * (time.perf_counter() - t0)
         c, d, w = c[0].cpu().numpy().astype(np.float64), d[0, 0].cpu().numpy().astype(np.float64), w[0, 0].cpu().numpy()
+        occ_full = None
         if src.ds.has_occluders(split, q):
             f = src.ds.frame(split, q, i)
+            occ_full = f.occluder_mask
             diag_w.append(w.ravel())
-            diag_occ.append(f.occluder_mask[np.ix_(src.rows, src.cols)].ravel())
+            diag_occ.append(occ_full[np.ix_(src.rows, src.cols)].ravel())
+        if overlays:
+            shown.append((src.ds.frame(split, q, i).rgb, w, occ_full, f"{split}/{q}/{i}"))
         for e in estimators:
             t1 = time.perf_counter()
             T = ESTIMATORS[e](c, d, w, s.uv.astype(np.float64), s.K)
@@ -69,4 +102,7 @@ def evaluate(run, data, split: str, out, estimators=tuple(ESTIMATORS), device: s
         wr.writeheader()
         wr.writerows(rows)
     (out / ".frames.csv.tmp").replace(out / "frames.csv")
+    if overlays:
+        shown.sort(key=lambda x: x[2] is None)  # frames with occluders first
+        weight_overlays(shown[:overlays], out / "weights.png")
     return metrics

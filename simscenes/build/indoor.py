@@ -110,6 +110,11 @@ def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
         meshes.append(mesh_from_quads(f"room{i}_ceiling", [quad((r.x0 - e, r.y1 + e, h), (w + 2 * e, 0, 0), (0, -d - 2 * e, 0))],
                                       "plaster", rng, tex_cfg))
         placed: list[Box2D] = []
+        keep_out = []  # 1 m in front of each doorway stays free
+        if left:
+            keep_out.append(Box2D(r.x0 - 0.01, left[0] - 0.5, r.x0 + 1.0, left[1] + 0.5))
+        if right:
+            keep_out.append(Box2D(r.x1 - 1.0, right[0] - 0.5, r.x1 + 0.01, right[1] + 0.5))
         for k in range(cfg.furniture_per_room):
             kind = FURNITURE[int(rng.integers(len(FURNITURE)))]
             for _ in range(20):
@@ -117,11 +122,7 @@ def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
                 if got is None:
                     continue
                 quads, foot, tex = got
-                if any(_overlap(foot.grown(0.3), p) for p in placed):
-                    continue
-                if any(_overlap(foot, Box2D(r.x0 - 0.01, dd[0] - 0.5, r.x0 + 1.0, dd[1] + 0.5)) for dd in ([left] if left else [])):
-                    continue
-                if right and _overlap(foot, Box2D(r.x1 - 1.0, right[0] - 0.5, r.x1 + 0.01, right[1] + 0.5)):
+                if any(_overlap(foot.grown(0.3), p) for p in placed) or any(_overlap(foot, b) for b in keep_out):
                     continue
                 placed.append(foot)
                 meshes.append(mesh_from_quads(f"room{i}_{kind}{k}", quads, tex, rng, tex_cfg))
