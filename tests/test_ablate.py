@@ -45,6 +45,12 @@ def test_sweep_resumes_without_redoing(sparsity_sweep):
     assert metrics.stat().st_mtime_ns == m0
 
 
+@pytest.mark.parametrize("sweep", ["constraints.yaml", "sparsity-headline.yaml"])
+def test_other_shipped_quick_sweeps_run(sweep, tmp_path):
+    rep = Sweep(SWEEPS / sweep, tmp_path / "s", "quick", progress=False).run()
+    assert rep["rows"] and all(r["status"] == "ok" for r in rep["rows"]), [r for r in rep["rows"] if r["status"] != "ok"]
+
+
 def test_other_sweep_in_same_folder_refused(sparsity_sweep):
     out, _ = sparsity_sweep
     with pytest.raises(SweepError, match="different sweep"):
@@ -90,3 +96,18 @@ def test_bad_sweep_configs(tmp_path):
         Sweep(_write_sweep(tmp_path, settings=[{"name": "x", "value": 1, "colour": 3}]), tmp_path / "b", "quick")
     with pytest.raises(SweepError, match="no size 'huge'"):
         Sweep(_write_sweep(tmp_path), tmp_path / "c", "huge")
+
+
+@pytest.mark.parametrize("sweep", ["sparsity.yaml", "occlusion.yaml", "constraints.yaml"])
+def test_paper_sizes_are_faithful_to_the_paper_preset(sweep, tmp_path):
+    from train.config import load_train_config
+
+    paper = load_train_config(REPO / "configs/train/paper.yaml")
+    sw = Sweep(SWEEPS / sweep, tmp_path / "p", "paper", progress=False)
+    s, v, seed = next(iter(sw.cells()))
+    _, _, t = sw._configs(s, v, seed)
+    for k in ("norm", "frame_step", "lr", "betas", "eps", "weight_decay", "rotation_deg", "lr_schedule",
+              "image_height", "colour_jitter", "sequences_per_batch", "frames_per_sequence"):
+        if not (sweep == "constraints.yaml" and k in ("sequences_per_batch", "frames_per_sequence")):
+            assert getattr(t, k) == getattr(paper, k), k
+    assert t.losses.relative_reduction == "sum" and t.losses.pose_warmup_steps == 0

@@ -93,13 +93,14 @@ def load_sweep(path) -> SweepConfig:
 class Sweep:
     """Plans and runs one sweep in ``out``; ``size`` picks an entry of the config's sizes."""
 
-    def __init__(self, path, out, size: str | None = None, progress: bool = True):
+    def __init__(self, path, out, size: str | None = None, progress: bool = True, seeds: list[int] | None = None):
         self.path, self.out, self.progress = Path(path), Path(out), progress
         self.cfg = load_sweep(self.path)
         if size is not None and size not in self.cfg.sizes:
             raise SweepError(f"{path}: no size {size!r}; has {sorted(self.cfg.sizes)}")
         self.size = self.cfg.sizes.get(size, Size()) if size else Size()
-        self.seeds = self.size.seeds or self.cfg.seeds
+        self.seeds = list(seeds) if seeds else (self.size.seeds or self.cfg.seeds)  # not in the digest:
+        # a later run with more seeds reuses the finished cells
         base = self.path.parent
         self.scene_raw = read_yaml((base / self.cfg.scene).resolve())
         self.train_raw = read_yaml((base / self.cfg.train).resolve())
