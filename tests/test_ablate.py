@@ -111,3 +111,14 @@ def test_paper_sizes_are_faithful_to_the_paper_preset(sweep, tmp_path):
         if not (sweep == "constraints.yaml" and k in ("sequences_per_batch", "frames_per_sequence")):
             assert getattr(t, k) == getattr(paper, k), k
     assert t.losses.relative_reduction == "sum" and t.losses.pose_warmup_steps == 0
+
+
+def test_runs_differing_only_in_steps_are_not_shared(tmp_path):
+    p = _write_sweep(tmp_path, settings=[{"name": "short", "value": 1, "train": {"steps": 2}},
+                                         {"name": "long", "value": 2, "train": {"steps": 4}}],
+                     variants=[{"name": "full", "estimators": ["kabsch-weighted"]}])
+    Sweep(p, tmp_path / "out", "quick", progress=False).run()
+    runs = list((tmp_path / "out/runs").iterdir())
+    assert len(runs) == 2
+    steps = sorted(len((r / "losses.csv").read_text().splitlines()) - 1 for r in runs)
+    assert steps == [2, 4]

@@ -150,7 +150,10 @@ class Sweep:
             return cell
         ds_cfg, ev_cfg, tcfg = self._configs(s, v, seed)
         train_data = self._dataset(ds_cfg)
-        run = self.out / "runs" / _digest([ds_cfg.digest(), tcfg.digest(), seed])
+        # key on every field that changes the result (TrainConfig.digest leaves out `steps`
+        # so that a resumed run may be extended; here a different step count is another run)
+        key = tcfg.model_dump(mode="json", exclude={"log_every", "ckpt_every", "eval_every", "device"})
+        run = self.out / "runs" / _digest([ds_cfg.digest(), key, seed])
         if not (run / "done").is_file():
             Trainer(tcfg, train_data, run, progress=False).train()
             (run / "done").write_text("ok\n")
