@@ -59,10 +59,9 @@ class FrameSource:
         s = 1.0 / self.factor
         self.K = geo.scale_intrinsics(self.ds.K, s, s)
         self.in_hw = (image_height, W // self.factor)
-        rows, cols = geo.label_grid_indices(H, W, self.stride)
-        self.rows, self.cols = rows, cols
-        uu, vv = np.meshgrid((cols + 0.5) * s, (rows + 0.5) * s)  # exact pixel centres, input scale
-        self.uv = np.stack([uu, vv]).astype(np.float32)
+        self.rows, self.cols = geo.label_grid_indices(H, W, self.stride)
+        # each cell's ray: the exact centre of its label pixel, in network-input pixel units
+        self.uv = (geo.pixel_centres(H, W, self.stride) * s).transpose(2, 0, 1).astype(np.float32)
 
     def frames(self):
         return [(q, i) for q in self.seqs for i in range(self.lengths[q])]
