@@ -80,11 +80,26 @@ def _wander(scene, rng, cfg, cam_xy, times, radius, speed):
             nxt = cur + step * min(1.0, speed * dt / max(dist, 1e-9))
             if not scene.is_free(nxt, radius)[0]:
                 nxt, goal = cur, cur
+        if not _clear_of_cameras(nxt, k, cam_xy, radius):
+            nxt = _dodge(scene, cur, cam_xy[k], radius, max(speed, 0.5) * dt)
+            goal = nxt
         pos.append(nxt)
     pos = np.array(pos)
     d = np.gradient(pos, axis=0) if n > 1 else np.zeros_like(pos)
     yaw = np.where(np.linalg.norm(d, axis=1) > 1e-6, np.arctan2(d[:, 1], d[:, 0]), 0.0)
     return pos, yaw
+
+
+def _dodge(scene, cur, cam, radius, step):
+    """Step away from the camera (straight away, then up to +-90 deg off), staying in free space."""
+    away = cur - cam
+    base = np.arctan2(away[1], away[0])
+    for off in (0.0, 0.5, -0.5, 1.0, -1.0, 1.57, -1.57):
+        for scale in (1.0, 2.0, 4.0):
+            q = cur + scale * step * np.array([np.cos(base + off), np.sin(base + off)])
+            if scene.is_free(q, radius)[0] and np.linalg.norm(q - cam) > radius + CAMERA_MARGIN:
+                return q
+    return cur  # boxed in: make_occluders reports it if the camera really reaches it
 
 
 def _escort_offsets(rng, count):
