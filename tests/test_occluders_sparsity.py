@@ -134,14 +134,14 @@ def test_bad_sparsity_and_occluder_inputs(tiny_dataset):
         gen.plan(tiny_config("occluders.count=2", "occluders.size_range=[9,10]"))
 
 
-def test_wandering_occluders_dodge_the_camera():
+def test_wandering_occluders_dodge_the_camera(tmp_path):
     """Regression: 100-frame sequences once made a walker meet the camera (occlusion.yaml, cpu
     size, train-occluded variant); occluders now step out of the camera's way."""
     from conftest import REPO
 
     from train.ablate import Sweep
 
-    sw = Sweep(REPO / "configs/ablations/occlusion.yaml", REPO / "out" / "pytest-occ-plan", "cpu", progress=False, seeds=[0])
+    sw = Sweep(REPO / "configs/ablations/occlusion.yaml", tmp_path / "sweep", "cpu", progress=False, seeds=[0])
     ds, _, _ = sw._configs(sw.cfg.settings[0], sw.cfg.variants[1], 0)
     _, _, plans = gen.plan(ds)
     occluded = [p for p in plans if p.occluders]
