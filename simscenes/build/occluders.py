@@ -4,8 +4,8 @@ Each sequence gets its own occluders (instance ids 1..count), planned against th
 sequence's camera path so they never intersect the camera or the static geometry.
 Motion models: ``waypoints`` (walking between random free-space waypoints), ``linear``
 (back and forth along a segment), ``stationary``; with ``coverage_target`` set, occluders
-instead walk ahead of the camera at a distance solved per frame (bisection on exact
-low-resolution casts) so that they cover the target share of pixels.
+instead walk ahead of the camera at a distance chosen per frame (a log-spaced scan plus
+refinement on exact low-resolution casts) so that they cover the target share of pixels.
 """
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from ..scene import NO_SURFACE, STATIC_ID, DynamicObject, KeyframePath, Scene
 from .primitives import box_quads, mesh_from_quads, prism_quads
 
 CAMERA_MARGIN = 0.4  # metres kept between an occluder's footprint and the camera
+BEARINGS = (0.0, 0.15, -0.15, 0.3, -0.3, 0.5, -0.5, 0.7, -0.7)  # radians tried around the preferred one
 
 
 def occluder_coverage(instance) -> float:
@@ -140,7 +141,8 @@ def make_occluders(scene: Scene, poses, times, K, image_hw, cfg, tex_cfg, rng, c
 
 
 def _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster):
-    """Place occluders ahead of the camera so each frame's coverage approaches the target."""
+    """Place occluders ahead of the camera so each frame's coverage approaches the target
+    (19 exact casts at 1/4 resolution per frame)."""
     H, W = image_hw
     h, w = max(8, H // 4), max(8, W // 4)
     K_low = np.diag([w / W, h / H, 1.0]) @ K
@@ -153,12 +155,22 @@ def _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster)
         def place(dist):
             for j, o in enumerate(objects):
                 d = max(dist * factors[j], o.radius + CAMERA_MARGIN + 0.05)
-                a = np.arctan2(fwd[1], fwd[0]) + angles[j]
-                p = cam + d * np.array([np.cos(a), np.sin(a)])
-                if not scene.is_free(p, o.radius)[0]:
-                    p = prev[j] if prev[j] is not None and np.linalg.norm(prev[j] - cam) > o.radius + CAMERA_MARGIN else None
+                p = None
+                # preferred bearing first, then others inside the view, then nearer spots
+                for scale in (1.0, 0.75, 0.5):
+                    dd = max(d * scale, o.radius + CAMERA_MARGIN + 0.05)
+                    for da in BEARINGS:
+                        a = np.arctan2(fwd[1], fwd[0]) + np.clip(angles[j] + da, -0.5, 0.5)
+                        q = cam + dd * np.array([np.cos(a), np.sin(a)])
+                        if scene.is_free(q, o.radius)[0]:
+                            p = q
+                            break
+                    if p is not None:
+                        break
+                if p is None and prev[j] is not None and np.linalg.norm(prev[j] - cam) > o.radius + CAMERA_MARGIN:
+                    p = prev[j]
                 o.path.positions[i, :2] = p if p is not None else cam - 50.0 * fwd  # behind the camera: unseen
-                o.path.yaws[i] = a + np.pi / 2
+                o.path.yaws[i] = np.arctan2(fwd[1], fwd[0]) + np.pi / 2
 
         def coverage(dist):
             place(dist)
@@ -166,17 +178,18 @@ def _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster)
             return occluder_coverage(g.instance)
 
         caster.set_dynamic(objects)
-        lo, hi = 0.3, 30.0
-        if coverage(hi) > cfg.coverage_target:
-            dist = hi
-        else:
-            for _ in range(10):  # coverage falls with distance
-                mid = np.sqrt(lo * hi)
-                if coverage(mid) > cfg.coverage_target:
-                    lo = mid
-                else:
-                    hi = mid
-            dist = np.sqrt(lo * hi)
+        # coverage is not monotonic in distance (a short box right in front of the camera is
+        # below the view), so scan a log grid, then refine between the best point's neighbours
+        grid = np.geomspace(0.5, 15.0, 14)
+        cov = np.array([coverage(d) for d in grid])
+        k = int(np.argmin(np.abs(cov - cfg.coverage_target)))
+        lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+        best, best_err = grid[k], abs(cov[k] - cfg.coverage_target)
+        for d in np.geomspace(lo, hi, 7)[1:-1]:
+            err = abs(coverage(d) - cfg.coverage_target)
+            if err < best_err:
+                best, best_err = d, err
+        dist = best
         place(dist)
         prev = [o.path.positions[i, :2].copy() for o in objects]
     caster.set_dynamic(scene.dynamic)
