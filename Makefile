@@ -19,7 +19,8 @@ demo: setup
 	$(SIM) train configs/train/tiny.yaml --data $(OUT)/data --out $(OUT)/run --quiet
 	$(SIM) localize $(OUT)/run --data $(OUT)/data --split train --out $(OUT)/poses_train.txt
 	$(SIM) localize $(OUT)/run --data $(OUT)/data --split test --out $(OUT)/poses_test.txt
-	@echo "demo written to $(OUT)/"
+	$(SIM) evaluate $(OUT)/run --data $(OUT)/data --split test --out $(OUT)/report --overlays 2
+	@echo "demo written to $(OUT)/ (report: $(OUT)/report/metrics.json, frames.csv, weights.png; preview.png)"
 
 test: setup
 	$(PY) -m pytest -q tests
