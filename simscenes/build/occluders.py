@@ -148,6 +148,7 @@ def _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster)
     K_low = np.diag([w / W, h / H, 1.0]) @ K
     factors, angles = _escort_offsets(rng, len(objects))
     prev = [None] * len(objects)
+    caster.set_dynamic(objects)  # once: each cast moves the objects to the frame's poses
     for i, (T, t) in enumerate(zip(poses, times)):
         fwd = T[:2, 2] / max(np.linalg.norm(T[:2, 2]), 1e-9)
         cam = T[:2, 3]
@@ -177,7 +178,6 @@ def _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster)
             g = caster.cast(K_low, T, h, w, t)
             return occluder_coverage(g.instance)
 
-        caster.set_dynamic(objects)
         # coverage is not monotonic in distance (a short box right in front of the camera is
         # below the view), so scan a log grid, then refine between the best point's neighbours
         grid = np.geomspace(0.5, 15.0, 14)
