@@ -1,4 +1,4 @@
-"""``simscenes <verb>``: generate, info, preview, train, localize, evaluate, ablate."""
+"""``simscenes <verb>``: generate, info, preview, export, train, localize, evaluate, ablate."""
 from __future__ import annotations
 
 import sys
@@ -43,33 +43,55 @@ def generate(
 
 @app.command()
 def info(
-    path: Path = typer.Argument(..., help="Dataset folder."),
+    path: Path = typer.Argument(..., help="Dataset folder (simscenes, 7Scenes, 12Scenes, Cambridge or DSAC* layout)."),
     sparsity: str = typer.Option("dense", help="Sparsity spec: dense, fraction:F, count:N, stride:S, keypoints:orb."),
     labels: str = typer.Option("observed", help="Label policy: observed, exclude, static_map."),
     label_stride: int = typer.Option(1, help="Apply the spec on the grid of stride-S cell centres."),
+    format: str = typer.Option("auto", "--format", help="Dataset format (auto-detected by default)."),
 ):
     """Frames per split, image size, depth range, labelled fraction, occluder coverage."""
     from .io.dataset import load_dataset
 
     try:
-        ds = load_dataset(path, sparsity=sparsity, labels=labels, label_stride=label_stride)
-        st = ds.meta["stats"]
+        ds = load_dataset(path, format=format, sparsity=sparsity, labels=labels, label_stride=label_stride)
         H, W = ds.image_size
-        typer.echo(f"dataset     {ds.meta['name']}  (format v{ds.meta['format_version']}, seed {ds.meta['seed']})")
-        typer.echo(f"scene       {ds.meta['config']['scene']['kind']}; image {W}x{H}; "
-                   f"fx {ds.K[0, 0]:.2f} fy {ds.K[1, 1]:.2f} cx {ds.K[0, 2]:.2f} cy {ds.K[1, 2]:.2f}")
-        typer.echo(f"depth range {st['depth_range'][0]:.3f} .. {st['depth_range'][1]:.3f} m")
-        for split in ("train", "test"):
+        st = ds.meta.get("stats")
+        head = f"format v{ds.meta['format_version']}, seed {ds.meta['seed']}" if ds.format == "simscenes" else ds.format
+        typer.echo(f"dataset     {ds.name}  ({head})")
+        typer.echo(f"scene       {ds.scene_kind}; image {W}x{H}; "
+                   f"fx {ds.K[0, 0]:.2f} fy {ds.K[1, 1]:.2f} cx {ds.K[0, 2]:.2f} cy {ds.K[1, 2]:.2f} (first frame)")
+        if st:
+            typer.echo(f"depth range {st['depth_range'][0]:.3f} .. {st['depth_range'][1]:.3f} m")
+        for split in ds.splits():
             seqs = ds.sequences(split)
             if not seqs:
                 continue
             frac, per = ds.labelled_fraction(split)
-            cov = [c for q in seqs for c in st["per_sequence"][f"{split}/{q}"]["occluder_coverage"]]
-            typer.echo(f"{split:<6} {len(seqs)} sequences, {len(per)} frames; surface pixels "
-                       f"{st['labelled_fraction'][split]:.4f}; labelled [{sparsity}, {labels}, stride {label_stride}] "
-                       f"mean {frac:.5f} (min {min(per):.5f}, max {max(per):.5f}); occluder coverage mean "
-                       f"{np.mean(cov):.4f} (min {min(cov):.4f}, max {max(cov):.4f})")
+            line = (f"{split:<6} {len(seqs)} sequences, {len(per)} frames; labelled [{sparsity}, {labels}, "
+                    f"stride {label_stride}] mean {frac:.5f} (min {min(per):.5f}, max {max(per):.5f})")
+            if st:
+                cov = [c for q in seqs for c in st["per_sequence"][f"{split}/{q}"]["occluder_coverage"]]
+                line += (f"; surface pixels {st['labelled_fraction'][split]:.4f}; occluder coverage mean "
+                         f"{np.mean(cov):.4f} (min {min(cov):.4f}, max {max(cov):.4f})")
+            typer.echo(line)
     except USER_ERRORS as err:
+        _fail(err)
+
+
+@app.command()
+def export(
+    path: Path = typer.Argument(..., help="Dataset folder to export (any readable format)."),
+    format: str = typer.Option(..., "--format", help="Target layout: 7scenes or dsac (DSAC*/ACE/GLACE)."),
+    out: Path = typer.Option(..., "--out", help="Target folder (written as OUT.partial, then renamed)."),
+    overwrite: bool = typer.Option(False, help="Replace an existing --out."),
+    quiet: bool = typer.Option(False, help="No progress bar."),
+):
+    """Write a dataset in the 7Scenes or DSAC*/ACE layout (uint16 mm depth, 4x4 poses, calibration)."""
+    from .io.export import export as run
+
+    try:
+        typer.echo(f"wrote {run(path, format, out, overwrite=overwrite, progress=not quiet)}")
+    except (*USER_ERRORS, FileExistsError) as err:
         _fail(err)
 
 

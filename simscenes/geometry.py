@@ -96,6 +96,26 @@ def check_pose(T: np.ndarray, tol: float = 1e-5, name: str = "pose") -> np.ndarr
     return T
 
 
+def nearest_rotation(R: np.ndarray) -> np.ndarray:
+    """The rotation matrix closest (Frobenius) to a near-orthonormal R (3,3), by SVD."""
+    U, _, Vt = np.linalg.svd(np.asarray(R, dtype=np.float64))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    return U @ D @ Vt
+
+
+def pose_from_centre_and_quat_cw(c_world: np.ndarray, q_cw_wxyz: np.ndarray) -> np.ndarray:
+    """T_wc from a camera centre (world) and the world-to-camera rotation as a quaternion
+    (w, x, y, z): the Cambridge Landmarks / PoseNet convention."""
+    R_cw = quat_wxyz_to_R(q_cw_wxyz)
+    return make_pose(R_cw.T, np.asarray(c_world, dtype=np.float64))
+
+
+def centre_and_quat_cw_from_pose(T_wc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of ``pose_from_centre_and_quat_cw``."""
+    T_wc = np.asarray(T_wc, dtype=np.float64)
+    return T_wc[:3, 3].copy(), R_to_quat_wxyz(T_wc[:3, :3].T)
+
+
 def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     """OpenCV camera-to-world pose at ``eye`` looking at ``target`` (world z up by default)."""
     eye = np.asarray(eye, dtype=np.float64)
@@ -197,6 +217,23 @@ def scale_intrinsics(K: np.ndarray, sx: float, sy: float) -> np.ndarray:
     """K for an image resized by (sx, sy) in (width, height), pixel-centre consistent."""
     S = np.diag([sx, sy, 1.0])
     return S @ np.asarray(K, dtype=np.float64)
+
+
+def intrinsics_from_index_convention(K: np.ndarray) -> np.ndarray:
+    """K written with pixel centres at integer coordinates (OpenCV calibration files, 7Scenes,
+    12Scenes, DSAC*/ACE calibration) -> this package's convention (centres at j + 0.5)."""
+    K = np.array(K, dtype=np.float64)
+    K[0, 2] += 0.5
+    K[1, 2] += 0.5
+    return K
+
+
+def intrinsics_to_index_convention(K: np.ndarray) -> np.ndarray:
+    """Inverse of ``intrinsics_from_index_convention`` (for files other tools read)."""
+    K = np.array(K, dtype=np.float64)
+    K[0, 2] -= 0.5
+    K[1, 2] -= 0.5
+    return K
 
 
 # --------------------------------------------------------------------------- pixels

@@ -57,7 +57,7 @@ class FrameSource:
             raise DataError(f"{root}: split {split!r} has no sequences")
         self.lengths = {q: self.ds.num_frames(split, q) for q in self.seqs}
         s = 1.0 / self.factor
-        self.K = geo.scale_intrinsics(self.ds.K, s, s)
+        self.K = geo.scale_intrinsics(self.ds.K, s, s)  # first frame's; Sample.K is per frame
         self.in_hw = (image_height, W // self.factor)
         self.rows, self.cols = geo.label_grid_indices(H, W, self.stride)
         # each cell's ray: the exact centre of its label pixel, in network-input pixel units
@@ -73,8 +73,9 @@ class FrameSource:
             img = cv2.resize(img, (self.in_hw[1], self.in_hw[0]), interpolation=cv2.INTER_AREA)
         img = ((img.astype(np.float32) / 255.0 - IMAGE_MEAN) / IMAGE_STD).transpose(2, 0, 1)
         sub = np.ix_(self.rows, self.cols)
+        K = geo.scale_intrinsics(f.K, 1.0 / self.factor, 1.0 / self.factor)  # per frame (Cambridge focal)
         return Sample(np.ascontiguousarray(img), f.coords[sub].transpose(2, 0, 1).copy(), f.depth[sub].copy(),
-                      self.uv.copy(), self.K.copy(), f.T_wc)
+                      self.uv.copy(), K, f.T_wc)
 
 
 def scene_mean(samples) -> np.ndarray:

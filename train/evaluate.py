@@ -52,7 +52,7 @@ def evaluate(run, data, split: str, out, estimators=tuple(ESTIMATORS), device: s
         raise ValueError(f"unknown estimators {unknown}; choose from {sorted(ESTIMATORS)}")
     loc = Localizer(run, device)
     src = FrameSource(data, split, loc.cfg.image_height, "dense", "observed", loc.cfg.seed)
-    kind = src.ds.meta["config"]["scene"]["kind"]
+    kind = src.ds.scene_kind
     thresholds = thresholds or thresholds_for(kind)
     rows, diag_w, diag_occ = [], [], []
     errs = {e: [] for e in estimators}

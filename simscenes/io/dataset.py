@@ -1,4 +1,10 @@
-"""Reading simscenes datasets: ``load_dataset(path, sparsity=..., labels=..., label_stride=...)``."""
+"""Reading datasets: ``load_dataset(path, format="auto", sparsity=..., labels=..., label_stride=...)``.
+
+``Dataset`` is the one interface the method sees. It owns the label policy and the GT sparsity
+(applied on load); a reader subclass only says which frames exist (``_splits``) and reads one
+frame's raw arrays (``_read``). Readers: simscenes (this module), 7Scenes, 12Scenes, Cambridge
+Landmarks and the DSAC*/ACE layout (``simscenes.io.formats``).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -22,7 +28,7 @@ class Frame:
     coords: np.ndarray  # (H, W, 3) float32
     instance: np.ndarray  # (H, W) uint16
     T_wc: np.ndarray  # (4, 4) float64
-    K: np.ndarray  # (3, 3) float64
+    K: np.ndarray  # (3, 3) float64, this frame's intrinsics
     label_mask: np.ndarray  # (H, W) bool
     observed_depth: np.ndarray
     observed_coords: np.ndarray
@@ -35,11 +41,113 @@ class Frame:
         return (self.instance != STATIC_ID) & (self.instance != NO_SURFACE)
 
 
-class Dataset:
-    """A generated dataset folder. See docs/FORMAT.md for the layout."""
+@dataclass
+class RawFrame:
+    """What a reader returns for one frame, before label policy and sparsity."""
 
-    def __init__(self, root: str | Path, sparsity: str = "dense", labels: str = "observed",
-                 label_stride: int = 1, seed: int = 0):
+    rgb: np.ndarray
+    depth: np.ndarray  # (H, W) float32 z-depth, 0 = none
+    coords: np.ndarray  # (H, W, 3) float32 world XYZ, NaN = none
+    instance: np.ndarray  # (H, W) uint16
+    T_wc: np.ndarray
+    K: np.ndarray
+    static_depth: np.ndarray | None = None
+    static_coords: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+
+def static_instance(depth_HW: np.ndarray) -> np.ndarray:
+    """Instance image of a frame without occluders: static where there is depth, else no surface."""
+    return np.where(depth_HW > 0, STATIC_ID, NO_SURFACE).astype(np.uint16)
+
+
+class Dataset:
+    """Base of all readers: splits -> sequences -> frames, with labels applied on load.
+
+    Subclasses set ``root``, ``format``, ``name``, ``scene_kind`` (indoor/outdoor: picks the
+    recall thresholds), ``K`` (the intrinsics of the first frame; ``Frame.K`` is per frame),
+    ``image_size`` (H, W; the same for every frame), ``meta`` and ``_splits``
+    (``{split: {seq: n_frames}}``), and implement ``_read``.
+    """
+
+    format = "?"
+
+    def __init__(self, sparsity: str = "dense", labels: str = "observed", label_stride: int = 1, seed: int = 0):
+        if label_stride < 1:
+            raise ValueError(f"label_stride must be >= 1, got {label_stride}")
+        self.sparsity = parse_sparsity(sparsity)
+        self.labels = check_policy(labels)
+        self.label_stride = int(label_stride)
+        self.seed = int(seed)
+        self.meta: dict = {}
+        self._splits: dict[str, dict[str, int]] = {}
+
+    def splits(self) -> list[str]:
+        return sorted(self._splits)
+
+    def sequences(self, split: str) -> list[str]:
+        if split not in self._splits:
+            raise KeyError(f"unknown split {split!r}; have {self.splits()}")
+        return sorted(self._splits[split])
+
+    def _check_seq(self, split: str, seq: str) -> None:
+        if seq not in self.sequences(split):
+            raise KeyError(f"unknown sequence {split}/{seq}; have {self.sequences(split)}")
+
+    def num_frames(self, split: str, seq: str) -> int:
+        self._check_seq(split, seq)
+        return int(self._splits[split][seq])
+
+    def has_occluders(self, split: str, seq: str) -> bool:
+        self._check_seq(split, seq)
+        return False
+
+    def poses(self, split: str, seq: str) -> np.ndarray:
+        """All camera-to-world poses (N, 4, 4) of a sequence."""
+        return np.stack([self._read(split, seq, i).T_wc for i in range(self.num_frames(split, seq))])
+
+    def _read(self, split: str, seq: str, index: int) -> RawFrame:
+        raise NotImplementedError
+
+    def frame(self, split: str, seq: str, index: int) -> Frame:
+        n = self.num_frames(split, seq)
+        if not 0 <= index < n:
+            raise IndexError(f"{split}/{seq} has {n} frames; index {index} out of range")
+        r = self._read(split, seq, index)
+        for name, a in (("rgb", r.rgb), ("depth", r.depth), ("coords", r.coords), ("instance", r.instance)):
+            if a.shape[:2] != self.image_size:
+                raise files.DatasetFileError(f"{self.root} {split}/{seq}/{index}: {name} size {a.shape[:2]} "
+                                             f"!= dataset {self.image_size}")
+        occ = (r.instance != STATIC_ID) & (r.instance != NO_SURFACE)
+        lab_d, lab_c = r.depth, r.coords
+        if self.labels == "static_map" and r.static_depth is not None:
+            lab_d, lab_c = r.static_depth, r.static_coords
+        valid = lab_d > 0
+        if self.labels == "exclude":
+            valid &= ~occ
+        mask = sparsity_mask(valid, self.sparsity, self.label_stride,
+                             frame_rng(self.seed, split, seq, index), r.rgb)
+        out_d = np.where(mask, lab_d, 0.0).astype(np.float32)
+        out_c = np.where(mask[..., None], lab_c, np.nan).astype(np.float32)
+        return Frame(r.rgb, out_d, out_c, r.instance, r.T_wc, r.K, mask, r.depth, r.coords,
+                     r.static_depth, r.static_coords, r.meta)
+
+    def labelled_fraction(self, split: str) -> tuple[float, list[float]]:
+        """Mean and per-frame share of label-grid cells that carry a label under this loader."""
+        s = self.label_stride
+        cells = (self.image_size[0] // s) * (self.image_size[1] // s)
+        per = [float(self.frame(split, q, i).label_mask.sum()) / cells
+               for q in self.sequences(split) for i in range(self.num_frames(split, q))]
+        return (float(np.mean(per)) if per else 0.0), per
+
+
+class SimscenesDataset(Dataset):
+    """A generated simscenes dataset folder. See docs/FORMAT.md for the layout."""
+
+    format = "simscenes"
+
+    def __init__(self, root: str | Path, **kw):
+        super().__init__(**kw)
         self.root = Path(root)
         if not self.root.is_dir():
             raise files.DatasetFileError(f"dataset folder not found: {self.root}")
@@ -52,77 +160,39 @@ class Dataset:
         if self.meta.get("status") != "complete":
             raise files.DatasetFileError(f"{self.root}: generation did not finish (status "
                                          f"{self.meta.get('status')!r}); re-run `simscenes generate` to resume")
-        if label_stride < 1:
-            raise ValueError(f"label_stride must be >= 1, got {label_stride}")
-        self.sparsity = parse_sparsity(sparsity)
-        self.labels = check_policy(labels)
-        self.label_stride = int(label_stride)
-        self.seed = int(seed)
+        self.name = self.meta["name"]
+        self.scene_kind = self.meta["config"]["scene"]["kind"]
         self.K = np.array(self.meta["K"], dtype=np.float64)
         self.image_size = (int(self.meta["image_size"]["height"]), int(self.meta["image_size"]["width"]))
-
-    def sequences(self, split: str) -> list[str]:
-        if split not in self.meta["splits"]:
-            raise KeyError(f"unknown split {split!r}; have {sorted(self.meta['splits'])}")
-        return sorted(self.meta["splits"][split])
-
-    def _seq(self, split: str, seq: str) -> dict:
-        if seq not in self.sequences(split):
-            raise KeyError(f"unknown sequence {split}/{seq}; have {self.sequences(split)}")
-        return self.meta["splits"][split][seq]
-
-    def num_frames(self, split: str, seq: str) -> int:
-        return int(self._seq(split, seq)["frames"])
+        self._splits = {s: {q: int(v["frames"]) for q, v in seqs.items()} for s, seqs in self.meta["splits"].items()}
 
     def has_occluders(self, split: str, seq: str) -> bool:
-        return bool(self._seq(split, seq)["occluders"])
+        self._check_seq(split, seq)
+        return bool(self.meta["splits"][split][seq]["occluders"])
 
     def poses(self, split: str, seq: str) -> np.ndarray:
-        """All camera-to-world poses (N, 4, 4) of a sequence."""
-        self._seq(split, seq)
+        self._check_seq(split, seq)
         return np.array(files.read_json(self.root / split / seq / "sequence.json")["poses"], dtype=np.float64)
 
-    def frame(self, split: str, seq: str, index: int) -> Frame:
-        n = self.num_frames(split, seq)
-        if not 0 <= index < n:
-            raise IndexError(f"{split}/{seq} has {n} frames; index {index} out of range")
+    def _read(self, split: str, seq: str, index: int) -> RawFrame:
         p = lambda kind: layout.frame_path(self.root, split, seq, index, kind)  # noqa: E731
         rgb = files.read_png(p("color.png"), 3, np.uint8)
         depth = files.read_exr(p("depth.exr"), ("Z",))
         coords = files.read_exr(p("coords.exr"), ("X", "Y", "Z"))
         instance = files.read_png(p("instance.png"), 1, np.uint16)
         T = files.read_pose(p("pose.txt"))
-        for name, a in (("color.png", rgb), ("depth.exr", depth), ("coords.exr", coords), ("instance.png", instance)):
-            if a.shape[:2] != self.image_size:
-                raise files.DatasetFileError(f"{p(name)}: image size {a.shape[:2]} != dataset {self.image_size}")
         sd = sc = None
         if self.has_occluders(split, seq):
             sd = files.read_exr(p("static_depth.exr"), ("Z",))
             sc = files.read_exr(p("static_coords.exr"), ("X", "Y", "Z"))
-        occ = (instance != STATIC_ID) & (instance != NO_SURFACE)
-        lab_d, lab_c = depth, coords
-        if self.labels == "static_map" and sd is not None:
-            lab_d, lab_c = sd, sc
-        valid = lab_d > 0
-        if self.labels == "exclude":
-            valid &= ~occ
-        mask = sparsity_mask(valid, self.sparsity, self.label_stride,
-                             frame_rng(self.seed, split, seq, index), rgb)
-        out_d = np.where(mask, lab_d, 0.0).astype(np.float32)
-        out_c = np.where(mask[..., None], lab_c, np.nan).astype(np.float32)
-        return Frame(rgb, out_d, out_c, instance, T, self.K.copy(), mask, depth, coords, sd, sc,
-                     files.read_json(p(layout.META_FILE)))
-
-    def labelled_fraction(self, split: str) -> tuple[float, list[float]]:
-        """Mean and per-frame share of label-grid cells that carry a label under this loader."""
-        s = self.label_stride
-        cells = (self.image_size[0] // s) * (self.image_size[1] // s)
-        per = [float(self.frame(split, q, i).label_mask.sum()) / cells
-               for q in self.sequences(split) for i in range(self.num_frames(split, q))]
-        return (float(np.mean(per)) if per else 0.0), per
+        return RawFrame(rgb, depth, coords, instance, T, self.K.copy(), sd, sc, files.read_json(p(layout.META_FILE)))
 
 
-def load_dataset(path: str | Path, sparsity: str = "dense", labels: str = "observed",
+def load_dataset(path: str | Path, format: str = "auto", sparsity: str = "dense", labels: str = "observed",
                  label_stride: int = 1, seed: int = 0) -> Dataset:
-    """Open a simscenes dataset (see ``Dataset``); sparsity and label policy apply on load."""
-    return Dataset(path, sparsity=sparsity, labels=labels, label_stride=label_stride, seed=seed)
+    """Open a dataset folder in any supported format (``auto``: detected from its files; or one of
+    ``simscenes``, ``7scenes``, ``12scenes``, ``cambridge``, ``dsac``). Sparsity and label policy
+    apply on load."""
+    from .formats import open_dataset
+
+    return open_dataset(path, format, sparsity=sparsity, labels=labels, label_stride=label_stride, seed=seed)

@@ -107,19 +107,54 @@ def write_pose(path: str | Path, T: np.ndarray) -> None:
     atomic_write_text(path, "\n".join(" ".join(f"{v:.17g}" for v in row) for row in np.asarray(T)) + "\n")
 
 
-def read_pose(path: str | Path) -> np.ndarray:
-    from .. import geometry as geo
-
+def read_numbers(path: str | Path, rows: int | None = None, cols: int | None = None) -> np.ndarray:
+    """Whitespace-separated numbers, one matrix row a line (blank lines skipped); errors name
+    the file and line."""
     path = Path(path)
     if not path.is_file():
         raise DatasetFileError(f"missing file: {path}")
+    out = []
+    for no, line in enumerate(path.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            vals = [float(x) for x in line.replace(",", " ").split()]
+        except ValueError:
+            raise DatasetFileError(f"{path} line {no}: non-numeric entry in {line.strip()!r}") from None
+        if cols is not None and len(vals) != cols:
+            raise DatasetFileError(f"{path} line {no}: expected {cols} numbers, got {len(vals)}")
+        out.append(vals)
+    if rows is not None and len(out) != rows:
+        raise DatasetFileError(f"{path}: expected {rows} rows of numbers, got {len(out)}")
+    if out and len({len(r) for r in out}) > 1:
+        raise DatasetFileError(f"{path}: rows have different lengths {[len(r) for r in out]}")
+    return np.array(out, dtype=np.float64)
+
+
+def read_pose(path: str | Path, tol: float = 1e-4, repair: bool = False) -> np.ndarray:
+    """A 4x4 rigid transform as text. ``repair``: snap a rotation that passed ``tol`` to the
+    nearest exact rotation (for real datasets' rounded text); simscenes files are exact."""
+    from .. import geometry as geo
+
+    T = read_numbers(path, 4, 4)
     try:
-        T = np.array([[float(x) for x in line.split()] for line in path.read_text().splitlines() if line.strip()])
-    except ValueError:
-        raise DatasetFileError(f"{path}: non-numeric pose entry") from None
-    if T.shape != (4, 4):
-        raise DatasetFileError(f"{path}: expected 4 rows of 4 numbers, got shape {T.shape}")
-    try:
-        return geo.check_pose(T, tol=1e-4, name=str(path))
+        T = geo.check_pose(T, tol=tol, name=str(path))
     except ValueError as err:
         raise DatasetFileError(str(err)) from None
+    if repair and not geo.is_rotation(T[:3, :3], 1e-12):
+        T[:3, :3] = geo.nearest_rotation(T[:3, :3])
+        T[3] = (0.0, 0.0, 0.0, 1.0)
+    return T
+
+
+def read_depth_png(path: str | Path, scale: float = 1000.0) -> np.ndarray:
+    """uint16 depth PNG -> float32 metres (value / scale); 0 and 65535 are invalid (-> 0)."""
+    d = read_png(path, 1, np.uint16)
+    return np.where((d == 0) | (d == 65535), 0.0, d / scale).astype(np.float32)
+
+
+def write_depth_png(path: str | Path, depth_m: np.ndarray, scale: float = 1000.0) -> None:
+    """float metres -> uint16 PNG, rounded to 1/scale; no surface, NaN or beyond 65534/scale -> 0."""
+    d = np.nan_to_num(np.asarray(depth_m, dtype=np.float64) * scale, nan=0.0)
+    d = np.where((d > 0) & (d < 65534.5), np.round(d), 0).astype(np.uint16)
+    write_png(path, d)

@@ -1,0 +1,109 @@
+"""Shared pieces of the real-dataset readers: depth registration, sequence grouping, images."""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ... import geometry as geo
+from .. import files
+
+#: Optional file an exporter writes next to the data: intrinsics in this package's pixel
+#: convention, scene kind and name (see docs/FORMAT.md, "Exported layouts").
+SIDECAR = "simscenes.json"
+
+
+def read_sidecar(root: Path) -> dict:
+    p = Path(root) / SIDECAR
+    return files.read_json(p) if p.is_file() else {}
+
+
+def register_depth(depth_src_HW: np.ndarray, K_src: np.ndarray, T_dst_src: np.ndarray, K_dst: np.ndarray,
+                   out_hw: tuple[int, int]) -> np.ndarray:
+    """Move a depth map into another camera: back-project every valid source pixel (centre),
+    transform by ``T_dst_src`` (source camera -> destination camera), and keep at each
+    destination pixel the nearest point that projects into it (z-buffer). Returns the
+    destination-camera points (H, W, 3), NaN where none. Points are real depth samples, so
+    they lie within half a destination pixel of the pixel centre, not exactly on it."""
+    H, W = out_hw
+    pts = geo.backproject_depth(depth_src_HW, K_src).reshape(-1, 3)
+    pts = pts[np.isfinite(pts[:, 2])]
+    pts = geo.transform_points(T_dst_src, pts)
+    pts = pts[pts[:, 2] > 0]
+    out = np.full((H * W, 3), np.nan)
+    if not len(pts):
+        return out.reshape(H, W, 3)
+    uv = pts @ np.asarray(K_dst, dtype=np.float64).T
+    uv = uv[:, :2] / uv[:, 2:3]
+    j, i = np.floor(uv[:, 0]).astype(np.int64), np.floor(uv[:, 1]).astype(np.int64)
+    inside = (i >= 0) & (i < H) & (j >= 0) & (j < W)
+    pts, flat = pts[inside], (i * W + j)[inside]
+    zbuf = np.full(H * W, np.inf)
+    np.minimum.at(zbuf, flat, pts[:, 2])
+    win = pts[:, 2] == zbuf[flat]
+    out[flat[win]] = pts[win]
+    return out.reshape(H, W, 3)
+
+
+def points_to_labels(pts_cam_HW3: np.ndarray, T_wc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Camera-frame points per pixel -> (z-depth float32, world coords float32)."""
+    depth = np.nan_to_num(pts_cam_HW3[..., 2], nan=0.0).astype(np.float32)
+    coords = geo.transform_points(T_wc, pts_cam_HW3).astype(np.float32)
+    coords[depth <= 0] = np.nan
+    return depth, coords
+
+
+def depth_labels(depth_HW: np.ndarray, K: np.ndarray, T_wc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Depth registered to the RGB camera -> (depth float32, world coords at pixel centres)."""
+    depth = np.asarray(depth_HW, dtype=np.float32)
+    coords = geo.depth_to_world(depth, K, T_wc).astype(np.float32)
+    return depth, coords
+
+
+def no_labels(hw: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    return np.zeros(hw, np.float32), np.full(hw + (3,), np.nan, np.float32)
+
+
+def read_rgb(path: Path, size_hw: tuple[int, int] | None = None) -> np.ndarray:
+    """8-bit RGB from PNG or JPEG, optionally resized (area filter) to ``size_hw``."""
+    if not Path(path).is_file():
+        raise files.DatasetFileError(f"missing file: {path}")
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        raise files.DatasetFileError(f"unreadable or corrupt image: {path}")
+    img = np.ascontiguousarray(img[..., ::-1])
+    return img if size_hw is None else resize_rgb(img, size_hw)
+
+
+def resize_rgb(img: np.ndarray, size_hw: tuple[int, int]) -> np.ndarray:
+    """Area-filtered resize to (H, W); pixel centres map exactly (``geometry.scale_intrinsics``)."""
+    if img.shape[:2] == tuple(size_hw):
+        return img
+    return cv2.resize(img, (size_hw[1], size_hw[0]), interpolation=cv2.INTER_AREA)
+
+
+def image_size(path: Path) -> tuple[int, int]:
+    return read_rgb(path).shape[:2]
+
+
+_SEQ_RE = re.compile(r"^(?P<seq>.+?)[-_]?frame[-_]?\d+$")
+
+
+def sequence_of(key: str) -> str:
+    """Sequence name from a flat frame name: ``seq-01-frame-000012`` -> ``seq-01``,
+    ``seq1_frame00001`` -> ``seq1``; names without a sequence part -> ``all``."""
+    m = _SEQ_RE.match(key)
+    return m.group("seq") if m else "all"
+
+
+def frame_key(name: str) -> str:
+    """Pairing key of a file: its name up to the first dot (``seq-01-frame-000000.color.png``)."""
+    return name.split(".", 1)[0]
+
+
+def scene_kind_from_centres(centres_N3: np.ndarray) -> str:
+    """``outdoor`` when the camera centres span more than 25 m, else ``indoor`` (picks recalls)."""
+    c = np.asarray(centres_N3, dtype=np.float64).reshape(-1, 3)
+    return "outdoor" if len(c) and float(np.ptp(c, axis=0).max()) > 25.0 else "indoor"

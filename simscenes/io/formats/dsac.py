@@ -1,0 +1,112 @@
+"""DSAC*/ACE layout reader: ``<split>/{rgb,poses,calibration[,depth]}`` (split ``train`` or
+``training``, and ``test``), files paired by name up to the first dot.
+
+``poses/*.txt``: 4x4 camera-to-world. ``calibration/*.txt``: one focal length (principal point
+at the image centre) or a 3x3 K, both with pixel centres at integer coordinates as those tools
+and OpenCV use (converted to this package's j + 0.5 convention on read). ``depth/*.png``: uint16
+millimetres registered to the RGB image (0 = invalid), e.g. the rendered 7Scenes depth that
+ACE's setup script downloads. Frames are grouped into sequences by their name
+(``seq-01-frame-000012`` -> ``seq-01``) and ordered by name.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ... import geometry as geo
+from .. import files
+from ..dataset import Dataset, RawFrame, static_instance
+from .common import (depth_labels, frame_key, no_labels, read_rgb, read_sidecar, scene_kind_from_centres,
+                     sequence_of)
+
+SPLIT_DIRS = {"train": ("train", "training"), "test": ("test",)}
+
+
+def is_dsac(root: Path) -> bool:
+    return any((root / d / "rgb").is_dir() for names in SPLIT_DIRS.values() for d in names)
+
+
+def _index(folder: Path, required: bool) -> dict[str, Path]:
+    if not folder.is_dir():
+        if required:
+            raise files.DatasetFileError(f"missing folder: {folder}")
+        return {}
+    out: dict[str, Path] = {}
+    for p in sorted(folder.iterdir()):
+        if p.is_file() and not p.name.startswith("."):
+            k = frame_key(p.name)
+            if k in out:
+                raise files.DatasetFileError(f"{folder}: {out[k].name} and {p.name} share the frame name {k!r}")
+            out[k] = p
+    return out
+
+
+def read_calibration(path: Path, hw: tuple[int, int]) -> np.ndarray:
+    """One focal length or a 3x3 K (index convention) -> K in this package's convention."""
+    v = files.read_numbers(path).ravel()
+    if v.size == 1:
+        K = geo.intrinsics(v[0], v[0], hw[1] / 2.0, hw[0] / 2.0)
+    elif v.size == 9:
+        K = v.reshape(3, 3)
+        if not (K[0, 0] > 0 and K[1, 1] > 0 and np.allclose(K[2], [0, 0, 1])):
+            raise files.DatasetFileError(f"{path}: not a pinhole K (positive fx, fy and last row 0 0 1)")
+    else:
+        raise files.DatasetFileError(f"{path}: expected one focal length or 9 numbers (3x3 K), got {v.size}")
+    return geo.intrinsics_from_index_convention(K)
+
+
+class DsacDataset(Dataset):
+    format = "dsac"
+
+    def __init__(self, root, **kw):
+        super().__init__(**kw)
+        self.root = Path(root)
+        side = read_sidecar(self.root)
+        self.name = side.get("name", self.root.name)
+        self._frames: dict[tuple[str, str], list[tuple[Path, Path, Path, Path | None]]] = {}
+        for split, names in SPLIT_DIRS.items():
+            d = next((self.root / n for n in names if (self.root / n / "rgb").is_dir()), None)
+            self._splits[split] = {}
+            if d is None:
+                continue
+            rgb, poses = _index(d / "rgb", True), _index(d / "poses", True)
+            calib, depth = _index(d / "calibration", True), _index(d / "depth", False)
+            for k in rgb:
+                for what, idx in (("pose", poses), ("calibration", calib)):
+                    if k not in idx:
+                        raise files.DatasetFileError(f"{rgb[k]} has no {what} file {k}.* in {d / (what + 's' if what == 'pose' else what)}")
+            for what, idx in (("poses", poses), ("calibration", calib), ("depth", depth)):
+                extra = sorted(set(idx) - set(rgb))
+                if extra:
+                    raise files.DatasetFileError(f"{d / what}/{idx[extra[0]].name} has no image in {d / 'rgb'} "
+                                                 f"({len(extra)} unpaired)")
+            groups: dict[str, list] = {}
+            for k in rgb:
+                groups.setdefault(sequence_of(k), []).append((rgb[k], poses[k], calib[k], depth.get(k)))
+            for q, items in groups.items():
+                self._frames[(split, q)] = items
+                self._splits[split][q] = len(items)
+        if not self._frames:
+            raise files.DatasetFileError(f"{self.root}: no train/, training/ or test/ folder with rgb/")
+        first = next(iter(self._frames.values()))[0]
+        self.image_size = read_rgb(first[0]).shape[:2]
+        self.K = read_calibration(first[2], self.image_size)
+        centres = [files.read_pose(it[1], tol=1e-3)[:3, 3] for (s, _), v in self._frames.items() if s == "train" for it in v]
+        self.scene_kind = side.get("scene_kind", scene_kind_from_centres(np.array(centres)))
+        self.meta = {"format": self.format, "name": self.name, "sidecar": side}
+
+    def _read(self, split: str, seq: str, index: int) -> RawFrame:
+        img, pose, calib, dpath = self._frames[(split, seq)][index]
+        rgb = read_rgb(img)
+        T = files.read_pose(pose, tol=1e-3, repair=True)
+        K = read_calibration(calib, rgb.shape[:2])
+        if dpath is None:
+            depth, coords = no_labels(self.image_size)
+        else:
+            d = files.read_depth_png(dpath)
+            if d.shape != rgb.shape[:2]:
+                raise files.DatasetFileError(f"{dpath}: depth size {d.shape} != image size {rgb.shape[:2]} "
+                                             f"(depth must be registered to the RGB image)")
+            depth, coords = depth_labels(d, K, T)
+        return RawFrame(rgb, depth, coords, static_instance(depth), T, K, meta={"file": str(img)})

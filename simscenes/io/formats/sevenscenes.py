@@ -1,0 +1,110 @@
+"""7Scenes reader: ``seq-XX/frame-NNNNNN.{color.png,depth.png,pose.txt}`` with
+``TrainSplit.txt`` / ``TestSplit.txt`` (lines ``sequence1``, ...).
+
+The raw Kinect depth is *not* registered to the RGB camera (depth f = 585, RGB f = 525, and a
+few cm apart). This reader registers it with the depth-to-RGB calibration that ACE's
+``setup_7scenes.py`` uses (LIRIS Kinect calibration, not the dataset authors') and, for a
+consistent geometry, also moves the poses to the RGB camera (``T_rgb = T_file @ inv(D2RGB)``,
+ACE's "calibrated" poses): labels are real depth samples within half a pixel of each pixel
+centre. For the pre-rendered depth that DSAC*/ACE use (and the original poses, for numbers
+comparable to the literature), read their prepared ``train/test/{rgb,poses,calibration,depth}``
+layout with the ``dsac`` reader instead. A folder written by ``simscenes export --format
+7scenes`` has a ``simscenes.json`` sidecar: its depth is already registered, K is read from it
+and poses are used as written.
+"""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ... import geometry as geo
+from .. import files
+from ..dataset import Dataset, RawFrame, static_instance
+from .common import no_labels, depth_labels, points_to_labels, read_rgb, read_sidecar, register_depth
+
+RGB_F, DEPTH_F = 525.0, 585.0
+# depth sensor -> RGB sensor (points), as in ACE datasets/setup_7scenes.py
+D2RGB = np.array([
+    [9.9996518012567637e-01, 2.6765126468950343e-03, -7.9041012313000904e-03, -2.5558943178152542e-02],
+    [-2.7409311281316700e-03, 9.9996302803027592e-01, -8.1504520778013286e-03, 1.0109636268061706e-04],
+    [7.8819942130445332e-03, 8.1718328771890631e-03, 9.9993554558014031e-01, 2.0318321729487039e-03],
+    [0.0, 0.0, 0.0, 1.0]])
+SPLIT_FILES = {"train": "TrainSplit.txt", "test": "TestSplit.txt"}
+_LINE = re.compile(r"^sequence(\d+)$")
+
+
+def is_7scenes(root: Path) -> bool:
+    return (root / "TrainSplit.txt").is_file() or (root / "TestSplit.txt").is_file()
+
+
+def read_split_file(path: Path) -> list[str]:
+    """``sequence3`` lines -> ``seq-03`` folder names; errors name the file and line."""
+    if not path.is_file():
+        raise files.DatasetFileError(f"missing split file: {path}")
+    out = []
+    for no, line in enumerate(path.read_text().splitlines(), 1):
+        s = line.strip()
+        if not s:
+            continue
+        m = _LINE.match(s)
+        if not m:
+            raise files.DatasetFileError(f"{path} line {no}: expected 'sequenceN', got {s!r}")
+        out.append(f"seq-{int(m.group(1)):02d}")
+    return out
+
+
+class SevenScenesDataset(Dataset):
+    format = "7scenes"
+
+    def __init__(self, root, **kw):
+        super().__init__(**kw)
+        self.root = Path(root)
+        side = read_sidecar(self.root)
+        self.exported = bool(side)
+        self.name = side.get("name", self.root.name)
+        self.scene_kind = side.get("scene_kind", "indoor")
+        self._frames: dict[tuple[str, str], list[Path]] = {}
+        for split, fname in SPLIT_FILES.items():
+            seqs = read_split_file(self.root / fname)
+            self._splits[split] = {}
+            for q in seqs:
+                d = self.root / q
+                if not d.is_dir():
+                    raise files.DatasetFileError(f"{self.root / fname} names {q}, but {d} does not exist")
+                colour = sorted(d.glob("frame-*.color.png"))
+                if not colour:
+                    raise files.DatasetFileError(f"{d}: no frame-*.color.png images")
+                for c in colour:
+                    pose = c.with_name(c.name.replace(".color.png", ".pose.txt"))
+                    if not pose.is_file():
+                        raise files.DatasetFileError(f"{c} has no pose file {pose.name}")
+                self._frames[(split, q)] = colour
+                self._splits[split][q] = len(colour)
+        first = next(iter(self._frames.values()))[0]
+        H, W = read_rgb(first).shape[:2]
+        self.image_size = (H, W)
+        if self.exported:
+            self.K = np.array(side["K"], dtype=np.float64)
+        else:
+            self.K = geo.intrinsics_from_index_convention(geo.intrinsics(RGB_F, RGB_F, W / 2, H / 2))
+        self.meta = {"format": self.format, "name": self.name, "sidecar": side}
+
+    def _read(self, split: str, seq: str, index: int) -> RawFrame:
+        c = self._frames[(split, seq)][index]
+        rgb = read_rgb(c)
+        T = files.read_pose(c.with_name(c.name.replace(".color.png", ".pose.txt")), tol=1e-3, repair=True)
+        dpath = c.with_name(c.name.replace(".color.png", ".depth.png"))
+        if not dpath.is_file():
+            depth, coords = no_labels(self.image_size)
+        elif self.exported:
+            depth, coords = depth_labels(files.read_depth_png(dpath), self.K, T)
+        else:
+            raw = files.read_depth_png(dpath)
+            h, w = raw.shape
+            K_d = geo.intrinsics_from_index_convention(geo.intrinsics(DEPTH_F, DEPTH_F, w / 2, h / 2))
+            T = T @ geo.invert_pose(D2RGB)
+            depth, coords = points_to_labels(register_depth(raw, K_d, D2RGB, self.K, self.image_size), T)
+        return RawFrame(rgb, depth, coords, static_instance(depth), T, self.K.copy(),
+                        meta={"file": str(c)})
