@@ -161,9 +161,43 @@ class OccluderConfig(_Strict):
         return self
 
 
+class PathConfig(_Strict):
+    """Path tracing with mitsuba (``render.renderer: path``). Light levels are linear radiance
+    scales; per-sequence lamp states are drawn from the dataset seed."""
+
+    spp: int = Field(16, ge=1, le=65536)
+    max_depth: int = Field(5, ge=1, le=64)
+    exposure_ev: float = Field(0.0, ge=-10.0, le=10.0)
+    sun_intensity: float = Field(3.0, ge=0.0, le=100.0)  # outdoor sun irradiance at noon
+    sky_intensity: float = Field(1.0, ge=0.0, le=100.0)  # outdoor sky radiance scale at noon
+    lamp_intensity: float = Field(60.0, ge=0.0, le=1000.0)  # indoor ceiling lamp radiance
+    lamp_dimming: tuple[float, float] = (1.0, 1.0)  # per-sequence lamp factor drawn in [lo, hi]
+    lamps_off_probability: float = Field(0.0, ge=0.0, le=1.0)  # per sequence, all lamps off
+    window_intensity: float = Field(15.0, ge=0.0, le=100.0)  # indoor window radiance at noon
+
+    @model_validator(mode="after")
+    def _ranges(self):
+        lo, hi = self.lamp_dimming
+        if not 0.0 <= lo <= hi <= 1.0:
+            raise ValueError(f"render.path.lamp_dimming: need 0 <= lo <= hi <= 1, got {self.lamp_dimming}")
+        return self
+
+
+class SensorConfig(_Strict):
+    """Camera realism for RGB only (labels stay exact at pixel centres); all off by default."""
+
+    noise_std: float = Field(0.0, ge=0.0, le=0.5)  # signal-dependent Gaussian noise, linear units
+    exposure_jitter_ev: float = Field(0.0, ge=0.0, le=4.0)  # per-sequence exposure offset, std in EV
+    motion_blur: float = Field(0.0, ge=0.0, le=1.0)  # shutter open for this fraction of a frame interval
+    motion_blur_samples: int = Field(4, ge=2, le=64)  # sub-frame renders averaged when blurring
+
+
 class RenderConfig(_Strict):
-    renderer: Literal["raster"] = "raster"
-    ambient: float = Field(0.35, ge=0.0, le=2.0)
+    renderer: Literal["raster", "path"] = "raster"
+    ambient: float = Field(0.35, ge=0.0, le=2.0)  # raster only
+    mitsuba_variant: Literal["auto", "llvm_ad_rgb", "scalar_rgb", "cuda_ad_rgb"] = "auto"
+    path: PathConfig = PathConfig()
+    sensor: SensorConfig = SensorConfig()
 
 
 class DatasetConfig(_Strict):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import shutil
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from .build import build_scene, make_occluders
 from .build.occluders import occluder_coverage
 from .config import DatasetConfig
 from .io import files, layout
+from .render.lighting import SequenceLighting, draw_lighting
 from .scene import Scene
 from .trajectory import make_sequences
 
@@ -46,6 +48,7 @@ class SequencePlan:
     time_of_day: float
     source_plan: int
     occluders: list
+    lighting: SequenceLighting
 
 
 def plan(cfg: DatasetConfig) -> tuple[Scene, np.ndarray, list[SequencePlan]]:
@@ -54,7 +57,7 @@ def plan(cfg: DatasetConfig) -> tuple[Scene, np.ndarray, list[SequencePlan]]:
 
     scene = build_scene(cfg)
     K = camera_K(cfg)
-    caster = GroundTruthCaster(scene)
+    caster = GroundTruthCaster(scene, cfg.render.mitsuba_variant)
     tcfg = cfg.trajectory
     h, w = 12, 16
     K_low = geo.scale_intrinsics(K, w / cfg.camera.width, h / cfg.camera.height)
@@ -76,7 +79,8 @@ def plan(cfg: DatasetConfig) -> tuple[Scene, np.ndarray, list[SequencePlan]]:
             ocfg = cfg.occluders if s.split == "test" else cfg.occluders.model_copy(update={"coverage_target": None})
             occ = make_occluders(scene, s.poses, s.timestamps, K, (cfg.camera.height, cfg.camera.width),
                                  ocfg, cfg.scene.textures, rng, caster)
-        plans.append(SequencePlan(s.split, s.name, s.poses, s.timestamps, s.time_of_day, s.source_plan, occ))
+        light = draw_lighting(s.time_of_day, cfg.render, np.random.default_rng([cfg.seed, 5, i]))
+        plans.append(SequencePlan(s.split, s.name, s.poses, s.timestamps, s.time_of_day, s.source_plan, occ, light))
     return scene, K, plans
 
 
@@ -85,20 +89,61 @@ _W: dict = {}
 
 
 def _init_worker(scene: Scene, K: np.ndarray, cfg_json: dict) -> None:
-    from .render import GroundTruthCaster, RasterRenderer
+    from .render import GroundTruthCaster, PathRenderer, RasterRenderer
 
     cfg = DatasetConfig.model_validate(cfg_json)
-    _W.update(K=K, cfg=cfg, gt=GroundTruthCaster(scene),
-              raster=RasterRenderer(scene, K, cfg.camera.width, cfg.camera.height,
-                                    cfg.camera.znear, cfg.camera.zfar, cfg.render.ambient),
-              dyn_key=None)
+    c, r = cfg.camera, cfg.render
+    if r.renderer == "path":
+        rgb = PathRenderer(scene, K, c.width, c.height, r.path, r.mitsuba_variant)
+    else:
+        rgb = RasterRenderer(scene, K, c.width, c.height, c.znear, c.zfar, r.ambient)
+    _W.update(K=K, cfg=cfg, gt=GroundTruthCaster(scene, r.mitsuba_variant), rgb=rgb, dyn_key=None)
 
 
-def render_frame(T_wc, t, time_of_day):
-    """(rgb, GroundTruth) for the current worker state."""
+def _frame_seed(cfg: DatasetConfig, sp: SequencePlan, i: int, k: int = 0) -> int:
+    return zlib.crc32(f"{cfg.seed}/{sp.split}/{sp.name}/{i}/{k}".encode())
+
+
+def shutter_samples(sp: SequencePlan, i: int, shutter: float, n: int) -> list[tuple[np.ndarray, float]]:
+    """(pose, time) of ``n`` sub-frames spread over ``shutter`` frame intervals centred on frame i
+    (poses interpolated between neighbouring frames, clamped at the sequence ends)."""
+    last = len(sp.poses) - 1
+    out = []
+    for k in range(n):
+        f = float(np.clip(i + ((k + 0.5) / n - 0.5) * shutter, 0, last))
+        j = min(int(np.floor(f)), max(last - 1, 0))
+        a = f - j if last > 0 else 0.0
+        T = geo.interpolate_pose(sp.poses[j], sp.poses[min(j + 1, last)], a)
+        out.append((T, float((1 - a) * sp.timestamps[j] + a * sp.timestamps[min(j + 1, last)])))
+    return out
+
+
+def render_rgb(sp: SequencePlan, i: int) -> np.ndarray:
+    """8-bit RGB of frame i of a sequence with the current worker's backend and sensor knobs."""
+    from .render.sensor import expose, linear_to_srgb8, srgb_to_linear
+
     cfg = _W["cfg"]
-    rgb, _ = _W["raster"].render(T_wc, t, time_of_day)
-    gt = _W["gt"].cast(_W["K"], T_wc, cfg.camera.height, cfg.camera.width, t)
+    sens, path = cfg.render.sensor, cfg.render.renderer == "path"
+    subs = [(sp.poses[i], float(sp.timestamps[i]))]
+    if sens.motion_blur > 0:
+        subs = shutter_samples(sp, i, sens.motion_blur, sens.motion_blur_samples)
+    ev = sp.lighting.exposure_ev + (cfg.render.path.exposure_ev if path else 0.0)
+    if not path and len(subs) == 1 and ev == 0 and sens.noise_std == 0:
+        return _W["rgb"].render(subs[0][0], subs[0][1], sp.time_of_day)[0]  # the plain raster image
+    if path:
+        spp = max(1, cfg.render.path.spp // len(subs))
+        lin = [_W["rgb"].render_linear(T, t, spp, _frame_seed(cfg, sp, i, k)) for k, (T, t) in enumerate(subs)]
+    else:
+        lin = [srgb_to_linear(_W["rgb"].render(T, t, sp.time_of_day)[0]) for T, t in subs]
+    rng = np.random.default_rng([cfg.seed, 6, zlib.crc32(f"{sp.split}/{sp.name}".encode()), i])
+    return linear_to_srgb8(expose(np.mean(lin, axis=0), ev, sens.noise_std, rng))
+
+
+def render_frame(sp: SequencePlan, i: int):
+    """(rgb, GroundTruth) of frame i for the current worker state."""
+    cfg = _W["cfg"]
+    rgb = render_rgb(sp, i)
+    gt = _W["gt"].cast(_W["K"], sp.poses[i], cfg.camera.height, cfg.camera.width, float(sp.timestamps[i]))
     return rgb, gt
 
 
@@ -128,10 +173,12 @@ def _render_chunk(root: str, sp: SequencePlan, indices: list[int]) -> list[int]:
     key = (sp.split, sp.name)
     if _W["dyn_key"] != key:
         _W["gt"].set_dynamic(sp.occluders)
-        _W["raster"].set_dynamic(sp.occluders)
+        _W["rgb"].set_dynamic(sp.occluders)
+        if hasattr(_W["rgb"], "set_lighting"):
+            _W["rgb"].set_lighting(sp.lighting)
         _W["dyn_key"] = key
     for i in indices:
-        rgb, gt = render_frame(sp.poses[i], float(sp.timestamps[i]), sp.time_of_day)
+        rgb, gt = render_frame(sp, i)
         _write_frame(Path(root), sp, i, rgb, gt)
     return indices
 
@@ -161,6 +208,7 @@ def _dataset_json(cfg, K, plans, status, stats=None) -> dict:
         splits[sp.split][sp.name] = {
             "frames": len(sp.poses), "time_of_day": sp.time_of_day, "source_plan": sp.source_plan,
             "occluders": [{"instance_id": o.instance_id, "kind": o.kind} for o in sp.occluders],
+            "lighting": sp.lighting.as_dict(),
             "fps": cfg.trajectory.fps / cfg.trajectory.frame_step,
         }
     d = {
@@ -208,7 +256,9 @@ def generate(cfg: DatasetConfig, out: str | Path, workers: int = 1, overwrite: b
             for t in tasks:
                 bar.update(len(_render_chunk(*t)))
         finally:
-            _W.pop("raster").close()
+            rgb = _W.pop("rgb")
+            if hasattr(rgb, "close"):
+                rgb.close()
     else:
         ctx = mp.get_context("spawn")
         with ctx.Pool(min(workers, len(tasks)), initializer=_init_worker, initargs=init_args) as pool:

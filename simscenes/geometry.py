@@ -116,6 +116,14 @@ def centre_and_quat_cw_from_pose(T_wc: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return T_wc[:3, 3].copy(), R_to_quat_wxyz(T_wc[:3, :3].T)
 
 
+def interpolate_pose(T0: np.ndarray, T1: np.ndarray, a: float) -> np.ndarray:
+    """Pose a fraction ``a`` in [0, 1] of the way from T0 to T1 (slerp rotation, lerp centre)."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    R = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T0[:3, :3], T1[:3, :3]])))([a]).as_matrix()[0]
+    return make_pose(R, (1 - a) * np.asarray(T0)[:3, 3] + a * np.asarray(T1)[:3, 3])
+
+
 def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     """OpenCV camera-to-world pose at ``eye`` looking at ``target`` (world z up by default)."""
     eye = np.asarray(eye, dtype=np.float64)

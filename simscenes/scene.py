@@ -51,13 +51,17 @@ class Mesh:
 
 @dataclass
 class Light:
-    """Directional light (``direction`` it shines along) or point light (``position``)."""
+    """Directional light (``direction`` it shines along), point light (``position``), or an
+    area light for path tracing: a ``size`` (w, h) m rectangle centred at ``position``
+    emitting along ``direction`` (``lamp``: ceiling lamp; ``window``: daylight through a wall).
+    The raster backend uses the directional and point lights only."""
 
-    kind: str  # "directional" | "point"
+    kind: str  # "directional" | "point" | "lamp" | "window"
     color: tuple[float, float, float] = (1.0, 1.0, 1.0)
     intensity: float = 3.0
     direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
     position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    size: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass

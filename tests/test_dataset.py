@@ -37,9 +37,9 @@ def test_api_and_round_trip_bit_exact(tiny_dataset):
     gen._init_worker(scene, K, cfg.model_dump(mode="json"))
     try:
         sp = [p for p in plans if p.split == "train" and p.name == "seq-01"][0]
-        rgb, gt = gen.render_frame(sp.poses[3], float(sp.timestamps[3]), sp.time_of_day)
+        rgb, gt = gen.render_frame(sp, 3)
     finally:
-        gen._W.pop("raster").close()
+        gen._W.pop("rgb").close()
     np.testing.assert_array_equal(f.rgb, rgb)
     np.testing.assert_array_equal(f.depth, gt.depth)
     np.testing.assert_array_equal(f.coords, gt.coords)  # NaN positions equal too

@@ -129,6 +129,12 @@ def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
                 break
         obstacles += placed
         lights.append(Light("point", position=(r.x0 + w / 2, r.y0 + d / 2, h - 0.3), intensity=6.0 * w * d / 20.0))
+        # path tracing: a ceiling lamp and a window (emitters 2 mm off their surfaces)
+        lights.append(Light("lamp", position=(r.x0 + w / 2, r.y0 + d / 2, h - 0.002), direction=(0, 0, -1),
+                            size=(0.8, 0.8)))
+        win_w, win_h = min(1.6, 0.4 * w), min(1.2, h - 1.3)
+        lights.append(Light("window", position=(r.x0 + w / 2, r.y1 - 0.002, 1.0 + win_h / 2), direction=(0, -1, 0),
+                            size=(win_w, win_h)))
     for i, ((a, _), dd) in enumerate(zip(rooms[:-1], doors)):  # door reveals
         x0, x1 = a.x1 - e, a.x1 + WALL_GAP + e
         q = [quad((x1, dd[0], 0), (x0 - x1, 0, 0), (0, 0, dd[2])), quad((x0, dd[1], 0), (x1 - x0, 0, 0), (0, 0, dd[2])),

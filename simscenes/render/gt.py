@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import geometry as geo
 from ..scene import NO_SURFACE, STATIC_ID, Scene
-from .mitsuba_variant import set_vector_variant
+from .mitsuba_variant import is_scalar, use_variant
 
 
 @dataclass
@@ -26,20 +26,40 @@ class GroundTruth:
     static_coords: np.ndarray
 
 
-def _mi_mesh(mi, dr, name: str, vertices: np.ndarray, faces: np.ndarray):
-    m = mi.Mesh(name, len(vertices), len(faces), has_vertex_normals=False)
+def flat_positions(mi, dr, vertices: np.ndarray):
+    """(V, 3) vertices -> the flat array a mitsuba mesh parameter takes (any variant)."""
+    if is_scalar(mi.variant()):
+        return np.ascontiguousarray(vertices, dtype=np.float32).ravel()
+    return dr.ravel(mi.Point3f(np.ascontiguousarray(vertices.T, dtype=np.float32)))
+
+
+def mi_mesh(mi, dr, name: str, vertices: np.ndarray, faces: np.ndarray, props=None, uv=None):
+    """A mitsuba triangle mesh from numpy arrays (``props``: e.g. a BSDF, in a mi.Properties;
+    ``uv``: (V, 2) texture coordinates)."""
+    m = mi.Mesh(name, len(vertices), len(faces), has_vertex_normals=False, has_vertex_texcoords=uv is not None,
+                **({} if props is None else {"props": props}))
     params = mi.traverse(m)
-    params["vertex_positions"] = dr.ravel(mi.Point3f(np.ascontiguousarray(vertices.T, dtype=np.float32)))
-    params["faces"] = dr.ravel(mi.Vector3u(np.ascontiguousarray(faces.T, dtype=np.uint32)))
+    params["vertex_positions"] = flat_positions(mi, dr, vertices)
+    if uv is not None:
+        flat = np.ascontiguousarray(uv, dtype=np.float32).ravel()
+        params["vertex_texcoords"] = flat if is_scalar(mi.variant()) else mi.Float(flat)
+    if is_scalar(mi.variant()):
+        params["faces"] = np.ascontiguousarray(faces, dtype=np.uint32).ravel()
+    else:
+        params["faces"] = dr.ravel(mi.Vector3u(np.ascontiguousarray(faces.T, dtype=np.uint32)))
     params.update()
     return m
 
 
 class GroundTruthCaster:
-    """Casts exact labels for a Scene; build once per process, call ``cast`` per frame."""
+    """Casts exact labels for a Scene; build once per process, call ``cast`` per frame.
 
-    def __init__(self, scene: Scene):
-        set_vector_variant()
+    Vectorised variants (llvm, cuda) cast all rays in one kernel; ``scalar_rgb`` (the fallback
+    without libLLVM) casts them one by one, with identical results up to float rounding."""
+
+    def __init__(self, scene: Scene, variant: str = "auto"):
+        self.variant = use_variant(variant)
+        self._scalar = is_scalar(self.variant)
         import drjit as dr
         import mitsuba as mi
 
@@ -47,7 +67,7 @@ class GroundTruthCaster:
         shapes = {}
         if scene.static:
             verts, faces = scene.static_merged()
-            shapes["static"] = _mi_mesh(mi, dr, "static", verts, faces)
+            shapes["static"] = mi_mesh(mi, dr, "static", verts, faces)
         self._static = mi.load_dict({"type": "scene", **shapes})
         self._objects, self._dyn = [], None
         self.set_dynamic(scene.dynamic)
@@ -59,10 +79,13 @@ class GroundTruthCaster:
         self._objects, self._dyn = list(objects), None
         if not self._objects:
             return
-        shapes = {f"occ{o.instance_id}": _mi_mesh(mi, dr, f"occ{o.instance_id}", o.mesh.vertices, o.mesh.faces)
+        shapes = {f"occ{o.instance_id}": mi_mesh(mi, dr, f"occ{o.instance_id}", o.mesh.vertices, o.mesh.faces)
                   for o in self._objects}
         self._dyn = mi.load_dict({"type": "scene", **shapes})
         self._dyn_params = mi.traverse(self._dyn)
+        if self._scalar:  # the hit shape is the object itself: map by its id
+            self._ids = {s.id(): int(s.id()[3:]) for s in self._dyn.shapes()}
+            return
         reg = [int(np.array(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s)))[0]) for s in self._dyn.shapes()]
         self._lut = np.full(max(reg) + 1, NO_SURFACE, np.uint16)
         for shape, r in zip(self._dyn.shapes(), reg):
@@ -73,16 +96,34 @@ class GroundTruthCaster:
         if key not in self._dirs_cam:
             _, d = geo.camera_rays(K, np.eye(4), H, W)
             self._dirs_cam[key] = d
-        d_world = (self._dirs_cam[key] @ T_wc[:3, :3].T).astype(np.float32)
-        o = np.repeat(T_wc[:3, 3:4].astype(np.float32), len(d_world), axis=1)
-        mi = self._mi
-        return mi.Ray3f(mi.Point3f(o), mi.Vector3f(np.ascontiguousarray(d_world.T)))
+        return T_wc[:3, 3].astype(np.float32), (self._dirs_cam[key] @ T_wc[:3, :3].T).astype(np.float32)
 
     def _hit(self, scene, ray):
-        si = scene.ray_intersect(ray)
-        valid, ids = si.is_valid(), self._dr.reinterpret_array(self._mi.UInt32, si.shape)
-        self._dr.eval(si.p, si.t, valid, ids)  # one kernel launch for all outputs
+        """(valid (N,), hit points (N, 3) float32, distance (N,), shape ids (N,)) for rays (o, d)."""
+        mi, dr = self._mi, self._dr
+        o, d = ray
+        if self._scalar:
+            return self._hit_scalar(scene, o, d)
+        n = len(d)
+        r = mi.Ray3f(mi.Point3f(np.repeat(o[:, None], n, axis=1)), mi.Vector3f(np.ascontiguousarray(d.T)))
+        si = scene.ray_intersect(r)
+        valid, ids = si.is_valid(), dr.reinterpret_array(mi.UInt32, si.shape)
+        dr.eval(si.p, si.t, valid, ids)  # one kernel launch for all outputs
         return np.array(valid), np.array(si.p).T.astype(np.float32), np.array(si.t), np.array(ids)
+
+    def _hit_scalar(self, scene, o, d):
+        mi = self._mi
+        n = len(d)
+        valid, p = np.zeros(n, bool), np.zeros((n, 3), np.float32)
+        dist, ids = np.full(n, np.inf), np.zeros(n, np.int64)
+        origin = mi.Point3f(*o.tolist())
+        for k, dk in enumerate(d.tolist()):
+            si = scene.ray_intersect(mi.Ray3f(origin, mi.Vector3f(*dk)))
+            if si.is_valid():
+                valid[k], dist[k] = True, si.t
+                p[k] = (si.p[0], si.p[1], si.p[2])
+                ids[k] = self._ids.get(si.shape.id(), 0) if self._dyn is not None and scene is self._dyn else 0
+        return valid, p, dist, ids
 
     def cast(self, K: np.ndarray, T_wc: np.ndarray, height: int, width: int, t: float = 0.0,
              with_dynamic: bool = True) -> GroundTruth:
@@ -104,7 +145,7 @@ class GroundTruthCaster:
                 coords[nearer] = dp[nearer]
                 depth = static_depth.reshape(-1).copy()
                 depth[nearer] = geo.world_to_zdepth(T_wc, dp[nearer]).astype(np.float32)
-                instance[nearer] = self._lut[dids[nearer]]
+                instance[nearer] = dids[nearer] if self._scalar else self._lut[dids[nearer]]
                 coords, depth = coords.reshape(height, width, 3), depth.reshape(height, width)
         return GroundTruth(depth, coords, instance.reshape(height, width), static_depth, static_coords)
 
@@ -112,6 +153,5 @@ class GroundTruthCaster:
         mi, dr = self._mi, self._dr
         for o in self._objects:
             v = o.mesh_at(t).vertices
-            self._dyn_params[f"occ{o.instance_id}.vertex_positions"] = dr.ravel(
-                mi.Point3f(np.ascontiguousarray(v.T, dtype=np.float32)))
+            self._dyn_params[f"occ{o.instance_id}.vertex_positions"] = flat_positions(mi, dr, v)
         self._dyn_params.update()

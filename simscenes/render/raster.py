@@ -12,6 +12,7 @@ import numpy as np  # noqa: E402
 
 from .. import geometry as geo  # noqa: E402
 from ..scene import Mesh, Scene  # noqa: E402
+from .lighting import light_scale  # noqa: E402
 
 
 def _fix_pyrender_program_cache() -> None:
@@ -38,13 +39,6 @@ def _vertex_normals(m: Mesh) -> np.ndarray:
         np.add.at(n, f[:, k], fn)
     norm = np.linalg.norm(n, axis=1, keepdims=True)
     return (n / np.where(norm > 0, norm, 1.0)).astype(np.float32)
-
-
-def light_scale(time_of_day: float) -> tuple[float, np.ndarray]:
-    """Intensity factor and RGB tint of the key lights for a time of day in [0, 1)."""
-    sun = np.sin(np.pi * (0.15 + 0.7 * time_of_day))  # > 0.45: never fully dark
-    warm = 1.0 - sun
-    return 0.5 + 0.8 * sun, np.array([1.0, 1.0 - 0.25 * warm, 1.0 - 0.5 * warm])
 
 
 class RasterRenderer:
@@ -75,9 +69,11 @@ class RasterRenderer:
                 d = np.asarray(lt.direction, dtype=np.float64)
                 pose = geo.look_at(np.zeros(3), d, up=(0, 1, 0) if abs(d[2]) > 0.99 * np.linalg.norm(d) else (0, 0, 1))
                 node = self._pscene.add(light, pose=geo.opencv_to_opengl(pose))
-            else:
+            elif lt.kind == "point":
                 light = pyrender.PointLight(color=lt.color, intensity=lt.intensity)
                 node = self._pscene.add(light, pose=geo.make_pose(np.eye(3), lt.position))
+            else:  # area lights (lamp, window) are for the path tracer
+                continue
             self._lights.append((lt, light))
         K = np.asarray(K, dtype=np.float64)
         cam = pyrender.IntrinsicsCamera(fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], znear=znear, zfar=zfar)
