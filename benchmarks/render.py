@@ -3,6 +3,11 @@ raw backend calls (pyrender render + mitsuba ray_intersect) for the same frames,
 
 Usage: python benchmarks/render.py [--frames 40] [--sizes 160x120 640x480] [--workers 2]
 Writes benchmarks/results/render.json.
+
+Path tracing: python benchmarks/render.py --path [--spp 4 16 64] [--variant llvm_ad_rgb|scalar_rgb]
+times ``PathRenderer`` frames (sensor and vertex updates, render, tonemap to 8-bit sRGB) beside
+raw ``mi.render`` calls on the same prepared scene and frames, and writes
+benchmarks/results/render_path_<variant>.json (one variant per process: mitsuba's rule).
 """
 from __future__ import annotations
 
@@ -17,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from simscenes import generate as gen
+from simscenes import geometry as geo
 from simscenes.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,20 +33,19 @@ def raw_calls(cfg, n):
     scene, K, plans = gen.plan(cfg)
     gen._init_worker(scene, K, cfg.model_dump(mode="json"))
     try:
-        gt, rr = gen._W["gt"], gen._W["raster"]
+        gt, rr = gen._W["gt"], gen._W["rgb"]
         poses = np.concatenate([p.poses for p in plans])[:n]
         H, W = cfg.camera.height, cfg.camera.width
         ray = gt._rays(K, poses[0], H, W)
-        gt._static.ray_intersect(ray)  # warm-up (kernel compile)
+        gt._hit(gt._static, ray)  # warm-up (kernel compile)
         rr.render(poses[0])
         t0 = time.perf_counter()
         for T in poses:
             rr.render(T)
-            si = gt._static.ray_intersect(gt._rays(K, T, H, W))
-            np.array(si.p)
+            gt._hit(gt._static, gt._rays(K, T, H, W))
         return (time.perf_counter() - t0) / len(poses), len(poses)
     finally:
-        gen._W.pop("raster").close()
+        gen._W.pop("rgb").close()
 
 
 def whole(cfg, workers):
@@ -58,13 +63,72 @@ def whole(cfg, workers):
     return (total - plan_s) / n, n
 
 
+def path_rows(args) -> list[dict]:
+    """PathRenderer frames vs raw mi.render on the same scene and frames, per size and spp."""
+    import mitsuba as mi
+
+    from simscenes.render import PathRenderer
+    from simscenes.render.sensor import linear_to_srgb8
+
+    rows = []
+    for size in args.sizes:
+        w, h = map(int, size.split("x"))
+        cfg = load_config(ROOT / "configs/scenes/indoor.yaml", [
+            f"camera.width={w}", f"camera.height={h}", f"trajectory.train.frames={args.frames}",
+            "trajectory.train.sequences=1", "trajectory.test.sequences=1", "trajectory.test.frames=2",
+            f"render.mitsuba_variant={args.variant}"])
+        scene, K, plans = gen.plan(cfg)
+        poses = plans[0].poses[: args.frames]
+        pr = PathRenderer(scene, K, w, h, cfg.render.path, args.variant)
+        pr.set_lighting(plans[0].lighting)
+        for spp in args.spp:
+            linear_to_srgb8(pr.render_linear(poses[0], 0.0, spp, 0))  # warm-up: kernel compile
+            t0 = time.perf_counter()
+            for k, T in enumerate(poses):
+                linear_to_srgb8(pr.render_linear(T, 0.0, spp, k))
+            ours = (time.perf_counter() - t0) / len(poses)
+            raw = 0.0
+            for k, T in enumerate(poses):  # the bare call: sensor pose set, then mi.render
+                pr._params["sensor.to_world"] = mi.ScalarTransform4f(
+                    geo.opencv_to_mitsuba(T).tolist())
+                pr._params.update()
+                t1 = time.perf_counter()
+                np.array(mi.render(pr.mitsuba_scene, spp=spp, seed=k))
+                raw += time.perf_counter() - t1
+            raw /= len(poses)
+            row = {"variant": pr.variant, "size": size, "spp": spp, "frames": len(poses),
+                   "path_fps": 1.0 / ours, "raw_mi_render_fps": 1.0 / raw, "overhead_ratio": ours / raw}
+            rows.append(row)
+            print(json.dumps(row))
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, default=40, help="frames per size (train split)")
     ap.add_argument("--sizes", nargs="+", default=["160x120", "640x480"], help="WxH image sizes")
     ap.add_argument("--workers", type=int, default=2, help="worker processes for the whole-frame run")
-    ap.add_argument("--out", default=str(ROOT / "benchmarks/results/render.json"))
+    ap.add_argument("--path", action="store_true", help="benchmark the path-traced backend instead")
+    ap.add_argument("--spp", nargs="+", type=int, default=[4, 16, 64], help="samples per pixel (--path)")
+    ap.add_argument("--variant", default="llvm_ad_rgb", help="mitsuba variant (--path)")
+    ap.add_argument("--out", default=None, help="result JSON (default under benchmarks/results/)")
     args = ap.parse_args()
+    if args.path:
+        rows = path_rows(args)
+        out_path = args.out or str(ROOT / f"benchmarks/results/render_path_{args.variant}.json")
+    else:
+        rows = raster_rows(args)
+        out_path = args.out or str(ROOT / "benchmarks/results/render.json")
+    out = {"machine": f"{platform.node()} {platform.processor() or platform.machine()} {os.cpu_count()} cores",
+           "date": time.strftime("%Y-%m-%d"), "command": "python benchmarks/render.py " + " ".join(
+               f"--{k} {' '.join(map(str, v)) if isinstance(v, list) else v}" for k, v in vars(args).items()
+               if k != "out" and v not in (None, False)),
+           "rows": rows}
+    Path(out_path).parent.mkdir(parents=True, exist_ok=True)
+    Path(out_path).write_text(json.dumps(out, indent=1) + "\n")
+
+
+def raster_rows(args) -> list[dict]:
     rows = []
     for size in args.sizes:
         w, h = map(int, size.split("x"))
@@ -78,12 +142,7 @@ def main():
                "overhead_ratio_1worker": one_s / raw_s, f"whole_fps_{args.workers}workers": 1.0 / par_s}
         rows.append(row)
         print(json.dumps(row))
-    out = {"machine": f"{platform.node()} {platform.processor() or platform.machine()} {os.cpu_count()} cores",
-           "date": time.strftime("%Y-%m-%d"), "command": "python benchmarks/render.py " + " ".join(
-               f"--{k} {' '.join(v) if isinstance(v, list) else v}" for k, v in vars(args).items() if k != "out"),
-           "rows": rows}
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
+    return rows
 
 
 if __name__ == "__main__":

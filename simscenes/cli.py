@@ -104,14 +104,23 @@ def preview(
     sparsity: str = typer.Option("dense", help="Draw the labelled points of this sparsity spec."),
     labels: str = typer.Option("observed", help="Label policy."),
     label_stride: int = typer.Option(1, help="Label grid stride."),
+    backends: Optional[str] = typer.Option(None, help="SEQ/INDEX: show that frame of --split rendered by the "
+                                                       "raster and the path-traced backend side by side."),
+    spp: int = typer.Option(64, help="Samples per pixel of the path-traced image (with --backends)."),
 ):
     """Contact sheet: RGB with occluders and labelled points, depth, coordinates, instances."""
     from .io.dataset import load_dataset
-    from .preview import contact_sheet
+    from .preview import backend_comparison, contact_sheet
 
     try:
         ds = load_dataset(path, sparsity=sparsity, labels=labels, label_stride=label_stride)
-        typer.echo(f"wrote {contact_sheet(ds, out, split, frames)}")
+        if backends:
+            seq, _, idx = backends.partition("/")
+            if not idx.isdigit():
+                raise ValueError(f"--backends expects SEQ/INDEX, e.g. seq-00/3, got {backends!r}")
+            typer.echo(f"wrote {backend_comparison(ds, out, split, seq, int(idx), spp)}")
+        else:
+            typer.echo(f"wrote {contact_sheet(ds, out, split, frames)}")
     except USER_ERRORS as err:
         _fail(err)
 

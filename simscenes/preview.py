@@ -1,4 +1,5 @@
-"""Contact sheet of a few frames: RGB (+ labelled points, occluder outline), depth, coords, instances."""
+"""Contact sheet of a few frames: RGB (+ labelled points, occluder outline), depth, coords, instances;
+and a side-by-side of the raster and path-traced RGB of one frame."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -63,6 +64,12 @@ def contact_sheet(ds: Dataset, out: str | Path, split: str = "train", frames: in
         for a in ax:
             a.axis("off")
     fig.tight_layout()
+    return _save(fig, out)
+
+
+def _save(fig, out) -> Path:
+    import matplotlib.pyplot as plt
+
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.tmp.png")
@@ -70,3 +77,49 @@ def contact_sheet(ds: Dataset, out: str | Path, split: str = "train", frames: in
     plt.close(fig)
     tmp.replace(out)
     return out
+
+
+def backend_comparison(ds: Dataset, out: str | Path, split: str, seq: str, index: int, spp: int = 64) -> Path:
+    """One frame rendered by both RGB backends from the dataset's own config (the scene is
+    re-planned from its seed), beside its depth labels; RGB differences are appearance only."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from . import generate as gen
+    from .config import DatasetConfig
+
+    if ds.format != "simscenes":
+        raise ValueError(f"backend comparison needs a generated simscenes dataset, not {ds.format}")
+    f = ds.frame(split, seq, index)
+    cfg = DatasetConfig.model_validate(ds.meta["config"])
+    scene, K, plans = gen.plan(cfg)
+    sp = next(p for p in plans if p.split == split and p.name == seq)
+    images = {}
+    for backend in ("raster", "path"):
+        c = cfg.model_copy(deep=True)
+        c.render.renderer = backend
+        c.render.path.spp = spp
+        gen._init_worker(scene, K, c.model_dump(mode="json"))
+        try:
+            gen._W["rgb"].set_dynamic(sp.occluders)
+            if backend == "path":
+                gen._W["rgb"].set_lighting(sp.lighting)
+            images[backend] = gen.render_rgb(sp, index)
+        finally:
+            r = gen._W.pop("rgb")
+            if hasattr(r, "close"):
+                r.close()
+    fig, ax = plt.subplots(1, 3, figsize=(12, 3.4))
+    ax[0].imshow(images["raster"])
+    ax[0].set_title(f"raster (pyrender)  {split}/{seq}/{index}", fontsize=8)
+    ax[1].imshow(images["path"])
+    ax[1].set_title(f"path traced (mitsuba, {spp} spp, time of day {sp.time_of_day:.2f})", fontsize=8)
+    im = ax[2].imshow(np.where(f.observed_depth > 0, f.observed_depth, np.nan), cmap="turbo")
+    fig.colorbar(im, ax=ax[2], fraction=0.046, label="z (m)")
+    ax[2].set_title("depth labels (the same for both backends)", fontsize=8)
+    for a in ax:
+        a.axis("off")
+    fig.tight_layout()
+    return _save(fig, out)

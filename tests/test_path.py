@@ -261,3 +261,27 @@ def test_failed_path_render_leaves_no_partial_frame_and_resumes(path_dataset, tm
     generate(tiny_config(*PATH), out, progress=False)
     for p in sorted(path_dataset.rglob("frame-*")):
         assert p.read_bytes() == (out / p.relative_to(path_dataset)).read_bytes(), p
+
+
+def test_a_new_frame_reuses_the_compiled_kernels():
+    """Per frame only parameters change (pose, occluder vertices, lights): every JIT kernel of the
+    second frame is a cache hit, so nothing is reloaded or re-traced."""
+    import drjit as dr
+
+    from conftest import occluded_config
+
+    cfg = occluded_config()
+    scene, K, plans = plan(cfg)
+    sp = next(p for p in plans if p.occluders)
+    pr = PathRenderer(scene, K, cfg.camera.width, cfg.camera.height, cfg.render.path)
+    pr.set_dynamic(sp.occluders)
+    pr.render_linear(sp.poses[0], float(sp.timestamps[0]), 4, 0)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()  # clear
+        pr.set_lighting(SequenceLighting(0.8, 0.3))
+        pr.render_linear(sp.poses[3], float(sp.timestamps[3]), 4, 9)
+        jit = [k for k in dr.kernel_history() if k.get("type") == dr.KernelType.JIT]
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert jit and all(k.get("cache_hit") for k in jit)
