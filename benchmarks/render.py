@@ -121,8 +121,8 @@ def main():
         out_path = args.out or str(ROOT / "benchmarks/results/render.json")
     out = {"machine": f"{platform.node()} {platform.processor() or platform.machine()} {os.cpu_count()} cores",
            "date": time.strftime("%Y-%m-%d"), "command": "python benchmarks/render.py " + " ".join(
-               f"--{k} {' '.join(map(str, v)) if isinstance(v, list) else v}" for k, v in vars(args).items()
-               if k != "out" and v not in (None, False)),
+               f"--{k}" if v is True else f"--{k} {' '.join(map(str, v)) if isinstance(v, list) else v}"
+               for k, v in vars(args).items() if k != "out" and v not in (None, False)),
            "rows": rows}
     Path(out_path).parent.mkdir(parents=True, exist_ok=True)
     Path(out_path).write_text(json.dumps(out, indent=1) + "\n")

@@ -200,6 +200,12 @@ def test_bad_render_config_named():
                        ("render.sensor.motion_blur=2", "motion_blur"), ("render.renderer=mitsuba", "render.renderer")):
         with pytest.raises(ConfigError, match=field):
             tiny_config(bad)
+    from simscenes.render.mitsuba_variant import use_variant
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SIMSCENES_MITSUBA_VARIANT", "llvm_rgb")
+        with pytest.raises(ValueError, match="unknown mitsuba variant 'llvm_rgb'.*SIMSCENES_MITSUBA_VARIANT"):
+            use_variant("auto")
     scene, K, _ = plan(tiny_config())
     with pytest.raises(ValueError, match="square pixels"):
         PathRenderer(scene, geo.intrinsics(30, 40, 20, 16), 40, 32, tiny_config().render.path)
