@@ -63,6 +63,15 @@ def whole(cfg, workers):
     return (total - plan_s) / n, n
 
 
+def indoor_config(size: str, train: tuple[int, int], test: tuple[int, int], *extra: str):
+    """indoor.yaml at ``size`` (WxH) with (sequences, frames) per split."""
+    w, h = map(int, size.split("x"))
+    return load_config(ROOT / "configs/scenes/indoor.yaml", [
+        f"camera.width={w}", f"camera.height={h}", f"trajectory.train.sequences={train[0]}",
+        f"trajectory.train.frames={train[1]}", f"trajectory.test.sequences={test[0]}",
+        f"trajectory.test.frames={test[1]}", *extra])
+
+
 def path_rows(args) -> list[dict]:
     """PathRenderer frames vs raw mi.render on the same scene and frames, per size and spp."""
     import mitsuba as mi
@@ -73,10 +82,7 @@ def path_rows(args) -> list[dict]:
     rows = []
     for size in args.sizes:
         w, h = map(int, size.split("x"))
-        cfg = load_config(ROOT / "configs/scenes/indoor.yaml", [
-            f"camera.width={w}", f"camera.height={h}", f"trajectory.train.frames={args.frames}",
-            "trajectory.train.sequences=1", "trajectory.test.sequences=1", "trajectory.test.frames=2",
-            f"render.mitsuba_variant={args.variant}"])
+        cfg = indoor_config(size, (1, args.frames), (1, 2), f"render.mitsuba_variant={args.variant}")
         scene, K, plans = gen.plan(cfg)
         poses = plans[0].poses[: args.frames]
         pr = PathRenderer(scene, K, w, h, cfg.render.path, args.variant)
@@ -129,12 +135,10 @@ def main():
 
 
 def raster_rows(args) -> list[dict]:
+    """Raster + label cast: whole frames (1 and N workers) vs the raw backend calls, per size."""
     rows = []
     for size in args.sizes:
-        w, h = map(int, size.split("x"))
-        cfg = load_config(ROOT / "configs/scenes/indoor.yaml", [
-            f"camera.width={w}", f"camera.height={h}", f"trajectory.train.frames={args.frames // 2}",
-            "trajectory.train.sequences=2", "trajectory.test.sequences=1", f"trajectory.test.frames={args.frames // 2}"])
+        cfg = indoor_config(size, (2, args.frames // 2), (1, args.frames // 2))
         raw_s, n_raw = raw_calls(cfg, args.frames)
         one_s, n = whole(cfg, 1)
         par_s, _ = whole(cfg, args.workers)
