@@ -27,6 +27,8 @@ test: setup
 
 bench: setup
 	$(PY) benchmarks/render.py
+	$(PY) benchmarks/render.py --path
+	$(PY) benchmarks/train.py
 
 clean:
 	rm -rf out .pytest_cache
