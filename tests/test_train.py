@@ -112,6 +112,23 @@ def test_exact_resume(tiny_dataset, tmp_path):
     np.testing.assert_allclose([v for _, v in b], [v for _, v in a], rtol=1e-5)
 
 
+def test_ema_weights_resume_exactly_and_are_what_localize_uses(tiny_dataset, tmp_path):
+    cfg = load_train_config(TINY, ["steps=20", "ckpt_every=10", "ema_decay=0.9"])
+    Trainer(cfg, tiny_dataset, tmp_path / "full", progress=False).train()
+    Trainer(cfg, tiny_dataset, tmp_path / "cut", progress=False).train(stop_after=13)
+    Trainer(cfg, tiny_dataset, tmp_path / "cut", progress=False).train()
+    a, b = (torch.load(p / "checkpoint.pt", weights_only=False) for p in (tmp_path / "full", tmp_path / "cut"))
+    for k, v in a["eval_model"].items():
+        torch.testing.assert_close(b["eval_model"][k], v, rtol=1e-5, atol=1e-6)
+    raw, ema = a["model"], a["eval_model"]
+    assert any(not torch.allclose(raw[k].float(), ema[k].float()) for k in raw)  # an average, not a copy
+    from train.localize import Localizer
+
+    loc = Localizer(tmp_path / "full")
+    for k, v in loc.model.state_dict().items():
+        torch.testing.assert_close(v.cpu(), ema[k])
+
+
 def test_bad_training_inputs(tiny_dataset, tmp_path):
     with pytest.raises(DataError, match="only 2"):
         Trainer(load_train_config(TINY, ["sequences_per_batch=3"]), tiny_dataset, tmp_path / "a", progress=False)

@@ -40,6 +40,7 @@ class TrainConfig(_Strict):
     lr_schedule: Literal["constant", "cosine"] = "constant"
     rotation_deg: float = Field(30.0, ge=0.0, le=180.0)
     colour_jitter: float = Field(0.1, ge=0.0, le=1.0)
+    ema_decay: float = Field(0.0, ge=0.0, lt=1.0)  # > 0: evaluate and localize with an EMA of the weights
     losses: LossConfig = LossConfig()
     log_every: int = Field(10, ge=1)
     eval_every: int = Field(0, ge=0)  # > 0: median test-split error every so many steps -> eval.csv

@@ -26,7 +26,7 @@ class Localizer:
         self.cfg = TrainConfig.model_validate(ck["config"])
         self.device = pick_device(device)
         self.model = build_model(self.cfg, 1.0)
-        self.model.load_state_dict(ck["model"])
+        self.model.load_state_dict(ck.get("eval_model", ck["model"]))  # the EMA weights when trained with one
         self.model.to(self.device).eval()
         self.mean = torch.tensor(ck["scene_mean"], dtype=torch.float32, device=self.device)
 

@@ -116,6 +116,12 @@ class Trainer:
             d = np.concatenate([s.depth[s.depth > 0] for s in samples])
             self.model = build_model(cfg, float(np.median(d)) if d.size else 2.0)
         self.model.to(self.device)
+        self.ema = None
+        if cfg.ema_decay > 0:  # weights (and BN statistics) averaged over ~1 / (1 - decay) steps
+            self.ema = torch.optim.swa_utils.AveragedModel(
+                self.model, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=True)
+            if ck is not None:
+                self.ema.load_state_dict(ck["ema"])
         self.opt = torch.optim.Adam(self.model.parameters(), lr=cfg.lr, betas=cfg.betas, eps=cfg.eps,
                                     weight_decay=cfg.weight_decay)
         if ck is not None:
@@ -149,7 +155,8 @@ class Trainer:
     def save(self) -> None:
         self.run.mkdir(parents=True, exist_ok=True)
         tmp = self.ckpt_path.with_name(f".checkpoint.pt.tmp{os.getpid()}")
-        torch.save({"model": self.model.state_dict(), "optim": self.opt.state_dict(), "step": self.step,
+        extra = {} if self.ema is None else {"ema": self.ema.state_dict(), "eval_model": self.ema.module.state_dict()}
+        torch.save({"model": self.model.state_dict(), "optim": self.opt.state_dict(), "step": self.step, **extra,
                     "config": self.cfg.model_dump(mode="json"), "config_digest": self.cfg.digest(),
                     "scene_mean": self.mean.tolist(), "K": self.source.K.tolist(),
                     "image_height": self.cfg.image_height}, tmp)
@@ -174,13 +181,14 @@ class Trainer:
         if self.test_source is None:
             self.test_source = FrameSource(self.source.ds.root, "test", self.cfg.image_height, seed=self.cfg.seed)
             self.test_samples = [self.test_source.load(q, i) for q, i in self.test_source.frames()]
-        self.model.eval()
+        model = self.model if self.ema is None else self.ema.module
+        model.eval()
         errs = []
         with torch.no_grad():
             for k in range(0, len(self.test_samples), 16):
                 chunk = self.test_samples[k:k + 16]
                 b = {n: v.to(self.device) for n, v in collate(chunk).items()}
-                c, d, w = self.model(b["image"])
+                c, d, w = model(b["image"])
                 R, t = L.predicted_pose(c + self.mean_t[None, :, None, None], d, w, b["uv"], b["K"],
                                         uniform=self.cfg.weights_head == "uniform")
                 T = geo.make_pose(R.cpu().numpy(), t.cpu().numpy())
@@ -216,6 +224,8 @@ class Trainer:
                 self.opt.zero_grad(set_to_none=True)
                 total.backward()
                 self.opt.step()
+                if self.ema is not None:
+                    self.ema.update_parameters(self.model)
                 self.step += 1
                 log.writerow({"step": self.step, "total": f"{total.item():.6g}",
                               **{k: f"{v.item():.6g}" for k, v in terms.items()},
