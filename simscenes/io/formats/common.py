@@ -84,10 +84,6 @@ def resize_rgb(img: np.ndarray, size_hw: tuple[int, int]) -> np.ndarray:
     return cv2.resize(img, (size_hw[1], size_hw[0]), interpolation=cv2.INTER_AREA)
 
 
-def image_size(path: Path) -> tuple[int, int]:
-    return read_rgb(path).shape[:2]
-
-
 _SEQ_RE = re.compile(r"^(?P<seq>.+?)[-_]?frame[-_]?\d+$")
 
 
