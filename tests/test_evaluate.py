@@ -7,7 +7,7 @@ from conftest import REPO
 
 from simscenes import geometry as geo
 from train.data import FrameSource
-from train.estimators import ESTIMATORS, kabsch, pnp_ransac
+from train.estimators import ESTIMATORS, pnp_ransac
 from train.metrics import INDOOR_THRESHOLDS, roc_auc, summarize, weight_diagnostics
 
 

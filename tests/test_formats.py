@@ -285,6 +285,9 @@ def test_dsac_reader_focal_calibration_and_pairing_errors(tiny_dataset, tmp_path
     f = ds.frame("test", "seq-00", 0)
     H, W = ds.image_size
     np.testing.assert_allclose(f.K, [[30.5, 0, W / 2 + 0.5], [0, 30.5, H / 2 + 0.5], [0, 0, 1]])
+    with pytest.raises(ValueError, match="one K per dataset"):  # per-frame K: 7Scenes cannot hold it
+        export(out, "7scenes", tmp_path / "seven")
+    assert not (tmp_path / "seven").exists() and not (tmp_path / "seven.partial").exists()
     cal.write_text("1 2\n")
     with pytest.raises(files.DatasetFileError, match="one focal length or 9 numbers"):
         simscenes.load_dataset(out).frame("test", "seq-00", 0)

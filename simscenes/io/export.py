@@ -33,20 +33,39 @@ def export(src: str | Path, fmt: str, out: str | Path, overwrite: bool = False, 
         raise ValueError(f"unknown export format {fmt!r}; use one of {EXPORT_FORMATS}")
     ds = load_dataset(src)
     out = Path(out)
-    if out.exists():
-        if not overwrite:
-            raise FileExistsError(f"{out} exists; pass --overwrite to replace it")
-        shutil.rmtree(out)
-    part = out.with_name(out.name + ".partial")
-    if part.exists():
-        shutil.rmtree(part)  # an interrupted export: start again (exports are cheap)
-    part.mkdir(parents=True)
-    jobs = [(s, q, i) for s in ("train", "test") if s in ds.splits() for q in ds.sequences(s)
-            for i in range(ds.num_frames(s, q))]
+    if out.exists() and not overwrite:
+        raise FileExistsError(f"{out} exists; pass --overwrite to replace it")
     seq_names = {}
     for s in ("train", "test"):
         for q in ds.sequences(s) if s in ds.splits() else []:
             seq_names[(s, q)] = f"seq-{len(seq_names) + 1:02d}" if fmt == "7scenes" else q
+    jobs = [(s, q, i) for (s, q) in seq_names for i in range(ds.num_frames(s, q))]
+    part = out.with_name(out.name + ".partial")
+    if part.exists():
+        shutil.rmtree(part)  # an interrupted export: start again (exports are cheap)
+    part.mkdir(parents=True)
+    try:
+        _write_frames(ds, fmt, part, seq_names, jobs, progress)
+        side = {"name": ds.name, "scene_kind": ds.scene_kind, "exported_from": str(Path(src).resolve()),
+                "source_format": ds.format, "K": ds.K.tolist(),
+                "K_convention": "pixel centre at (j + 0.5, i + 0.5) (simscenes); calibration files use integer centres",
+                "depth": "uint16 millimetres, planar z-depth registered to the RGB image, 0 = none",
+                "sequences": {v: f"{s}/{q}" for (s, q), v in seq_names.items()}}
+        if fmt == "7scenes":
+            for s, fname in (("train", "TrainSplit.txt"), ("test", "TestSplit.txt")):
+                lines = [f"sequence{int(v[4:])}" for (sp, _), v in seq_names.items() if sp == s]
+                files.atomic_write_text(part / fname, "".join(x + "\n" for x in lines))
+        files.write_json(part / SIDECAR, side)
+    except BaseException:
+        shutil.rmtree(part, ignore_errors=True)  # nothing half-written stays behind
+        raise
+    if out.exists():  # --overwrite: the old export goes only once the new one is complete
+        shutil.rmtree(out)
+    part.rename(out)
+    return out
+
+
+def _write_frames(ds, fmt: str, part: Path, seq_names: dict, jobs: list, progress: bool) -> None:
     if progress:
         from tqdm import tqdm
 
@@ -54,6 +73,9 @@ def export(src: str | Path, fmt: str, out: str | Path, overwrite: bool = False, 
     for s, q, i in jobs:
         f = ds.frame(s, q, i)
         if fmt == "7scenes":
+            if not np.allclose(f.K, ds.K, rtol=0, atol=1e-9):
+                raise ValueError(f"the 7Scenes layout holds one K per dataset, but {s}/{q}/{i} has another "
+                                 "K than the first frame; export with --format dsac")
             d = part / seq_names[(s, q)]
             d.mkdir(exist_ok=True)
             stem = {k: d / f"frame-{i:06d}.{k}" for k in ("color.png", "depth.png", "pose.txt")}
@@ -68,18 +90,3 @@ def export(src: str | Path, fmt: str, out: str | Path, overwrite: bool = False, 
         files.write_png(stem["color.png"], f.rgb)
         files.write_depth_png(stem["depth.png"], f.observed_depth)
         files.write_pose(stem["pose.txt"], f.T_wc)
-    side = {"name": ds.name, "scene_kind": ds.scene_kind, "exported_from": str(Path(src).resolve()),
-            "source_format": ds.format, "K": ds.K.tolist(),
-            "K_convention": "pixel centre at (j + 0.5, i + 0.5) (simscenes); calibration files use integer centres",
-            "depth": "uint16 millimetres, planar z-depth registered to the RGB image, 0 = none",
-            "sequences": {v: f"{s}/{q}" for (s, q), v in seq_names.items()}}
-    if fmt == "7scenes":
-        if len({tuple(np.round(ds.frame(s, q, 0).K, 9).ravel()) for s, q in seq_names}) > 1:
-            raise ValueError("the 7Scenes layout holds one K per dataset, but the frames' intrinsics differ; "
-                             "export with --format dsac")
-        for s, fname in (("train", "TrainSplit.txt"), ("test", "TestSplit.txt")):
-            lines = [f"sequence{int(v[4:])}" for (sp, _), v in seq_names.items() if sp == s]
-            files.atomic_write_text(part / fname, "".join(x + "\n" for x in lines))
-    files.write_json(part / SIDECAR, side)
-    part.rename(out)
-    return out

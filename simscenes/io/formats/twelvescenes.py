@@ -44,6 +44,9 @@ def read_info(path: Path) -> dict[str, list[float]]:
     missing = [k for k in INFO_KEYS if k not in info]
     if missing:
         raise files.DatasetFileError(f"{path}: missing keys {missing}")
+    bad = [k for k in INFO_KEYS if not isinstance(info[k], list) or not info[k]]
+    if bad:
+        raise files.DatasetFileError(f"{path}: keys {bad} need numeric values")
     for k in ("m_calibrationColorIntrinsic", "m_calibrationDepthIntrinsic"):
         if len(info[k]) != 16:
             raise files.DatasetFileError(f"{path}: {k} needs 16 numbers (a 4x4 matrix), got {len(info[k])}")
