@@ -192,6 +192,8 @@ def ablate(
     quick: bool = typer.Option(False, "--quick", help="The sweep's CI smoke size (same as --size quick)."),
     size: Optional[str] = typer.Option(None, help="A size from the sweep's `sizes` (quick, cpu, paper)."),
     seed: List[int] = typer.Option([], "--seed", help="Run only these seeds (repeatable; default: the sweep's)."),
+    setting: List[str] = typer.Option([], "--setting", help="Run only these settings (repeatable; the report lists all)."),
+    variant: List[str] = typer.Option([], "--variant", help="Run only these variants (repeatable; the report lists all)."),
     quiet: bool = typer.Option(False, help="No progress bar."),
 ):
     """Train and evaluate every setting x variant x seed; write results.csv, results.md, plots.png."""
@@ -200,7 +202,8 @@ def ablate(
     if quick and size not in (None, "quick"):
         _fail(ValueError("--quick and --size are exclusive"))
     try:
-        rep = Sweep(config, out, "quick" if quick else size, progress=not quiet, seeds=seed or None).run()
+        rep = Sweep(config, out, "quick" if quick else size, progress=not quiet, seeds=seed or None,
+                    settings=setting or None, variants=variant or None).run()
     except USER_ERRORS as err:
         _fail(err)
     typer.echo(rep["markdown"])

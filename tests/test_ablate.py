@@ -89,6 +89,20 @@ def test_crashed_cell_is_recorded_and_sweep_goes_on(tmp_path):
     assert "crashed" in (tmp_path / "out/results.md").read_text()
 
 
+def test_setting_and_variant_filters_run_only_those_cells(tmp_path):
+    p = _write_sweep(tmp_path, settings=[{"name": "dense", "value": 100}, {"name": "1pct", "value": 1, "train": {"sparsity": "fraction:0.01"}}],
+                     variants=[{"name": "a", "estimators": ["kabsch-uniform"]}, {"name": "b"}])
+    rep = Sweep(p, tmp_path / "out", "quick", progress=False, settings=["1pct"], variants=["b"]).run()
+    status = {(r["setting"], r["variant"]): r["status"] for r in rep["rows"]}
+    assert status == {("dense", "a"): "missing", ("dense", "b"): "missing", ("1pct", "a"): "missing", ("1pct", "b"): "ok"}
+    rep = Sweep(p, tmp_path / "out", "quick", progress=False).run()  # the rest, same folder
+    assert all(r["status"] == "ok" for r in rep["rows"])
+    with pytest.raises(SweepError, match=r"unknown setting\(s\) \['10pct'\]"):
+        Sweep(p, tmp_path / "out", "quick", settings=["10pct"])
+    with pytest.raises(SweepError, match=r"unknown variant\(s\) \['full'\]"):
+        Sweep(p, tmp_path / "out", "quick", variants=["full"])
+
+
 def test_bad_sweep_configs(tmp_path):
     with pytest.raises(ConfigError, match="unknown estimators"):
         Sweep(_write_sweep(tmp_path, variants=[{"name": "x", "estimators": ["dsac"]}]), tmp_path / "a", "quick")

@@ -91,13 +91,25 @@ def load_sweep(path) -> SweepConfig:
 
 
 class Sweep:
-    """Plans and runs one sweep in ``out``; ``size`` picks an entry of the config's sizes."""
+    """Plans and runs one sweep in ``out``; ``size`` picks an entry of the config's sizes.
 
-    def __init__(self, path, out, size: str | None = None, progress: bool = True, seeds: list[int] | None = None):
+    ``settings`` / ``variants`` (names) restrict which cells ``run`` computes, e.g. to split a
+    sweep across sessions in order of interest; the report still lists every cell.
+    """
+
+    def __init__(self, path, out, size: str | None = None, progress: bool = True, seeds: list[int] | None = None,
+                 settings: list[str] | None = None, variants: list[str] | None = None):
         self.path, self.out, self.progress = Path(path), Path(out), progress
         self.cfg = load_sweep(self.path)
         if size is not None and size not in self.cfg.sizes:
             raise SweepError(f"{path}: no size {size!r}; has {sorted(self.cfg.sizes)}")
+        self.only = {}
+        for kind, names, have in (("setting", settings, self.cfg.settings), ("variant", variants, self.cfg.variants)):
+            known = [x.name for x in have]
+            bad = [n for n in names or () if n not in known]
+            if bad:
+                raise SweepError(f"{path}: unknown {kind}(s) {bad}; the sweep has {known}")
+            self.only[kind] = set(names) if names else set(known)
         self.size = self.cfg.sizes.get(size, Size()) if size else Size()
         self.seeds = list(seeds) if seeds else (self.size.seeds or self.cfg.seeds)  # not in the digest:
         # a later run with more seeds reuses the finished cells
@@ -164,7 +176,8 @@ class Sweep:
 
     def run(self) -> dict:
         """Run every unfinished cell, then write results.csv, results.md and plots."""
-        cells = list(self.cells())
+        cells = [(s, v, seed) for s, v, seed in self.cells()
+                 if s.name in self.only["setting"] and v.name in self.only["variant"]]
         bar = tqdm(cells, desc=f"ablate {self.cfg.name}", disable=not self.progress)
         for s, v, seed in bar:
             bar.set_postfix_str(f"{s.name} / {v.name} / seed {seed}")
@@ -255,7 +268,10 @@ class Sweep:
                     label = f"{v.name} [{e}]"
                     axes[0].errorbar(xs, ts, yerr=tsd, marker="o", capsize=3, label=label)
                     axes[1].errorbar(xs, rs_, yerr=rsd, marker="o", capsize=3, label=label)
+        values = np.array([s.value for s in self.cfg.settings])
+        log_x = values.min() > 0 and values.max() / values.min() >= 10  # e.g. labelled % 100 .. 0.5
         for ax, yl in zip(axes[:2], ("median translation error (m)", "median rotation error (deg)")):
+            ax.set_xscale("log" if log_x else "linear")
             ax.set_xlabel(self.cfg.axis_label)
             ax.set_ylabel(yl)
             ax.set_yscale("log")

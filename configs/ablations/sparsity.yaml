@@ -9,7 +9,7 @@ settings:
   - {name: dense, value: 100, train: {sparsity: dense}}
   - {name: "10pct", value: 10, train: {sparsity: "fraction:0.1"}}
   - {name: "1pct", value: 1, train: {sparsity: "fraction:0.01"}}
-  - {name: count15, value: 0.5, train: {sparsity: "count:15"}}
+  - {name: count15, value: 5, train: {sparsity: "count:15"}}  # 15 of the 300 cells at cpu size (120x160); 0.3% at paper size
 variants:
   - {name: baseline-pnp, train: {losses: {ld: 0, pose: 0, along: 0, across: 0}}, estimators: [pnp-ransac]}
   - {name: baseline-rigid, train: {losses: {pose: 0, along: 0, across: 0}, weights_head: uniform}, estimators: [kabsch-uniform]}
