@@ -103,6 +103,34 @@ def test_setting_and_variant_filters_run_only_those_cells(tmp_path):
         Sweep(p, tmp_path / "out", "quick", variants=["full"])
 
 
+def test_report_tables_from_known_cells(tmp_path):
+    """results.md from hand-made cells: mean ± std over seeds, per sequence, coverage, weights."""
+    p = _write_sweep(tmp_path, settings=[{"name": "cov20", "value": 20}], variants=[{"name": "v", "estimators": ["kabsch-weighted"]}])
+    sw = Sweep(p, tmp_path / "out", "quick", progress=False, seeds=[0, 1])
+    per_seed = {0: {"seq-00": (1.0, 10.0), "seq-01": (0.2, 2.0)}, 1: {"seq-00": (3.0, 30.0), "seq-01": (0.4, 4.0)}}
+    for seed, seqs in per_seed.items():
+        cell = tmp_path / f"out/cells/cov20/v/seed{seed}"
+        cell.mkdir(parents=True)
+        r = {"median_t_m": 0.5 + seed, "median_r_deg": 5.0 + seed, "mean_t_m": 1, "mean_r_deg": 1, "failures": 0, "recall": {}}
+        per = {q: {"median_t_m": t, "median_r_deg": a} for q, (t, a) in seqs.items()}
+        w = {"mean_weight_occluder": 0.1 * (seed + 1), "mean_weight_static": 0.5, "auc_occluder": 0.6 + 0.2 * seed}
+        (cell / "metrics.json").write_text(json.dumps({"estimators": {"kabsch-weighted": r}, "per_sequence": {"kabsch-weighted": per}, "weights": w}))
+    eval_ds = tmp_path / "out/datasets" / sw._configs(sw.cfg.settings[0], sw.cfg.variants[0], 0)[1].digest()
+    eval_ds.mkdir(parents=True)
+    stats = {"occluder_coverage_mean": {"test": 0.11}, "per_sequence": {"test/seq-00": {"occluder_coverage": [0.1, 0.3]},
+                                                                          "test/seq-01": {"occluder_coverage": [0.02, 0.0]}}}
+    (eval_ds / "dataset.json").write_text(json.dumps({"stats": stats}))
+    md = sw.report()["markdown"]
+    assert "| v | kabsch-weighted | 1.000 ± 0.500 / 5.50 ± 0.50 |" in md  # split medians 0.5, 1.5 / 5, 6
+    seq0, seq1 = md.split("## test sequence seq-00")[1].split("## test sequence seq-01")
+    assert "| v | kabsch-weighted | 2.000 ± 1.000 / 20.00 ± 10.00 |" in seq0
+    assert "| v | kabsch-weighted | 0.300 ± 0.100 / 3.00 ± 1.00 |" in seq1
+    assert "| v | seq-00 20.0%, seq-01 1.0% |" in md
+    assert "| v | 0.150 / 0.500, AUC 0.700 ± 0.100 |" in md
+    rows = list(csv.DictReader(open(tmp_path / "out/results.csv")))
+    assert [float(r["test_coverage"]) for r in rows] == [0.11, 0.11]
+
+
 def test_bad_sweep_configs(tmp_path):
     with pytest.raises(ConfigError, match="unknown estimators"):
         Sweep(_write_sweep(tmp_path, variants=[{"name": "x", "estimators": ["dsac"]}]), tmp_path / "a", "quick")

@@ -157,7 +157,7 @@ class Sweep:
         from .evaluate import evaluate
         from .trainer import Trainer
 
-        cell = self.out / "cells" / s.name / v.name / f"seed{seed}"
+        cell = self._cell(s, v, seed)
         if (cell / "metrics.json").is_file():
             return cell
         ds_cfg, ev_cfg, tcfg = self._configs(s, v, seed)
@@ -181,7 +181,7 @@ class Sweep:
         bar = tqdm(cells, desc=f"ablate {self.cfg.name}", disable=not self.progress)
         for s, v, seed in bar:
             bar.set_postfix_str(f"{s.name} / {v.name} / seed {seed}")
-            cell = self.out / "cells" / s.name / v.name / f"seed{seed}"
+            cell = self._cell(s, v, seed)
             try:
                 self.run_cell(s, v, seed)
                 (cell / "error.txt").unlink(missing_ok=True)
@@ -190,20 +190,30 @@ class Sweep:
                 (cell / "error.txt").write_text(traceback.format_exc())
         return self.report()
 
+    def _cell(self, s: Setting, v: Variant, seed: int) -> Path:
+        return self.out / "cells" / s.name / v.name / f"seed{seed}"
+
+    def _eval_stats(self, s: Setting, v: Variant, seed: int) -> dict:
+        """``stats`` of the cell's evaluation dataset (occluder coverage per split and sequence)."""
+        path = self.out / "datasets" / self._configs(s, v, seed)[1].digest() / "dataset.json"
+        return json.loads(path.read_text())["stats"] if path.is_file() else {}
+
     def rows(self) -> list[dict]:
         rows = []
         for s, v, seed in self.cells():
-            cell = self.out / "cells" / s.name / v.name / f"seed{seed}"
+            cell = self._cell(s, v, seed)
             base = {"setting": s.name, "value": s.value, "variant": v.name, "seed": seed}
             if (cell / "metrics.json").is_file():
                 m = json.loads((cell / "metrics.json").read_text())
+                cov = self._eval_stats(s, v, seed).get("occluder_coverage_mean", {}).get(self.cfg.split)
                 for e in v.estimators:
                     r = m["estimators"][e]
                     rows.append({**base, "estimator": e, "status": "ok", "median_t_m": r["median_t_m"],
                                  "median_r_deg": r["median_r_deg"], "mean_t_m": r["mean_t_m"],
-                                 "mean_r_deg": r["mean_r_deg"], "failures": r["failures"],
+                                 "mean_r_deg": r["mean_r_deg"], "failures": r["failures"], "test_coverage": cov,
                                  **{f"recall_{k}": x for k, x in r["recall"].items()},
-                                 **({"auc_occluder": m["weights"]["auc_occluder"]} if "weights" in m else {})})
+                                 **({f"{k}": m["weights"][k] for k in ("auc_occluder", "mean_weight_occluder", "mean_weight_static")}
+                                    if "weights" in m else {})})
             else:
                 status = "crashed" if (cell / "error.txt").is_file() else "missing"
                 rows += [{**base, "estimator": e, "status": status} for e in v.estimators]
@@ -217,30 +227,94 @@ class Sweep:
             w.writeheader()
             w.writerows(rows)
         (self.out / ".results.csv.tmp").replace(self.out / "results.csv")
-        md = self._markdown(rows)
-        (self.out / "results.md").write_text(md)
+        md = self._markdown(rows) + self._per_sequence_markdown()
+        (self.out / ".results.md.tmp").write_text(md)
+        (self.out / ".results.md.tmp").replace(self.out / "results.md")
         self._plots(rows)
         return {"rows": rows, "markdown": md}
 
-    def _markdown(self, rows) -> str:
-        lines = [f"# {self.cfg.name}: median translation (m) / rotation (deg), mean ± std over seeds {self.seeds}", ""]
+    @staticmethod
+    def _mean_std(t, a) -> str:
+        """'t / r' for one seed, 't ± sd / r ± sd' over several."""
+        t, a = np.asarray(t, float), np.asarray(a, float)
+        if len(t) == 1:
+            return f"{t[0]:.3f} / {a[0]:.2f}"
+        return f"{t.mean():.3f} ± {t.std():.3f} / {a.mean():.2f} ± {a.std():.2f}"
+
+    def _table(self, value) -> list[str]:
+        """Markdown table, variant x estimator rows by setting columns; ``value(v, e, s)`` gives a cell."""
         names = [s.name for s in self.cfg.settings]
-        lines += ["| variant | estimator | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
+        lines = ["| variant | estimator | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
         for v in self.cfg.variants:
             for e in v.estimators:
-                cells = []
-                for sname in names:
-                    rs = [r for r in rows if r["variant"] == v.name and r["estimator"] == e and r["setting"] == sname]
-                    ok = [r for r in rs if r["status"] == "ok"]
-                    if not ok:
-                        cells.append(rs[0]["status"] if rs else "-")
+                lines.append(f"| {v.name} | {e} | " + " | ".join(value(v, e, s) for s in self.cfg.settings) + " |")
+        return lines
+
+    def _markdown(self, rows) -> str:
+        def value(v, e, s):
+            rs = [r for r in rows if r["variant"] == v.name and r["estimator"] == e and r["setting"] == s.name]
+            ok = [r for r in rs if r["status"] == "ok"]
+            if not ok:
+                return rs[0]["status"] if rs else "-"
+            bad = f" ({len(rs) - len(ok)} failed)" if len(ok) < len(rs) else ""
+            return self._mean_std([r["median_t_m"] for r in ok], [r["median_r_deg"] for r in ok]) + bad
+
+        head = f"# {self.cfg.name}: median translation (m) / rotation (deg), mean ± std over seeds {self.seeds}"
+        lines = [head, ""] + self._table(value)
+        diag = [r for r in rows if r.get("auc_occluder") is not None]
+        if diag:
+            lines += ["", "## weight head on occluded test frames: mean weight on occluder / static cells, "
+                          "ROC-AUC of (1 - w) for occluder cells (0.5 = chance), mean ± std over seeds", "",
+                      "| variant | " + " | ".join(s.name for s in self.cfg.settings) + " |",
+                      "|---|" + "---|" * len(self.cfg.settings)]
+            for v in self.cfg.variants:
+                got = []
+                for st in self.cfg.settings:
+                    # one row per (seed, estimator) holds the cell's diagnostics: keep one per seed
+                    rs = list({r["seed"]: r for r in diag if r["variant"] == v.name and r["setting"] == st.name}.values())
+                    if not rs:
+                        got.append("-")
                         continue
-                    t = np.array([r["median_t_m"] for r in ok])
-                    a = np.array([r["median_r_deg"] for r in ok])
-                    sd = f" ± {t.std():.3f} / {a.std():.2f}" if len(ok) > 1 else ""
-                    bad = f" ({len(rs) - len(ok)} failed)" if len(ok) < len(rs) else ""
-                    cells.append(f"{t.mean():.3f} / {a.mean():.2f}{sd}{bad}")
-                lines.append(f"| {v.name} | {e} | " + " | ".join(cells) + " |")
+                    wo, ws, auc = (np.array([r[k] for r in rs]) for k in ("mean_weight_occluder", "mean_weight_static", "auc_occluder"))
+                    sd = f" ± {auc.std():.3f}" if len(rs) > 1 else ""
+                    got.append(f"{wo.mean():.3f} / {ws.mean():.3f}, AUC {auc.mean():.3f}{sd}")
+                lines.append(f"| {v.name} | " + " | ".join(got) + " |")
+        return "\n".join(lines) + "\n"
+
+    def _per_sequence_markdown(self) -> str:
+        """The same table per test sequence, plus the achieved occluder coverage of each sequence
+        (steering may reach its target in one sequence and not in another)."""
+        per, cov = {}, {}
+        for s, v, seed in self.cells():
+            cell = self._cell(s, v, seed)
+            if not (cell / "metrics.json").is_file():
+                continue
+            m = json.loads((cell / "metrics.json").read_text())
+            for e in v.estimators:
+                for q, r in m["per_sequence"][e].items():
+                    per.setdefault((q, v.name, e, s.name), []).append((r["median_t_m"], r["median_r_deg"]))
+            seqs = self._eval_stats(s, v, seed).get("per_sequence", {})
+            for q, st in seqs.items():
+                split, _, name = q.partition("/")
+                if split == self.cfg.split:
+                    cov[(v.name, s.name, name)] = float(np.mean(st["occluder_coverage"]))
+        names = sorted({k[0] for k in per})
+        if len(names) < 2:
+            return ""
+        lines = []
+        for q in names:
+            def value(v, e, s, q=q):
+                got = per.get((q, v.name, e, s.name))
+                return self._mean_std(*zip(*got)) if got else "-"
+            lines += ["", f"## test sequence {q}", ""] + self._table(value)
+        if any(c > 0 for c in cov.values()):
+            lines += ["", "## achieved occluder coverage of the test split, per sequence (mean over frames)", "",
+                      "| variant | " + " | ".join(s.name for s in self.cfg.settings) + " |",
+                      "|---|" + "---|" * len(self.cfg.settings)]
+            for v in self.cfg.variants:
+                got = [", ".join(f"{q} {100 * cov[(v.name, s.name, q)]:.1f}%" for q in names if (v.name, s.name, q) in cov) or "-"
+                       for s in self.cfg.settings]
+                lines.append(f"| {v.name} | " + " | ".join(got) + " |")
         return "\n".join(lines) + "\n"
 
     def _plots(self, rows) -> None:
@@ -282,7 +356,7 @@ class Sweep:
             for e in v.estimators:
                 errs = []
                 for seed in self.seeds:
-                    fcsv = self.out / "cells" / last.name / v.name / f"seed{seed}" / "frames.csv"
+                    fcsv = self._cell(last, v, seed) / "frames.csv"
                     if fcsv.is_file():
                         with open(fcsv) as f:
                             errs += [float(r["t_err_m"]) for r in csv.DictReader(f) if r["estimator"] == e]
