@@ -212,7 +212,7 @@ class Sweep:
                                  "median_r_deg": r["median_r_deg"], "mean_t_m": r["mean_t_m"],
                                  "mean_r_deg": r["mean_r_deg"], "failures": r["failures"], "test_coverage": cov,
                                  **{f"recall_{k}": x for k, x in r["recall"].items()},
-                                 **({f"{k}": m["weights"][k] for k in ("auc_occluder", "mean_weight_occluder", "mean_weight_static")}
+                                 **({k: m["weights"][k] for k in ("auc_occluder", "mean_weight_occluder", "mean_weight_static")}
                                     if "weights" in m else {})})
             else:
                 status = "crashed" if (cell / "error.txt").is_file() else "missing"
@@ -250,6 +250,11 @@ class Sweep:
                 lines.append(f"| {v.name} | {e} | " + " | ".join(value(v, e, s) for s in self.cfg.settings) + " |")
         return lines
 
+    def _variant_table(self, value) -> list[str]:
+        """Markdown table, one row per variant by setting columns; ``value(v, s)`` gives a cell."""
+        lines = ["| variant | " + " | ".join(s.name for s in self.cfg.settings) + " |", "|---|" + "---|" * len(self.cfg.settings)]
+        return lines + [f"| {v.name} | " + " | ".join(value(v, s) for s in self.cfg.settings) + " |" for v in self.cfg.variants]
+
     def _markdown(self, rows) -> str:
         def value(v, e, s):
             rs = [r for r in rows if r["variant"] == v.name and r["estimator"] == e and r["setting"] == s.name]
@@ -263,22 +268,18 @@ class Sweep:
         lines = [head, ""] + self._table(value)
         diag = [r for r in rows if r.get("auc_occluder") is not None]
         if diag:
+            def weights(v, st):
+                # one row per (seed, estimator) holds the cell's diagnostics: keep one per seed
+                rs = list({r["seed"]: r for r in diag if r["variant"] == v.name and r["setting"] == st.name}.values())
+                if not rs:
+                    return "-"
+                wo, ws, auc = (np.array([r[k] for r in rs]) for k in ("mean_weight_occluder", "mean_weight_static", "auc_occluder"))
+                sd = f" ± {auc.std():.3f}" if len(rs) > 1 else ""
+                return f"{wo.mean():.3f} / {ws.mean():.3f}, AUC {auc.mean():.3f}{sd}"
+
             lines += ["", "## weight head on occluded test frames: mean weight on occluder / static cells, "
-                          "ROC-AUC of (1 - w) for occluder cells (0.5 = chance), mean ± std over seeds", "",
-                      "| variant | " + " | ".join(s.name for s in self.cfg.settings) + " |",
-                      "|---|" + "---|" * len(self.cfg.settings)]
-            for v in self.cfg.variants:
-                got = []
-                for st in self.cfg.settings:
-                    # one row per (seed, estimator) holds the cell's diagnostics: keep one per seed
-                    rs = list({r["seed"]: r for r in diag if r["variant"] == v.name and r["setting"] == st.name}.values())
-                    if not rs:
-                        got.append("-")
-                        continue
-                    wo, ws, auc = (np.array([r[k] for r in rs]) for k in ("mean_weight_occluder", "mean_weight_static", "auc_occluder"))
-                    sd = f" ± {auc.std():.3f}" if len(rs) > 1 else ""
-                    got.append(f"{wo.mean():.3f} / {ws.mean():.3f}, AUC {auc.mean():.3f}{sd}")
-                lines.append(f"| {v.name} | " + " | ".join(got) + " |")
+                          "ROC-AUC of (1 - w) for occluder cells (0.5 = chance), mean ± std over seeds", ""]
+            lines += self._variant_table(weights)
         return "\n".join(lines) + "\n"
 
     def _per_sequence_markdown(self) -> str:
@@ -308,13 +309,11 @@ class Sweep:
                 return self._mean_std(*zip(*got)) if got else "-"
             lines += ["", f"## test sequence {q}", ""] + self._table(value)
         if any(c > 0 for c in cov.values()):
-            lines += ["", "## achieved occluder coverage of the test split, per sequence (mean over frames)", "",
-                      "| variant | " + " | ".join(s.name for s in self.cfg.settings) + " |",
-                      "|---|" + "---|" * len(self.cfg.settings)]
-            for v in self.cfg.variants:
-                got = [", ".join(f"{q} {100 * cov[(v.name, s.name, q)]:.1f}%" for q in names if (v.name, s.name, q) in cov) or "-"
-                       for s in self.cfg.settings]
-                lines.append(f"| {v.name} | " + " | ".join(got) + " |")
+            def coverage(v, s):
+                return ", ".join(f"{q} {100 * cov[(v.name, s.name, q)]:.1f}%" for q in names if (v.name, s.name, q) in cov) or "-"
+
+            lines += ["", "## achieved occluder coverage of the test split, per sequence (mean over frames)", ""]
+            lines += self._variant_table(coverage)
         return "\n".join(lines) + "\n"
 
     def _plots(self, rows) -> None:
