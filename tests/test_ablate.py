@@ -106,7 +106,7 @@ def test_setting_and_variant_filters_run_only_those_cells(tmp_path):
 def test_report_tables_from_known_cells(tmp_path):
     """results.md from hand-made cells: mean ± std over seeds, per sequence, coverage, weights."""
     p = _write_sweep(tmp_path, settings=[{"name": "cov20", "value": 20}], variants=[{"name": "v", "estimators": ["kabsch-weighted"]}])
-    sw = Sweep(p, tmp_path / "out", "quick", progress=False, seeds=[0, 1])
+    sw = Sweep(p, tmp_path / "out", "quick", progress=False, seeds=[0, 1, 2])  # seed 2 never ran
     per_seed = {0: {"seq-00": (1.0, 10.0), "seq-01": (0.2, 2.0)}, 1: {"seq-00": (3.0, 30.0), "seq-01": (0.4, 4.0)}}
     for seed, seqs in per_seed.items():
         cell = tmp_path / f"out/cells/cov20/v/seed{seed}"
@@ -121,14 +121,14 @@ def test_report_tables_from_known_cells(tmp_path):
                                                                           "test/seq-01": {"occluder_coverage": [0.02, 0.0]}}}
     (eval_ds / "dataset.json").write_text(json.dumps({"stats": stats}))
     md = sw.report()["markdown"]
-    assert "| v | kabsch-weighted | 1.000 ± 0.500 / 5.50 ± 0.50 |" in md  # split medians 0.5, 1.5 / 5, 6
+    assert "| v | kabsch-weighted | 1.000 ± 0.500 / 5.50 ± 0.50 (1 missing of 3 seeds) |" in md  # 0.5, 1.5 / 5, 6
     seq0, seq1 = md.split("## test sequence seq-00")[1].split("## test sequence seq-01")
     assert "| v | kabsch-weighted | 2.000 ± 1.000 / 20.00 ± 10.00 |" in seq0
     assert "| v | kabsch-weighted | 0.300 ± 0.100 / 3.00 ± 1.00 |" in seq1
     assert "| v | seq-00 20.0%, seq-01 1.0% |" in md
     assert "| v | 0.150 / 0.500, AUC 0.700 ± 0.100 |" in md
     rows = list(csv.DictReader(open(tmp_path / "out/results.csv")))
-    assert [float(r["test_coverage"]) for r in rows] == [0.11, 0.11]
+    assert [r["test_coverage"] for r in rows] == ["0.11", "0.11", ""] and rows[2]["status"] == "missing"
 
 
 def test_bad_sweep_configs(tmp_path):

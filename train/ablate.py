@@ -261,8 +261,9 @@ class Sweep:
             ok = [r for r in rs if r["status"] == "ok"]
             if not ok:
                 return rs[0]["status"] if rs else "-"
-            bad = f" ({len(rs) - len(ok)} failed)" if len(ok) < len(rs) else ""
-            return self._mean_std([r["median_t_m"] for r in ok], [r["median_r_deg"] for r in ok]) + bad
+            gaps = [f"{n} {st}" for st in ("crashed", "missing") if (n := sum(r["status"] == st for r in rs))]
+            seeds = f" ({', '.join(gaps)} of {len(rs)} seeds)" if gaps else ""
+            return self._mean_std([r["median_t_m"] for r in ok], [r["median_r_deg"] for r in ok]) + seeds
 
         head = f"# {self.cfg.name}: median translation (m) / rotation (deg), mean ± std over seeds {self.seeds}"
         lines = [head, ""] + self._table(value)
