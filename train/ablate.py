@@ -340,6 +340,8 @@ class Sweep:
                         rsd.append(a.std())
                 if xs:
                     label = f"{v.name} [{e}]"
+                    order = np.argsort(xs)  # settings need not be listed in axis order
+                    xs, ts, tsd, rs_, rsd = (np.asarray(a)[order] for a in (xs, ts, tsd, rs_, rsd))
                     axes[0].errorbar(xs, ts, yerr=tsd, marker="o", capsize=3, label=label)
                     axes[1].errorbar(xs, rs_, yerr=rsd, marker="o", capsize=3, label=label)
         values = np.array([s.value for s in self.cfg.settings])
