@@ -207,9 +207,12 @@ def ablate(
     except USER_ERRORS as err:
         _fail(err)
     typer.echo(rep["markdown"])
-    bad = [r for r in rep["rows"] if r["status"] != "ok"]
-    if bad:
-        typer.secho(f"{len(bad)} cell(s) crashed or missing; see error.txt under {out}/cells", fg=typer.colors.YELLOW)
+    cells = {st: {(r["setting"], r["variant"], r["seed"]) for r in rep["rows"] if r["status"] == st}
+             for st in ("crashed", "missing")}
+    if cells["crashed"]:
+        typer.secho(f"{len(cells['crashed'])} cell(s) crashed; see error.txt under {out}/cells", fg=typer.colors.YELLOW)
+    if cells["missing"]:
+        typer.echo(f"{len(cells['missing'])} cell(s) not run yet (left out by --seed/--setting/--variant or interrupted)")
 
 
 def main() -> None:

@@ -92,8 +92,16 @@ def test_crashed_cell_is_recorded_and_sweep_goes_on(tmp_path):
 def test_setting_and_variant_filters_run_only_those_cells(tmp_path):
     p = _write_sweep(tmp_path, settings=[{"name": "dense", "value": 100}, {"name": "1pct", "value": 1, "train": {"sparsity": "fraction:0.01"}}],
                      variants=[{"name": "a", "estimators": ["kabsch-uniform"]}, {"name": "b"}])
-    rep = Sweep(p, tmp_path / "out", "quick", progress=False, settings=["1pct"], variants=["b"]).run()
-    status = {(r["setting"], r["variant"]): r["status"] for r in rep["rows"]}
+    from typer.testing import CliRunner
+
+    from simscenes.cli import app
+
+    r = CliRunner().invoke(app, ["ablate", str(p), "--out", str(tmp_path / "out"), "--quick", "--quiet",
+                                 "--setting", "1pct", "--variant", "b"])
+    assert r.exit_code == 0, r.output
+    assert "3 cell(s) not run yet" in r.output and "crashed" not in r.output
+    rows = list(csv.DictReader(open(tmp_path / "out/results.csv")))
+    status = {(r["setting"], r["variant"]): r["status"] for r in rows}
     assert status == {("dense", "a"): "missing", ("dense", "b"): "missing", ("1pct", "a"): "missing", ("1pct", "b"): "ok"}
     rep = Sweep(p, tmp_path / "out", "quick", progress=False).run()  # the rest, same folder
     assert all(r["status"] == "ok" for r in rep["rows"])
