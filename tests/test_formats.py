@@ -252,6 +252,31 @@ def test_cambridge_bad_input(tmp_path):
         simscenes.load_dataset(tmp_path / "c", format="cambridge")
 
 
+# ----------------------------------------------------------------------------- poses alone
+@pytest.mark.parametrize("fmt", ["7scenes", "12scenes", "cambridge", "dsac"])
+def test_poses_read_without_images_and_match_frames(tiny_dataset, tmp_path, fmt):
+    """``poses()`` reads pose files only (it works with the images gone) and equals every
+    ``frame().T_wc``; a raw 7Scenes frame without depth still gets the RGB camera's pose."""
+    if fmt == "7scenes":
+        write_7scenes(tmp_path / "d")
+        (tmp_path / "d/seq-01/frame-000001.depth.png").unlink()
+    elif fmt == "12scenes":
+        write_12scenes(tmp_path / "d")
+    elif fmt == "cambridge":
+        write_cambridge(tmp_path / "d")
+    else:
+        export(tiny_dataset, "dsac", tmp_path / "d")
+    ds = simscenes.load_dataset(tmp_path / "d")
+    seqs = [(s, q) for s in ds.splits() for q in ds.sequences(s)]
+    want = {sq: [ds.frame(*sq, i).T_wc for i in range(ds.num_frames(*sq))] for sq in seqs}
+    if fmt == "7scenes":
+        np.testing.assert_allclose(want[("train", "seq-01")][1], camera(1.5), atol=1e-9)
+    for img in [*tmp_path.glob("d/**/*.png"), *tmp_path.glob("d/**/*.jpg")]:
+        img.unlink()
+    for sq in seqs:
+        assert np.array_equal(ds.poses(*sq), np.stack(want[sq]))
+
+
 # ----------------------------------------------------------------------------- export / DSAC*
 @pytest.mark.parametrize("fmt", ["dsac", "7scenes"])
 def test_export_then_read_returns_the_dataset(tiny_dataset, tmp_path, fmt):

@@ -67,7 +67,8 @@ class Dataset:
     Subclasses set ``root``, ``format``, ``name``, ``scene_kind`` (indoor/outdoor: picks the
     recall thresholds), ``K`` (the intrinsics of the first frame; ``Frame.K`` is per frame),
     ``image_size`` (H, W; the same for every frame), ``meta`` and ``_splits``
-    (``{split: {seq: n_frames}}``), and implement ``_read``.
+    (``{split: {seq: n_frames}}``), and implement ``_read`` and ``_pose`` (the pose alone,
+    without reading images).
     """
 
     format = "?"
@@ -104,9 +105,12 @@ class Dataset:
 
     def poses(self, split: str, seq: str) -> np.ndarray:
         """All camera-to-world poses (N, 4, 4) of a sequence."""
-        return np.stack([self._read(split, seq, i).T_wc for i in range(self.num_frames(split, seq))])
+        return np.stack([self._pose(split, seq, i) for i in range(self.num_frames(split, seq))])
 
     def _read(self, split: str, seq: str, index: int) -> RawFrame:
+        raise NotImplementedError
+
+    def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
         raise NotImplementedError
 
     def frame(self, split: str, seq: str, index: int) -> Frame:
@@ -174,13 +178,16 @@ class SimscenesDataset(Dataset):
         self._check_seq(split, seq)
         return np.array(files.read_json(self.root / split / seq / "sequence.json")["poses"], dtype=np.float64)
 
+    def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
+        return files.read_pose(layout.frame_path(self.root, split, seq, index, "pose.txt"))
+
     def _read(self, split: str, seq: str, index: int) -> RawFrame:
         p = lambda kind: layout.frame_path(self.root, split, seq, index, kind)  # noqa: E731
         rgb = files.read_png(p("color.png"), 3, np.uint8)
         depth = files.read_exr(p("depth.exr"), ("Z",))
         coords = files.read_exr(p("coords.exr"), ("X", "Y", "Z"))
         instance = files.read_png(p("instance.png"), 1, np.uint16)
-        T = files.read_pose(p("pose.txt"))
+        T = self._pose(split, seq, index)
         sd = sc = None
         if self.has_occluders(split, seq):
             sd = files.read_exr(p("static_depth.exr"), ("Z",))

@@ -167,6 +167,9 @@ class CambridgeDataset(Dataset):
         K0 = geo.intrinsics(focal, focal, w0 / 2.0, h0 / 2.0)
         return geo.scale_intrinsics(K0, self.image_size[1] / w0, self.image_size[0] / h0)
 
+    def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
+        return self._frames[(split, seq)][index][1].copy()
+
     def _read(self, split: str, seq: str, index: int) -> RawFrame:
         img, T, (cam, focal) = self._frames[(split, seq)][index]
         rgb = read_rgb(img)

@@ -96,10 +96,13 @@ class DsacDataset(Dataset):
         self.scene_kind = side.get("scene_kind", scene_kind_from_centres(np.array(centres)))
         self.meta = {"format": self.format, "name": self.name, "sidecar": side}
 
+    def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
+        return files.read_pose(self._frames[(split, seq)][index][1], tol=1e-3, repair=True)
+
     def _read(self, split: str, seq: str, index: int) -> RawFrame:
-        img, pose, calib, dpath = self._frames[(split, seq)][index]
+        img, _, calib, dpath = self._frames[(split, seq)][index]
         rgb = read_rgb(img)
-        T = files.read_pose(pose, tol=1e-3, repair=True)
+        T = self._pose(split, seq, index)
         K = read_calibration(calib, rgb.shape[:2])
         if dpath is None:
             depth, coords = no_labels(self.image_size)

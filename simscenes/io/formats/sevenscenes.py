@@ -91,10 +91,16 @@ class SevenScenesDataset(Dataset):
             self.K = geo.intrinsics_from_index_convention(geo.intrinsics(RGB_F, RGB_F, W / 2, H / 2))
         self.meta = {"format": self.format, "name": self.name, "sidecar": side}
 
+    def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
+        """The RGB camera's pose (raw 7Scenes poses are the depth camera's)."""
+        c = self._frames[(split, seq)][index]
+        T = files.read_pose(c.with_name(c.name.replace(".color.png", ".pose.txt")), tol=1e-3, repair=True)
+        return T if self.exported else T @ geo.invert_pose(D2RGB)
+
     def _read(self, split: str, seq: str, index: int) -> RawFrame:
         c = self._frames[(split, seq)][index]
         rgb = read_rgb(c)
-        T = files.read_pose(c.with_name(c.name.replace(".color.png", ".pose.txt")), tol=1e-3, repair=True)
+        T = self._pose(split, seq, index)
         dpath = c.with_name(c.name.replace(".color.png", ".depth.png"))
         if not dpath.is_file():
             depth, coords = no_labels(self.image_size)
@@ -104,7 +110,6 @@ class SevenScenesDataset(Dataset):
             raw = files.read_depth_png(dpath)
             h, w = raw.shape
             K_d = geo.intrinsics_from_index_convention(geo.intrinsics(DEPTH_F, DEPTH_F, w / 2, h / 2))
-            T = T @ geo.invert_pose(D2RGB)
             depth, coords = points_to_labels(register_depth(raw, K_d, D2RGB, self.K, self.image_size), T)
         return RawFrame(rgb, depth, coords, static_instance(depth), T, self.K.copy(),
                         meta={"file": str(c)})

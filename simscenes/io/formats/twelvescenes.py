@@ -118,10 +118,16 @@ class TwelveScenesDataset(Dataset):
         self._splits.setdefault("train", {})
         self.meta = {"format": self.format, "name": self.name, "skipped_inf_poses": len(self.skipped)}
 
+    def _stem(self, split: str, seq: str, index: int) -> Path:
+        return self.root / "data" / f"frame-{self._frames[(split, seq)][index]:06d}"
+
+    def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
+        return files.read_pose(Path(f"{self._stem(split, seq, index)}.pose.txt"), tol=1e-3, repair=True)
+
     def _read(self, split: str, seq: str, index: int) -> RawFrame:
-        stem = self.root / "data" / f"frame-{self._frames[(split, seq)][index]:06d}"
+        stem = self._stem(split, seq, index)
         rgb = read_rgb(Path(f"{stem}.color.jpg"), self.image_size)
-        T = files.read_pose(Path(f"{stem}.pose.txt"), tol=1e-3, repair=True)
+        T = self._pose(split, seq, index)
         dpath = Path(f"{stem}.depth.png")
         if dpath.is_file():
             raw = files.read_depth_png(dpath, self.depth_shift)
