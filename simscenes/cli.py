@@ -44,7 +44,7 @@ def generate(
 @app.command()
 def info(
     path: Path = typer.Argument(..., help="Dataset folder (simscenes, 7Scenes, 12Scenes, Cambridge or DSAC* layout)."),
-    sparsity: str = typer.Option("dense", help="Sparsity spec: dense, fraction:F, count:N, stride:S, keypoints:orb."),
+    sparsity: str = typer.Option("dense", help="Sparsity spec: dense, fraction:F, count:N, stride:S, keypoints:orb, tracks:orb[:MIN_VIEWS]."),
     labels: str = typer.Option("observed", help="Label policy: observed, exclude, static_map."),
     label_stride: int = typer.Option(1, help="Apply the spec on the grid of stride-S cell centres."),
     format: str = typer.Option("auto", "--format", help="Dataset format (auto-detected by default)."),

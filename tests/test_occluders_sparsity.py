@@ -7,7 +7,7 @@ import simscenes
 from simscenes import generate as gen
 from simscenes import geometry as geo
 from simscenes.build.occluders import OccluderError
-from simscenes.io.labels import keypoints, parse_sparsity
+from simscenes.io.labels import TRACK_RADIUS_PX, keypoints, parse_sparsity, track_views
 from simscenes.render import GroundTruthCaster
 from simscenes.scene import NO_SURFACE, Scene
 
@@ -121,9 +121,49 @@ def test_keypoint_labels_sit_on_detected_keypoints(tiny_dataset):
     np.testing.assert_array_equal(f.label_mask, expected & (f.observed_depth > 0))
 
 
+def test_track_views_count_only_visible_detected_views():
+    """Known geometry: cameras 3 m in front of the wall y = 3 (plane depth 3 m everywhere)."""
+    K = geo.intrinsics(50.0, 50.0, 20.0, 16.0)
+    T_a = geo.look_at(np.array([0.0, 0.0, 1.0]), np.array([0.0, 3.0, 1.0]))
+    T_b = geo.look_at(np.array([0.2, 0.0, 1.0]), np.array([0.2, 3.0, 1.0]))
+    pts = np.array([[0.1, 3.0, 1.1],    # seen and detected by both views
+                    [-0.2, 3.0, 0.9],   # seen by both, detected only in view a
+                    [0.0, 3.0, 1.0],    # hidden in view b by something 1 m in front
+                    [0.0, -1.0, 1.0]])  # behind both cameras
+    views = []
+    for T, hide in ((T_a, False), (T_b, True)):
+        uv, z = geo.project(K, T, pts)
+        np.testing.assert_allclose(z[:3], 3.0)
+        depth = np.full((32, 40), 3.0, np.float32)
+        kp = [uv[0] + [1.0, -1.5], uv[2] + [0.5, 0.5]]
+        if not hide:
+            kp.append(uv[1] + [0.0, TRACK_RADIUS_PX - 0.1])
+        else:
+            kp.append(uv[1] + [0.0, TRACK_RADIUS_PX + 0.1])  # just too far from its projection
+            depth[int(uv[2, 1]), int(uv[2, 0])] = 2.0
+        views.append((T, K, depth, np.array(kp)))
+    np.testing.assert_array_equal(track_views(pts, views), [2, 1, 1, 0])
+    np.testing.assert_array_equal(track_views(pts, views[:1]), [1, 1, 1, 0])
+    np.testing.assert_array_equal(track_views(pts, [(T_a, K, views[0][2], np.zeros((0, 2)))]), [0, 0, 0, 0])
+
+
+def test_track_labels_are_keypoints_seen_in_enough_training_frames(tiny_dataset):
+    def masks(spec):
+        ds = simscenes.load_dataset(tiny_dataset, sparsity=spec)
+        return [ds.frame(s, q, i).label_mask for s in ("train", "test") for q in ds.sequences(s)
+                for i in range(ds.num_frames(s, q))]
+    kp, t2, t2b, t8 = masks("keypoints:orb"), masks("tracks:orb"), masks("tracks:orb"), masks("tracks:orb:8")
+    for a, b, c, d in zip(kp, t2, t2b, t8):
+        np.testing.assert_array_equal(b, c)  # deterministic
+        assert not (b & ~a).any() and not (d & ~b).any()  # tracks within keypoints; longer tracks within shorter
+    assert sum(m.sum() for m in t8) < sum(m.sum() for m in t2) <= sum(m.sum() for m in kp)
+    assert sum(m.sum() for m in t2) > 0.5 * sum(m.sum() for m in kp)  # neighbouring video frames re-detect most
+
+
 def test_bad_sparsity_and_occluder_inputs(tiny_dataset):
     for spec, msg in [("count:0", "positive integer"), ("fraction:1.5", "fraction"), ("sift", "unknown sparsity"),
-                      ("keypoints:sift", "detector")]:
+                      ("keypoints:sift", "detector"), ("tracks:sift", "detector"), ("tracks:orb:1", r"\[2, 8\]"),
+                      ("tracks:orb:9", r"\[2, 8\]"), ("tracks:orb:x", "integer")]:
         with pytest.raises(ValueError, match=msg):
             parse_sparsity(spec)
     with pytest.raises(ValueError, match="exceeds"):

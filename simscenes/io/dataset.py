@@ -8,13 +8,15 @@ Landmarks and the DSAC*/ACE layout (``simscenes.io.formats``).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from ..scene import NO_SURFACE, STATIC_ID
 from . import files, layout
-from .labels import check_policy, frame_rng, parse_sparsity, sparsity_mask
+from .labels import (TRACK_MAX_AXIS_DEG, TRACK_PARTNERS, check_policy, frame_rng, keypoints, parse_sparsity,
+                     sparsity_mask, track_views)
 
 
 @dataclass
@@ -82,6 +84,8 @@ class Dataset:
         self.seed = int(seed)
         self.meta: dict = {}
         self._splits: dict[str, dict[str, int]] = {}
+        self._track_view = lru_cache(maxsize=4 * TRACK_PARTNERS)(self._read_track_view)
+        self._train_poses: list[tuple[str, int, np.ndarray]] | None = None
 
     def splits(self) -> list[str]:
         return sorted(self._splits)
@@ -129,12 +133,42 @@ class Dataset:
         valid = lab_d > 0
         if self.labels == "exclude":
             valid &= ~occ
+        kp = self._track_keypoints(split, seq, index, r) if self.sparsity.mode == "tracks" else None
         mask = sparsity_mask(valid, self.sparsity, self.label_stride,
-                             frame_rng(self.seed, split, seq, index), r.rgb)
+                             frame_rng(self.seed, split, seq, index), r.rgb, kp)
         out_d = np.where(mask, lab_d, 0.0).astype(np.float32)
         out_c = np.where(mask[..., None], lab_c, np.nan).astype(np.float32)
         return Frame(r.rgb, out_d, out_c, r.instance, r.T_wc, r.K, mask, r.depth, r.coords,
                      r.static_depth, r.static_coords, r.meta)
+
+    def _track_keypoints(self, split: str, seq: str, index: int, r: RawFrame) -> np.ndarray:
+        """The frame's keypoints (N, 2) whose observed 3D point is detected in at least the
+        spec's number of training frames (this frame counts when it is one)."""
+        det, min_views = self.sparsity.value.split(":")
+        uv = keypoints(r.rgb, det)
+        H, W = self.image_size
+        px = np.clip(np.floor(uv).astype(int), 0, [W - 1, H - 1])
+        pts = r.coords[px[:, 1], px[:, 0]].astype(np.float64)
+        keep = np.isfinite(pts).all(1)
+        views = [self._track_view(q, j, det) for q, j in self._track_partners(split, seq, index, r.T_wc)]
+        n = track_views(pts[keep], views) + (split == "train")
+        keep[keep] = n >= int(min_views)
+        return uv[keep]
+
+    def _track_partners(self, split: str, seq: str, index: int, T_wc: np.ndarray) -> list[tuple[str, int]]:
+        """The ``TRACK_PARTNERS`` training frames nearest to ``T_wc`` (camera centre), among those
+        looking within ``TRACK_MAX_AXIS_DEG`` of its direction; never the frame itself."""
+        if self._train_poses is None:
+            self._train_poses = [(q, j, T) for q in self._splits.get("train", {})
+                                 for j, T in enumerate(self.poses("train", q))]
+        cands = [(float(np.linalg.norm(T[:3, 3] - T_wc[:3, 3])), q, j) for q, j, T in self._train_poses
+                 if not (split == "train" and q == seq and j == index)
+                 and T[:3, 2] @ T_wc[:3, 2] >= np.cos(np.radians(TRACK_MAX_AXIS_DEG))]
+        return [(q, j) for _, q, j in sorted(cands)[:TRACK_PARTNERS]]
+
+    def _read_track_view(self, seq: str, index: int, detector: str):
+        r = self._read("train", seq, index)
+        return r.T_wc, r.K, r.depth, keypoints(r.rgb, detector)
 
     def labelled_fraction(self, split: str) -> tuple[float, list[float]]:
         """Mean and per-frame share of label-grid cells that carry a label under this loader."""

@@ -1,8 +1,9 @@
 """Label policies and GT sparsity, applied when loading (deterministic in seed and frame).
 
 Spellings (CLI, configs, Python): sparsity ``dense``, ``fraction:0.01``, ``count:15``,
-``stride:8``, ``keypoints:orb`` / ``keypoints:fast``; label policies ``observed``,
-``exclude``, ``static_map``. A spec is applied on the grid of stride-``label_stride``
+``stride:8``, ``keypoints:orb`` / ``keypoints:fast``, ``tracks:orb`` / ``tracks:orb:3``
+(SfM-like: keypoints whose 3D point is detected in >= 2, or 3, training frames); label
+policies ``observed``, ``exclude``, ``static_map``. A spec is applied on the grid of stride-``label_stride``
 cell-centre pixels (``geometry.label_grid_indices``); label values are never changed.
 """
 from __future__ import annotations
@@ -12,17 +13,22 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .. import geometry as geo
 
 LABEL_POLICIES = ("observed", "exclude", "static_map")
 KEYPOINT_DETECTORS = ("orb", "fast")
+TRACK_PARTNERS = 8  # tracks: the training frames nearest in pose that may observe a keypoint's point
+TRACK_MAX_AXIS_DEG = 60.0  # ... among those whose optical axis is within this angle of the frame's
+TRACK_RADIUS_PX = 3.0  # a point counts as detected in a view if a keypoint lies this close to its projection
+TRACK_DEPTH_TOL = (0.01, 0.02)  # visible if |z - depth| <= 1 cm + 2% of z at the projected pixel
 
 
 @dataclass(frozen=True)
 class Sparsity:
-    mode: str  # dense | fraction | count | stride | keypoints
-    value: float | int | str | None = None
+    mode: str  # dense | fraction | count | stride | keypoints | tracks
+    value: float | int | str | None = None  # tracks: "orb:2" (detector, min training views)
 
     def __str__(self) -> str:
         return self.mode if self.value is None else f"{self.mode}:{self.value}"
@@ -52,7 +58,17 @@ def parse_sparsity(spec: str | Sparsity) -> Sparsity:
         if arg not in KEYPOINT_DETECTORS:
             raise ValueError(f"sparsity {spec!r}: keypoint detector must be one of {KEYPOINT_DETECTORS}")
         return Sparsity("keypoints", arg)
-    raise ValueError(f"unknown sparsity mode {spec!r}; use dense, fraction:F, count:N, stride:S or keypoints:orb|fast")
+    if mode == "tracks":
+        det, _, views = arg.partition(":")
+        views = views or "2"
+        if det not in KEYPOINT_DETECTORS:
+            raise ValueError(f"sparsity {spec!r}: keypoint detector must be one of {KEYPOINT_DETECTORS}")
+        if not views.isdigit() or not 2 <= int(views) <= TRACK_PARTNERS:
+            raise ValueError(f"sparsity {spec!r}: the minimum number of training views must be an integer "
+                             f"in [2, {TRACK_PARTNERS}] (the frames searched per keypoint)")
+        return Sparsity("tracks", f"{det}:{int(views)}")
+    raise ValueError(f"unknown sparsity mode {spec!r}; use dense, fraction:F, count:N, stride:S, "
+                     f"keypoints:orb|fast or tracks:orb|fast[:MIN_VIEWS]")
 
 
 def check_policy(policy: str) -> str:
@@ -76,9 +92,38 @@ def keypoints(rgb: np.ndarray, detector: str, n: int = 500) -> np.ndarray:
     return np.array([k.pt for k in kps], dtype=np.float64).reshape(-1, 2)
 
 
+def track_views(pts_world_N3: np.ndarray, views) -> np.ndarray:
+    """How many of ``views`` see and detect each world point (N,): it projects inside the image
+    in front of the camera, the view's depth at that pixel agrees (``TRACK_DEPTH_TOL``: nothing
+    in front of it), and one of the view's keypoints lies within ``TRACK_RADIUS_PX``.
+
+    ``views``: iterable of (T_wc, K, depth_HW, keypoints_uv_M2). Ground-truth correspondence
+    stands in for descriptor matching, so a track is what a perfect matcher would find.
+    """
+    pts = np.asarray(pts_world_N3, dtype=np.float64).reshape(-1, 3)
+    count = np.zeros(len(pts), dtype=int)
+    for T_wc, K, depth_HW, kp_M2 in views:
+        if not len(kp_M2) or not len(pts):
+            continue
+        H, W = depth_HW.shape
+        uv, z = geo.project(K, T_wc, pts)
+        with np.errstate(invalid="ignore"):
+            inside = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 1] >= 0) & (uv[:, 0] < W) & (uv[:, 1] < H)
+        ok = np.zeros(len(pts), dtype=bool)
+        i = np.flatnonzero(inside)
+        d = depth_HW[uv[i, 1].astype(int), uv[i, 0].astype(int)]
+        near = cKDTree(kp_M2).query(uv[i], distance_upper_bound=TRACK_RADIUS_PX)[0] <= TRACK_RADIUS_PX
+        ok[i] = (d > 0) & (np.abs(d - z[i]) <= TRACK_DEPTH_TOL[0] + TRACK_DEPTH_TOL[1] * z[i]) & near
+        count += ok
+    return count
+
+
 def sparsity_mask(valid_HW: np.ndarray, spec: Sparsity, stride: int, rng: np.random.Generator,
-                  rgb: np.ndarray | None = None) -> np.ndarray:
-    """Full-resolution bool mask of labelled pixels (only stride-cell centres can be True)."""
+                  rgb: np.ndarray | None = None, keypoints_uv: np.ndarray | None = None) -> np.ndarray:
+    """Full-resolution bool mask of labelled pixels (only stride-cell centres can be True).
+
+    ``keypoints_uv`` (N, 2) replaces the keypoints detected on ``rgb`` (``tracks`` mode: the
+    caller passes the keypoints that form tracks, see ``track_views``)."""
     H, W = valid_HW.shape
     rows, cols = geo.label_grid_indices(H, W, stride)
     grid_valid = valid_HW[np.ix_(rows, cols)]
@@ -99,10 +144,15 @@ def sparsity_mask(valid_HW: np.ndarray, spec: Sparsity, stride: int, rng: np.ran
         chosen = np.zeros(h * w, dtype=bool)
         chosen[pick] = True
         chosen = chosen.reshape(h, w)
-    elif spec.mode == "keypoints":
-        if rgb is None:
+    elif spec.mode in ("keypoints", "tracks"):
+        if keypoints_uv is not None:
+            uv = keypoints_uv
+        elif spec.mode == "tracks":
+            raise ValueError("track sparsity needs the keypoints that form tracks (keypoints_uv)")
+        elif rgb is None:
             raise ValueError("keypoint sparsity needs the RGB image")
-        uv = keypoints(rgb, spec.value)
+        else:
+            uv = keypoints(rgb, spec.value)
         chosen = np.zeros_like(grid_valid)
         if len(uv):
             ci = np.clip(np.floor(uv[:, 1]).astype(int) // stride, 0, h - 1)
