@@ -191,7 +191,7 @@ def ablate(
     out: Path = typer.Option(..., "--out", help="Sweep folder (finished cells are skipped on re-run)."),
     quick: bool = typer.Option(False, "--quick", help="The sweep's CI smoke size (same as --size quick)."),
     size: Optional[str] = typer.Option(None, help="A size from the sweep's `sizes` (quick, cpu, paper)."),
-    seed: List[int] = typer.Option([], "--seed", help="Run only these seeds (repeatable; default: the sweep's)."),
+    seed: List[int] = typer.Option([], "--seed", help="Run only these seeds (repeatable; default: the sweep's; the report covers all seeds run)."),
     setting: List[str] = typer.Option([], "--setting", help="Run only these settings (repeatable; the report lists all)."),
     variant: List[str] = typer.Option([], "--variant", help="Run only these variants (repeatable; the report lists all)."),
     quiet: bool = typer.Option(False, help="No progress bar."),

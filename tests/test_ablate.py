@@ -137,6 +137,9 @@ def test_report_tables_from_known_cells(tmp_path):
     assert "| v | 0.150 / 0.500, AUC 0.700 ± 0.100 |" in md
     rows = list(csv.DictReader(open(tmp_path / "out/results.csv")))
     assert [r["test_coverage"] for r in rows] == ["0.11", "0.11", ""] and rows[2]["status"] == "missing"
+    # a later run asking for seed 2 alone still reports the seeds finished before
+    md = Sweep(p, tmp_path / "out", "quick", progress=False, seeds=[2]).report()["markdown"]
+    assert "mean ± std over seeds [0, 1, 2]" in md and "1.000 ± 0.500 / 5.50 ± 0.50 (1 missing of 3 seeds)" in md
 
 
 def test_bad_sweep_configs(tmp_path):

@@ -94,7 +94,8 @@ class Sweep:
     """Plans and runs one sweep in ``out``; ``size`` picks an entry of the config's sizes.
 
     ``settings`` / ``variants`` (names) restrict which cells ``run`` computes, e.g. to split a
-    sweep across sessions in order of interest; the report still lists every cell.
+    sweep across sessions in order of interest; the report still lists every cell, over the
+    requested seeds and every seed already run in ``out`` (``report_seeds``).
     """
 
     def __init__(self, path, out, size: str | None = None, progress: bool = True, seeds: list[int] | None = None,
@@ -131,11 +132,19 @@ class Sweep:
         self.out.mkdir(parents=True, exist_ok=True)
         meta.write_text(json.dumps({"digest": self.digest, "name": self.cfg.name}) + "\n")
 
-    def cells(self):
+    def cells(self, seeds: list[int] | None = None):
         for s in self.cfg.settings:
             for v in self.cfg.variants:
-                for seed in self.seeds:
+                for seed in self.seeds if seeds is None else seeds:
                     yield s, v, seed
+
+    @property
+    def report_seeds(self) -> list[int]:
+        """The seeds this run asked for and every seed with a finished or crashed cell in the
+        folder, so a run that adds seeds reports over all of them."""
+        done = {int(c.name[4:]) for c in (self.out / "cells").glob("*/*/seed*")
+                if c.name[4:].isdigit() and ((c / "metrics.json").is_file() or (c / "error.txt").is_file())}
+        return sorted(set(self.seeds) | done)
 
     def _configs(self, s: Setting, v: Variant, seed: int):
         train_ds = deep_merge(self.scene_raw, self.size.dataset, v.dataset, s.dataset)
@@ -200,7 +209,7 @@ class Sweep:
 
     def rows(self) -> list[dict]:
         rows = []
-        for s, v, seed in self.cells():
+        for s, v, seed in self.cells(self.report_seeds):
             cell = self._cell(s, v, seed)
             base = {"setting": s.name, "value": s.value, "variant": v.name, "seed": seed}
             if (cell / "metrics.json").is_file():
@@ -265,7 +274,7 @@ class Sweep:
             seeds = f" ({', '.join(gaps)} of {len(rs)} seeds)" if gaps else ""
             return self._mean_std([r["median_t_m"] for r in ok], [r["median_r_deg"] for r in ok]) + seeds
 
-        head = f"# {self.cfg.name}: median translation (m) / rotation (deg), mean ± std over seeds {self.seeds}"
+        head = f"# {self.cfg.name}: median translation (m) / rotation (deg), mean ± std over seeds {self.report_seeds}"
         lines = [head, ""] + self._table(value)
         diag = [r for r in rows if r.get("auc_occluder") is not None]
         if diag:
@@ -287,7 +296,7 @@ class Sweep:
         """The same table per test sequence, plus the achieved occluder coverage of each sequence
         (steering may reach its target in one sequence and not in another)."""
         per, cov = {}, {}
-        for s, v, seed in self.cells():
+        for s, v, seed in self.cells(self.report_seeds):
             cell = self._cell(s, v, seed)
             if not (cell / "metrics.json").is_file():
                 continue
@@ -357,7 +366,7 @@ class Sweep:
         for v in self.cfg.variants:
             for e in v.estimators:
                 errs = []
-                for seed in self.seeds:
+                for seed in self.report_seeds:
                     fcsv = self._cell(last, v, seed) / "frames.csv"
                     if fcsv.is_file():
                         with open(fcsv) as f:
