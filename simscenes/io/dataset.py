@@ -85,7 +85,7 @@ class Dataset:
         self.meta: dict = {}
         self._splits: dict[str, dict[str, int]] = {}
         self._track_view = lru_cache(maxsize=4 * TRACK_PARTNERS)(self._read_track_view)
-        self._train_poses: list[tuple[str, int, np.ndarray]] | None = None
+        self._train_poses: tuple[list[tuple[str, int]], np.ndarray, np.ndarray] | None = None  # ids, centres, axes
 
     def splits(self) -> list[str]:
         return sorted(self._splits)
@@ -159,12 +159,17 @@ class Dataset:
         """The ``TRACK_PARTNERS`` training frames nearest to ``T_wc`` (camera centre), among those
         looking within ``TRACK_MAX_AXIS_DEG`` of its direction; never the frame itself."""
         if self._train_poses is None:
-            self._train_poses = [(q, j, T) for q in self._splits.get("train", {})
-                                 for j, T in enumerate(self.poses("train", q))]
-        cands = [(float(np.linalg.norm(T[:3, 3] - T_wc[:3, 3])), q, j) for q, j, T in self._train_poses
-                 if not (split == "train" and q == seq and j == index)
-                 and T[:3, 2] @ T_wc[:3, 2] >= np.cos(np.radians(TRACK_MAX_AXIS_DEG))]
-        return [(q, j) for _, q, j in sorted(cands)[:TRACK_PARTNERS]]
+            seqs = sorted(self._splits.get("train", {}))
+            ids = [(q, j) for q in seqs for j in range(self.num_frames("train", q))]
+            T_N44 = np.concatenate([self.poses("train", q) for q in seqs]) if seqs else np.zeros((0, 4, 4))
+            self._train_poses = (ids, T_N44[:, :3, 3], T_N44[:, :3, 2])
+        ids, centres_N3, axes_N3 = self._train_poses
+        dist_N = np.linalg.norm(centres_N3 - T_wc[:3, 3], axis=1)
+        ok_N = axes_N3 @ T_wc[:3, 2] >= np.cos(np.radians(TRACK_MAX_AXIS_DEG))
+        if split == "train":
+            ok_N[ids.index((seq, index))] = False
+        order = np.flatnonzero(ok_N)[np.argsort(dist_N[ok_N], kind="stable")]
+        return [ids[k] for k in order[:TRACK_PARTNERS]]
 
     def _read_track_view(self, seq: str, index: int, detector: str):
         r = self._read("train", seq, index)

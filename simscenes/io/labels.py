@@ -3,8 +3,9 @@
 Spellings (CLI, configs, Python): sparsity ``dense``, ``fraction:0.01``, ``count:15``,
 ``stride:8``, ``keypoints:orb`` / ``keypoints:fast``, ``tracks:orb`` / ``tracks:orb:3``
 (SfM-like: keypoints whose 3D point is detected in >= 2, or 3, training frames); label
-policies ``observed``, ``exclude``, ``static_map``. A spec is applied on the grid of stride-``label_stride``
-cell-centre pixels (``geometry.label_grid_indices``); label values are never changed.
+policies ``observed``, ``exclude``, ``static_map``. A spec is applied on the grid of
+stride-``label_stride`` cell-centre pixels (``geometry.label_grid_indices``); label values are
+never changed.
 """
 from __future__ import annotations
 
