@@ -88,10 +88,10 @@ def path_rows(args) -> list[dict]:
         pr = PathRenderer(scene, K, w, h, cfg.render.path, args.variant)
         pr.set_lighting(plans[0].lighting)
         for spp in args.spp:
-            linear_to_srgb8(pr.render_linear(poses[0], 0.0, spp, 0))  # warm-up: kernel compile
+            linear_to_srgb8(pr.render(poses[0], 0.0, spp, 0))  # warm-up: kernel compile
             t0 = time.perf_counter()
             for k, T in enumerate(poses):
-                linear_to_srgb8(pr.render_linear(T, 0.0, spp, k))
+                linear_to_srgb8(pr.render(T, 0.0, spp, k))
             ours = (time.perf_counter() - t0) / len(poses)
             raw = 0.0
             for k, T in enumerate(poses):  # the bare call: sensor pose set, then mi.render

@@ -11,22 +11,18 @@ import argparse
 import json
 import os
 import platform
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-# This file is named like the `train` package: keep its own folder off the import path.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+import numpy as np
+import torch
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-
-from simscenes.config import load_config  # noqa: E402
-from simscenes.generate import generate  # noqa: E402
-from train import estimators  # noqa: E402
-from train.config import load_train_config  # noqa: E402
-from train.trainer import Trainer, forward_losses  # noqa: E402
+from simscenes.config import load_config
+from simscenes.generate import generate
+from simscenes_train import estimators
+from simscenes_train.config import load_train_config
+from simscenes_train.trainer import Trainer, forward_losses
 
 ROOT = Path(__file__).resolve().parents[1]
 PRESET_SIZE = {"cpu-small": (160, 120), "paper": (640, 480)}

@@ -5,17 +5,14 @@ Unknown keys and out-of-range values raise ``ConfigError`` naming the field.
 from __future__ import annotations
 
 import copy
-import hashlib
-import json
 from pathlib import Path
 from typing import Any, Literal, Optional
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from .errors import ConfigError
+from .hashing import digest
 
-
-class ConfigError(ValueError):
-    """A configuration file or override is invalid; the message names the field."""
 
 
 class _Strict(BaseModel):
@@ -213,8 +210,7 @@ class DatasetConfig(_Strict):
 
     def digest(self) -> str:
         """Stable hash of the resolved config (identifies a dataset for resume)."""
-        blob = json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()
-        return hashlib.sha256(blob).hexdigest()[:16]
+        return digest(self.model_dump(mode="json"))
 
 
 def _format_validation(err: ValidationError, source: str) -> str:

@@ -9,142 +9,38 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import shutil
-import zlib
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 from . import geometry as geo
-from .build import build_scene, make_occluders
-from .build.occluders import occluder_coverage
+from .planning import SequencePlan, plan
+from .render import FrameRenderer
+from .scenegen.occluders import occluder_coverage
 from .config import DatasetConfig
 from .io import files, layout
-from .render.lighting import SequenceLighting, draw_lighting
 from .scene import Scene
-from .trajectory import make_sequences
+from .errors import GenerationError
 
 CHUNK = 8  # frames per worker task
 
 
-class GenerationError(ValueError):
-    """The target folder or the request cannot be used (message says why)."""
-
-
-def camera_K(cfg: DatasetConfig) -> np.ndarray:
-    c = cfg.camera
-    if c.fx is not None:
-        return geo.intrinsics(c.fx, c.fy, c.cx, c.cy)
-    return geo.intrinsics_from_fov(c.width, c.height, c.fov_y_deg)
-
-
-@dataclass
-class SequencePlan:
-    split: str
-    name: str
-    poses: np.ndarray
-    timestamps: np.ndarray
-    time_of_day: float
-    source_plan: int
-    occluders: list
-    lighting: SequenceLighting
-
-
-def plan(cfg: DatasetConfig) -> tuple[Scene, np.ndarray, list[SequencePlan]]:
-    """Scene, K and every sequence (with its occluders), deterministic in cfg.seed."""
-    from .render import GroundTruthCaster
-
-    scene = build_scene(cfg)
-    K = camera_K(cfg)
-    caster = GroundTruthCaster(scene, cfg.render.mitsuba_variant)
-    tcfg = cfg.trajectory
-    h, w = 12, 16
-    K_low = geo.scale_intrinsics(K, w / cfg.camera.width, h / cfg.camera.height)
-
-    def view_ok(poses):
-        for T in poses:
-            d = caster.cast(K_low, T, h, w, with_dynamic=False).depth
-            if np.mean((d > 0) & (d < tcfg.min_view_depth_m)) > 0.1:
-                return False
-        return True
-
-    seqs = make_sequences(scene, tcfg, cfg.seed, view_check=view_ok)
-    occ_splits = {"train": ("train",), "test": ("test",), "both": ("train", "test")}[cfg.occluders.splits]
-    plans = []
-    for i, s in enumerate(seqs):
-        occ = []
-        if s.split in occ_splits and cfg.occluders.count > 0:
-            rng = np.random.default_rng([cfg.seed, 4, i])
-            ocfg = cfg.occluders if s.split == "test" else cfg.occluders.model_copy(update={"coverage_target": None})
-            occ = make_occluders(scene, s.poses, s.timestamps, K, (cfg.camera.height, cfg.camera.width),
-                                 ocfg, cfg.scene.textures, rng, caster)
-        light = draw_lighting(s.time_of_day, cfg.render, np.random.default_rng([cfg.seed, 5, i]))
-        plans.append(SequencePlan(s.split, s.name, s.poses, s.timestamps, s.time_of_day, s.source_plan, occ, light))
-    return scene, K, plans
-
 
 # ------------------------------------------------------------------ workers
-_W: dict = {}
+_R: FrameRenderer | None = None  # this process's renderer (the pool initializer builds it)
 
 
 def _init_worker(scene: Scene, K: np.ndarray, cfg_json: dict) -> None:
-    from .render import GroundTruthCaster, PathRenderer, RasterRenderer
-
-    cfg = DatasetConfig.model_validate(cfg_json)
-    c, r = cfg.camera, cfg.render
-    if r.renderer == "path":
-        rgb = PathRenderer(scene, K, c.width, c.height, r.path, r.mitsuba_variant)
-    else:
-        rgb = RasterRenderer(scene, K, c.width, c.height, c.znear, c.zfar, r.ambient)
-    _W.update(K=K, cfg=cfg, gt=GroundTruthCaster(scene, r.mitsuba_variant), rgb=rgb, dyn_key=None)
+    global _R
+    _R = FrameRenderer(scene, K, DatasetConfig.model_validate(cfg_json))
 
 
-def _frame_seed(cfg: DatasetConfig, sp: SequencePlan, i: int, k: int = 0) -> int:
-    return zlib.crc32(f"{cfg.seed}/{sp.split}/{sp.name}/{i}/{k}".encode())
-
-
-def shutter_samples(sp: SequencePlan, i: int, shutter: float, n: int) -> list[tuple[np.ndarray, float]]:
-    """(pose, time) of ``n`` sub-frames spread over ``shutter`` frame intervals centred on frame i
-    (poses interpolated between neighbouring frames, clamped at the sequence ends)."""
-    last = len(sp.poses) - 1
-    out = []
-    for k in range(n):
-        f = float(np.clip(i + ((k + 0.5) / n - 0.5) * shutter, 0, last))
-        j = min(int(np.floor(f)), max(last - 1, 0))
-        a = f - j if last > 0 else 0.0
-        T = geo.interpolate_pose(sp.poses[j], sp.poses[min(j + 1, last)], a)
-        out.append((T, float((1 - a) * sp.timestamps[j] + a * sp.timestamps[min(j + 1, last)])))
-    return out
-
-
-def render_rgb(sp: SequencePlan, i: int) -> np.ndarray:
-    """8-bit RGB of frame i of a sequence with the current worker's backend and sensor knobs."""
-    from .render.sensor import expose, linear_to_srgb8, srgb_to_linear
-
-    cfg = _W["cfg"]
-    sens, path = cfg.render.sensor, cfg.render.renderer == "path"
-    subs = [(sp.poses[i], float(sp.timestamps[i]))]
-    if sens.motion_blur > 0:
-        subs = shutter_samples(sp, i, sens.motion_blur, sens.motion_blur_samples)
-    ev = sp.lighting.exposure_ev + (cfg.render.path.exposure_ev if path else 0.0)
-    if not path and len(subs) == 1 and ev == 0 and sens.noise_std == 0:
-        return _W["rgb"].render(subs[0][0], subs[0][1], sp.time_of_day)[0]  # the plain raster image
-    if path:
-        spp = max(1, cfg.render.path.spp // len(subs))
-        lin = [_W["rgb"].render_linear(T, t, spp, _frame_seed(cfg, sp, i, k)) for k, (T, t) in enumerate(subs)]
-    else:
-        lin = [srgb_to_linear(_W["rgb"].render(T, t, sp.time_of_day)[0]) for T, t in subs]
-    rng = np.random.default_rng([cfg.seed, 6, zlib.crc32(f"{sp.split}/{sp.name}".encode()), i])
-    return linear_to_srgb8(expose(np.mean(lin, axis=0), ev, sens.noise_std, rng))
-
-
-def render_frame(sp: SequencePlan, i: int):
-    """(rgb, GroundTruth) of frame i for the current worker state."""
-    cfg = _W["cfg"]
-    rgb = render_rgb(sp, i)
-    gt = _W["gt"].cast(_W["K"], sp.poses[i], cfg.camera.height, cfg.camera.width, float(sp.timestamps[i]))
-    return rgb, gt
+def _close_worker() -> None:
+    global _R
+    if _R is not None:
+        _R.close()
+        _R = None
 
 
 def _write_frame(root: Path, sp: SequencePlan, i: int, rgb, gt) -> None:
@@ -170,15 +66,8 @@ def _write_frame(root: Path, sp: SequencePlan, i: int, rgb, gt) -> None:
 
 
 def _render_chunk(root: str, sp: SequencePlan, indices: list[int]) -> list[int]:
-    key = (sp.split, sp.name)
-    if _W["dyn_key"] != key:
-        _W["gt"].set_dynamic(sp.occluders)
-        _W["rgb"].set_dynamic(sp.occluders)
-        if hasattr(_W["rgb"], "set_lighting"):
-            _W["rgb"].set_lighting(sp.lighting)
-        _W["dyn_key"] = key
     for i in indices:
-        rgb, gt = render_frame(sp, i)
+        rgb, gt = _R.render(sp, i)
         _write_frame(Path(root), sp, i, rgb, gt)
     return indices
 
@@ -256,9 +145,7 @@ def generate(cfg: DatasetConfig, out: str | Path, workers: int = 1, overwrite: b
             for t in tasks:
                 bar.update(len(_render_chunk(*t)))
         finally:
-            rgb = _W.pop("rgb")
-            if hasattr(rgb, "close"):
-                rgb.close()
+            _close_worker()
     else:
         ctx = mp.get_context("spawn")
         with ctx.Pool(min(workers, len(tasks)), initializer=_init_worker, initargs=init_args) as pool:

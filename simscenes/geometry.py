@@ -16,6 +16,7 @@ Functions are numpy, batched over leading dimensions where noted.
 from __future__ import annotations
 
 import numpy as np
+from .errors import GeometryError
 
 CONVENTIONS = {
     "camera_frame": "opencv (x right, y down, z forward)",
@@ -86,13 +87,13 @@ def check_pose(T: np.ndarray, tol: float = 1e-5, name: str = "pose") -> np.ndarr
     """Validate a 4x4 rigid transform; raise ValueError naming ``name`` if it is not one."""
     T = np.asarray(T, dtype=np.float64)
     if T.shape != (4, 4):
-        raise ValueError(f"{name}: expected a 4x4 matrix, got shape {T.shape}")
+        raise GeometryError(f"{name}: expected a 4x4 matrix, got shape {T.shape}")
     if not np.all(np.isfinite(T)):
-        raise ValueError(f"{name}: contains NaN or Inf")
+        raise GeometryError(f"{name}: contains NaN or Inf")
     if not np.allclose(T[3], [0, 0, 0, 1], atol=tol):
-        raise ValueError(f"{name}: last row is {T[3].tolist()}, expected [0, 0, 0, 1]")
+        raise GeometryError(f"{name}: last row is {T[3].tolist()}, expected [0, 0, 0, 1]")
     if not is_rotation(T[:3, :3], tol):
-        raise ValueError(f"{name}: rotation block is not orthonormal with det +1 (tol {tol})")
+        raise GeometryError(f"{name}: rotation block is not orthonormal with det +1 (tol {tol})")
     return T
 
 
@@ -129,11 +130,11 @@ def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarr
     eye = np.asarray(eye, dtype=np.float64)
     z = np.asarray(target, dtype=np.float64) - eye
     if np.linalg.norm(z) < 1e-9:
-        raise ValueError("look_at: eye and target coincide")
+        raise GeometryError("look_at: eye and target coincide")
     z /= np.linalg.norm(z)
     x = np.cross(z, np.asarray(up, dtype=np.float64))  # right = forward x up (y points down)
     if np.linalg.norm(x) < 1e-9:
-        raise ValueError("look_at: viewing direction is parallel to the up vector")
+        raise GeometryError("look_at: viewing direction is parallel to the up vector")
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return make_pose(np.stack([x, y, z], axis=1), eye)
@@ -184,7 +185,7 @@ def quat_wxyz_to_R(q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=np.float64)
     norm = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(norm < 1e-12):
-        raise ValueError("quaternion with zero norm")
+        raise GeometryError("quaternion with zero norm")
     w, x, y, z = np.moveaxis(q / norm, -1, 0)
     return np.stack(
         [
@@ -209,14 +210,14 @@ def R_to_quat_wxyz(R: np.ndarray) -> np.ndarray:
 def intrinsics(fx: float, fy: float, cx: float, cy: float) -> np.ndarray:
     """Full 3x3 pinhole K."""
     if not (fx > 0 and fy > 0):
-        raise ValueError(f"focal lengths must be positive, got fx={fx}, fy={fy}")
+        raise GeometryError(f"focal lengths must be positive, got fx={fx}, fy={fy}")
     return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
 
 
 def intrinsics_from_fov(width: int, height: int, fov_y_deg: float) -> np.ndarray:
     """K with square pixels, principal point at the image centre and vertical field of view."""
     if not 0.0 < fov_y_deg < 180.0:
-        raise ValueError(f"fov_y_deg must lie in (0, 180), got {fov_y_deg}")
+        raise GeometryError(f"fov_y_deg must lie in (0, 180), got {fov_y_deg}")
     f = 0.5 * height / np.tan(np.radians(fov_y_deg) / 2.0)
     return intrinsics(f, f, width / 2.0, height / 2.0)
 
@@ -259,7 +260,7 @@ def pixel_centres(height: int, width: int, stride: int = 1) -> np.ndarray:
 def label_grid_indices(height: int, width: int, stride: int) -> tuple[np.ndarray, np.ndarray]:
     """Row and column indices of the cell-centre pixels of a stride-``stride`` grid."""
     if stride < 1:
-        raise ValueError(f"stride must be >= 1, got {stride}")
+        raise GeometryError(f"stride must be >= 1, got {stride}")
     off = stride // 2 if stride > 1 else 0
     return np.arange(height // stride) * stride + off, np.arange(width // stride) * stride + off
 

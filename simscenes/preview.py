@@ -7,7 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from .io.dataset import Dataset
-from .scene import NO_SURFACE
+from .scene import NO_SURFACE, occluder_mask
+from .errors import DataError
+from .io import files
 
 
 def _coords_rgb(coords: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -19,7 +21,7 @@ def _coords_rgb(coords: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarra
 def _instance_rgb(inst: np.ndarray) -> np.ndarray:
     palette = np.random.default_rng(7).random((64, 3)) * 0.8 + 0.2
     img = np.full(inst.shape + (3,), 0.35)
-    occ = (inst != 0) & (inst != NO_SURFACE)
+    occ = occluder_mask(inst)
     img[occ] = palette[inst[occ] % 64]
     img[inst == NO_SURFACE] = 0.0
     return img
@@ -38,7 +40,7 @@ def contact_sheet(ds: Dataset, out: str | Path, split: str = "train", frames: in
         picks += [(seq, i) for i in np.linspace(0, n - 1, min(n, 2)).astype(int)]
     picks = picks[:frames] if picks else []
     if not picks:
-        raise ValueError(f"split {split!r} has no frames")
+        raise DataError(f"split {split!r} has no frames")
     b = np.array(ds.meta.get("stats", {}).get("depth_range", [0.0, 1.0]))
     fr = [ds.frame(split, s, i) for s, i in picks]
     allc = np.concatenate([f.observed_coords.reshape(-1, 3) for f in fr])
@@ -72,53 +74,43 @@ def _save(fig, out) -> Path:
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    with files.atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
-    tmp.replace(out)
     return out
 
 
 def backend_comparison(ds: Dataset, out: str | Path, split: str, seq: str, index: int, spp: int = 64) -> Path:
-    """One frame rendered by both RGB backends from the dataset's own config (the scene is
+    """One frame rendered by every RGB backend from the dataset's own config (the scene is
     re-planned from its seed), beside its depth labels; RGB differences are appearance only."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from . import generate as gen
     from .config import DatasetConfig
+    from .planning import plan
+    from .render import RGB_BACKENDS, FrameRenderer
 
     if ds.format != "simscenes":
-        raise ValueError(f"backend comparison needs a generated simscenes dataset, not {ds.format}")
+        raise DataError(f"backend comparison needs a generated simscenes dataset, not {ds.format}")
     f = ds.frame(split, seq, index)
     cfg = DatasetConfig.model_validate(ds.meta["config"])
-    scene, K, plans = gen.plan(cfg)
+    cfg.render.path.spp = spp
+    scene, K, plans = plan(cfg)
     sp = next(p for p in plans if p.split == split and p.name == seq)
     images = {}
-    for backend in ("raster", "path"):
-        c = cfg.model_copy(deep=True)
-        c.render.renderer = backend
-        c.render.path.spp = spp
-        gen._init_worker(scene, K, c.model_dump(mode="json"))
-        try:
-            gen._W["rgb"].set_dynamic(sp.occluders)
-            if backend == "path":
-                gen._W["rgb"].set_lighting(sp.lighting)
-            images[backend] = gen.render_rgb(sp, index)
-        finally:
-            r = gen._W.pop("rgb")
-            if hasattr(r, "close"):
-                r.close()
-    fig, ax = plt.subplots(1, 3, figsize=(12, 3.4))
-    ax[0].imshow(images["raster"])
-    ax[0].set_title(f"raster (pyrender)  {split}/{seq}/{index}", fontsize=8)
-    ax[1].imshow(images["path"])
-    ax[1].set_title(f"path traced (mitsuba, {spp} spp, time of day {sp.time_of_day:.2f})", fontsize=8)
-    im = ax[2].imshow(np.where(f.observed_depth > 0, f.observed_depth, np.nan), cmap="turbo")
-    fig.colorbar(im, ax=ax[2], fraction=0.046, label="z (m)")
-    ax[2].set_title("depth labels (the same for both backends)", fontsize=8)
+    for backend in RGB_BACKENDS:
+        with FrameRenderer(scene, K, cfg, renderer=backend) as fr:
+            images[backend] = fr.render_rgb(sp, index)
+    n = len(images)
+    fig, ax = plt.subplots(1, n + 1, figsize=(4 * (n + 1), 3.4))
+    for a, (backend, img) in zip(ax, images.items()):
+        a.imshow(img)
+        a.set_title(f"{backend}  {split}/{seq}/{index}  (time of day {sp.time_of_day:.2f})", fontsize=8)
+    im = ax[n].imshow(np.where(f.observed_depth > 0, f.observed_depth, np.nan), cmap="turbo")
+    fig.colorbar(im, ax=ax[n], fraction=0.046, label="z (m)")
+    ax[n].set_title("depth labels (the same for every backend)", fontsize=8)
     for a in ax:
         a.axis("off")
     fig.tight_layout()

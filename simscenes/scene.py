@@ -10,9 +10,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import geometry as geo
+from .errors import GeometryError
 
 STATIC_ID = 0
 NO_SURFACE = 65535
+
+
+def occluder_mask(instance_HW: np.ndarray) -> np.ndarray:
+    """Pixels that show a dynamic occluder: neither the static map nor no surface."""
+    return (instance_HW != STATIC_ID) & (instance_HW != NO_SURFACE)
 
 
 @dataclass
@@ -30,17 +36,17 @@ class Mesh:
         self.faces = np.asarray(self.faces, dtype=np.int32)
         self.uv = np.asarray(self.uv, dtype=np.float32)
         if self.vertices.ndim != 2 or self.vertices.shape[1] != 3 or len(self.vertices) < 3:
-            raise ValueError(f"mesh {self.name}: vertices must be (V>=3, 3)")
+            raise GeometryError(f"mesh {self.name}: vertices must be (V>=3, 3)")
         if self.faces.ndim != 2 or self.faces.shape[1] != 3 or len(self.faces) == 0:
-            raise ValueError(f"mesh {self.name}: faces must be (F>=1, 3)")
+            raise GeometryError(f"mesh {self.name}: faces must be (F>=1, 3)")
         if self.faces.min() < 0 or self.faces.max() >= len(self.vertices):
-            raise ValueError(f"mesh {self.name}: face index out of range")
+            raise GeometryError(f"mesh {self.name}: face index out of range")
         if self.uv.shape != (len(self.vertices), 2):
-            raise ValueError(f"mesh {self.name}: uv must be (V, 2)")
+            raise GeometryError(f"mesh {self.name}: uv must be (V, 2)")
         if not np.all(np.isfinite(self.vertices)):
-            raise ValueError(f"mesh {self.name}: vertices contain NaN/Inf")
+            raise GeometryError(f"mesh {self.name}: vertices contain NaN/Inf")
         if self.texture.dtype != np.uint8 or self.texture.ndim != 3 or self.texture.shape[2] != 3:
-            raise ValueError(f"mesh {self.name}: texture must be (h, w, 3) uint8")
+            raise GeometryError(f"mesh {self.name}: texture must be (h, w, 3) uint8")
 
     def transformed(self, T: np.ndarray) -> "Mesh":
         return Mesh(self.name, geo.transform_points(T, self.vertices), self.faces, self.uv, self.texture)

@@ -16,10 +16,9 @@ from scipy.spatial.transform import Rotation
 
 from . import geometry as geo
 from .scene import Scene
+from .errors import TrajectoryError
+from . import streams
 
-
-class TrajectoryError(ValueError):
-    """Requested trajectories cannot be placed in the scene."""
 
 
 @dataclass
@@ -136,7 +135,7 @@ def make_sequences(scene: Scene, cfg, seed: int, view_check=None) -> list[Sequen
     n_frames_plan = max(cfg.train.frames, cfg.test.frames) + 4
     plans = []
     for k in range(n_train):
-        rng = np.random.default_rng([seed, 2, k])
+        rng = streams.rng(seed, streams.TRAIN_PLANS, k)
         for _ in range(cfg.max_attempts):
             plan = _make_plan(rng, scene, cfg, n_frames_plan)
             poses = _sample(plan, cfg, cfg.train.frames, 0.0, rng)
@@ -148,7 +147,7 @@ def make_sequences(scene: Scene, cfg, seed: int, view_check=None) -> list[Sequen
         plans.append(plan)
         out.append(Sequence(f"seq-{k:02d}", "train", poses, _timestamps(cfg, len(poses)), float(rng.random()), k))
     for j in range(cfg.test.sequences):
-        rng = np.random.default_rng([seed, 3, j])
+        rng = streams.rng(seed, streams.TEST_PLANS, j)
         src = j % n_train
         for _ in range(cfg.max_attempts):
             poses = _sample(plans[src], cfg, cfg.test.frames, rng.uniform(0.25, 0.75), rng,

@@ -7,7 +7,7 @@ import yaml
 from conftest import REPO
 
 from simscenes.config import ConfigError
-from train.ablate import Sweep, SweepError
+from simscenes_train.ablate import Sweep, SweepError
 
 SWEEPS = REPO / "configs/ablations"
 
@@ -123,7 +123,7 @@ def test_report_tables_from_known_cells(tmp_path):
         per = {q: {"median_t_m": t, "median_r_deg": a} for q, (t, a) in seqs.items()}
         w = {"mean_weight_occluder": 0.1 * (seed + 1), "mean_weight_static": 0.5, "auc_occluder": 0.6 + 0.2 * seed}
         (cell / "metrics.json").write_text(json.dumps({"estimators": {"kabsch-weighted": r}, "per_sequence": {"kabsch-weighted": per}, "weights": w}))
-    eval_ds = tmp_path / "out/datasets" / sw._configs(sw.cfg.settings[0], sw.cfg.variants[0], 0)[1].digest()
+    eval_ds = tmp_path / "out/datasets" / sw.configs(sw.cfg.settings[0], sw.cfg.variants[0], 0)[1].digest()
     eval_ds.mkdir(parents=True)
     stats = {"occluder_coverage_mean": {"test": 0.11}, "per_sequence": {"test/seq-00": {"occluder_coverage": [0.1, 0.3]},
                                                                           "test/seq-01": {"occluder_coverage": [0.02, 0.0]}}}
@@ -153,12 +153,12 @@ def test_bad_sweep_configs(tmp_path):
 
 @pytest.mark.parametrize("sweep", ["sparsity.yaml", "occlusion.yaml", "constraints.yaml"])
 def test_paper_sizes_are_faithful_to_the_paper_preset(sweep, tmp_path):
-    from train.config import load_train_config
+    from simscenes_train.config import load_train_config
 
     paper = load_train_config(REPO / "configs/train/paper.yaml")
     sw = Sweep(SWEEPS / sweep, tmp_path / "p", "paper", progress=False)
     s, v, seed = next(iter(sw.cells()))
-    _, _, t = sw._configs(s, v, seed)
+    _, _, t = sw.configs(s, v, seed)
     for k in ("norm", "frame_step", "lr", "betas", "eps", "weight_decay", "rotation_deg", "lr_schedule",
               "image_height", "colour_jitter", "sequences_per_batch", "frames_per_sequence"):
         if not (sweep == "constraints.yaml" and k in ("sequences_per_batch", "frames_per_sequence")):

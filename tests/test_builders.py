@@ -4,10 +4,10 @@ import pytest
 from conftest import tiny_config
 
 from simscenes import geometry as geo
-from simscenes.build import build_scene
-from simscenes.build.primitives import mesh_from_quads, quad
+from simscenes.scenegen import build_scene
+from simscenes.scenegen.primitives import mesh_from_quads, quad
 from simscenes.config import TextureConfig
-from simscenes.build.indoor import WALL_GAP
+from simscenes.scenegen.indoor import WALL_GAP
 from simscenes.render import GroundTruthCaster
 from simscenes.scene import NO_SURFACE
 from simscenes.trajectory import make_sequences

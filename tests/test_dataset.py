@@ -21,7 +21,8 @@ def _frame_files(root):
 
 def test_api_and_round_trip_bit_exact(tiny_dataset):
     """What the reader returns equals what the renderers produce for that pose, bit for bit."""
-    from simscenes import generate as gen
+    from simscenes.planning import plan
+    from simscenes.render import FrameRenderer
 
     ds = simscenes.load_dataset(tiny_dataset)
     assert ds.image_size == (32, 40) and ds.K.shape == (3, 3)
@@ -33,13 +34,10 @@ def test_api_and_round_trip_bit_exact(tiny_dataset):
     assert f.T_wc.dtype == np.float64 and geo.is_rotation(f.T_wc[:3, :3])
     np.testing.assert_array_equal(f.T_wc, ds.poses("train", "seq-01")[3])
     cfg = tiny_config()
-    scene, K, plans = gen.plan(cfg)
-    gen._init_worker(scene, K, cfg.model_dump(mode="json"))
-    try:
-        sp = [p for p in plans if p.split == "train" and p.name == "seq-01"][0]
-        rgb, gt = gen.render_frame(sp, 3)
-    finally:
-        gen._W.pop("rgb").close()
+    scene, K, plans = plan(cfg)
+    sp = [p for p in plans if p.split == "train" and p.name == "seq-01"][0]
+    with FrameRenderer(scene, K, cfg) as fr:
+        rgb, gt = fr.render(sp, 3)
     np.testing.assert_array_equal(f.rgb, rgb)
     np.testing.assert_array_equal(f.depth, gt.depth)
     np.testing.assert_array_equal(f.coords, gt.coords)  # NaN positions equal too
@@ -51,7 +49,13 @@ def test_api_and_round_trip_bit_exact(tiny_dataset):
             v = fr.depth > 0
             back = geo.depth_to_world(fr.depth, ds.K, fr.T_wc)
             assert np.abs(back[v] - fr.coords[v]).max() <= 1e-4
-    assert (tiny_dataset / "scene" / "static.ply").stat().st_size > 1000
+    # the static map file holds exactly the scene's triangles
+    import trimesh
+
+    ply = trimesh.load(tiny_dataset / "scene" / "static.ply", process=False)
+    verts, faces = scene.static_merged()
+    np.testing.assert_allclose(np.asarray(ply.vertices), verts, atol=1e-6)
+    np.testing.assert_array_equal(np.asarray(ply.faces), faces)
 
 
 def test_same_seed_same_bytes_other_seed_differs(tiny_dataset, tmp_path):

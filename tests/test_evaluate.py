@@ -6,9 +6,9 @@ import pytest
 from conftest import REPO
 
 from simscenes import geometry as geo
-from train.data import FrameSource
-from train.estimators import ESTIMATORS, pnp_ransac
-from train.metrics import INDOOR_THRESHOLDS, roc_auc, summarize, weight_diagnostics
+from simscenes_train.data import FrameSource
+from simscenes_train.estimators import ESTIMATORS, pnp_ransac
+from simscenes_train.metrics import INDOOR_THRESHOLDS, roc_auc, summarize, weight_diagnostics
 
 
 def test_summary_by_hand_with_failures():
@@ -73,8 +73,8 @@ def test_evaluate_end_to_end(tiny_dataset, tmp_path):
     from typer.testing import CliRunner
 
     from simscenes.cli import app
-    from train.config import load_train_config
-    from train.trainer import Trainer
+    from simscenes_train.config import load_train_config
+    from simscenes_train.trainer import Trainer
 
     Trainer(load_train_config(REPO / "configs/train/tiny.yaml", ["steps=5"]), tiny_dataset, tmp_path / "run",
             progress=False).train()

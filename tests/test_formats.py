@@ -9,6 +9,7 @@ from conftest import REPO
 
 import simscenes
 from simscenes import geometry as geo
+from simscenes.errors import ExportError
 from simscenes.io import files
 from simscenes.io.export import export
 from simscenes.io.formats import detect_format
@@ -298,7 +299,7 @@ def test_export_then_read_returns_the_dataset(tiny_dataset, tmp_path, fmt):
                 assert np.array_equal(fb.depth > 0, v)
                 assert np.abs(fb.depth[v] - fa.depth[v]).max() <= 0.5e-3 + 1e-6  # mm quantisation
                 assert np.abs(fb.coords[v] - fa.coords[v]).max() < 2e-3
-    with pytest.raises(FileExistsError):
+    with pytest.raises(ExportError):
         export(tiny_dataset, fmt, out)
 
 

@@ -6,7 +6,7 @@ from scipy.spatial.transform import Rotation
 
 import simscenes
 from simscenes import geometry as geo
-from train.kabsch import special_procrustes, weighted_kabsch
+from simscenes_train.kabsch import special_procrustes, weighted_kabsch
 
 
 def _random_pose(seed):

@@ -4,9 +4,9 @@ import pytest
 from conftest import occluded_config, tiny_config
 
 import simscenes
-from simscenes import generate as gen
+from simscenes.planning import plan
 from simscenes import geometry as geo
-from simscenes.build.occluders import OccluderError
+from simscenes.scenegen.occluders import OccluderError
 from simscenes.io.labels import TRACK_RADIUS_PX, keypoints, parse_sparsity, track_views
 from simscenes.render import GroundTruthCaster
 from simscenes.scene import NO_SURFACE, Scene
@@ -15,7 +15,7 @@ from simscenes.scene import NO_SURFACE, Scene
 @pytest.fixture(scope="module")
 def planned():
     cfg = occluded_config()
-    return gen.plan(cfg)
+    return plan(cfg)
 
 
 def _seq_plan(plans, split, name):
@@ -64,8 +64,8 @@ def test_occluders_never_touch_camera_or_geometry(planned):
 
 
 def test_occluder_plan_is_deterministic_per_seed():
-    _, _, a = gen.plan(occluded_config())
-    _, _, b = gen.plan(occluded_config())
+    _, _, a = plan(occluded_config())
+    _, _, b = plan(occluded_config())
     pa, pb = _seq_plan(a, "test", "seq-00"), _seq_plan(b, "test", "seq-00")
     for oa, ob in zip(pa.occluders, pb.occluders):
         np.testing.assert_array_equal(oa.path.positions, ob.path.positions)
@@ -171,7 +171,7 @@ def test_bad_sparsity_and_occluder_inputs(tiny_dataset):
     with pytest.raises(ValueError, match="label policy"):
         simscenes.load_dataset(tiny_dataset, labels="gt")
     with pytest.raises(OccluderError):
-        gen.plan(tiny_config("occluders.count=2", "occluders.size_range=[9,10]"))
+        plan(tiny_config("occluders.count=2", "occluders.size_range=[9,10]"))
 
 
 def test_wandering_occluders_dodge_the_camera(tmp_path):
@@ -179,11 +179,11 @@ def test_wandering_occluders_dodge_the_camera(tmp_path):
     size, train-occluded variant); occluders now step out of the camera's way."""
     from conftest import REPO
 
-    from train.ablate import Sweep
+    from simscenes_train.ablate import Sweep
 
     sw = Sweep(REPO / "configs/ablations/occlusion.yaml", tmp_path / "sweep", "cpu", progress=False, seeds=[0])
-    ds, _, _ = sw._configs(sw.cfg.settings[0], sw.cfg.variants[1], 0)
-    _, _, plans = gen.plan(ds)
+    ds, _, _ = sw.configs(sw.cfg.settings[0], sw.cfg.variants[1], 0)
+    _, _, plans = plan(ds)
     occluded = [p for p in plans if p.occluders]
     assert occluded
     for sp in occluded:

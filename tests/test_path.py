@@ -8,14 +8,15 @@ import numpy as np
 import pytest
 from conftest import REPO, tiny_config
 
-from simscenes import generate as gen
 from simscenes import geometry as geo
 from simscenes.config import ConfigError, load_config
-from simscenes.generate import generate, plan
+from simscenes.generate import generate
+from simscenes.planning import SequencePlan, plan
 from simscenes.io import files
 from simscenes.io.layout import frame_path
-from simscenes.render import GroundTruthCaster, PathRenderer
-from simscenes.render.lighting import SequenceLighting
+from simscenes.render import FrameRenderer, GroundTruthCaster, PathRenderer
+from simscenes.render.frame import shutter_samples
+from simscenes.render.lighting import SequenceLighting, sky_colour
 from simscenes.render.sensor import linear_to_srgb8, srgb_to_linear
 
 PATH = ("render.renderer=path", "render.path.spp=4")
@@ -97,10 +98,10 @@ def test_rgb_silhouettes_match_the_labels(outdoor):
     pixels that straddle a silhouette may go either way (and they are few)."""
     cfg, scene, K, plans, pr = outdoor
     pr.set_lighting(SequenceLighting(0.5))
-    sky = np.array(pr._params["sky.radiance.value"]).ravel()
+    sky = sky_colour(scene.sky_color, 0.5) * cfg.render.path.sky_intensity  # what an escaped sample sees
     caster = GroundTruthCaster(scene)
     for T in plans[0].poses[:2]:
-        path_sky = np.all(np.abs(pr.render_linear(T, 0.0, 16, 1) - sky) < 1e-6, -1)
+        path_sky = np.all(np.abs(pr.render(T, 0.0, 16, 1) - sky) < 1e-6, -1)
         fine = caster.cast(geo.scale_intrinsics(K, 8, 8), T, 480, 640).depth.reshape(60, 8, 80, 8) == 0
         all_sky, no_sky = fine.all(axis=(1, 3)), ~fine.any(axis=(1, 3))
         assert 0.05 < all_sky.mean() < 0.95
@@ -118,7 +119,7 @@ def test_time_of_day_changes_rgb_not_labels(outdoor, path_dataset, tiny_dataset)
     imgs = []
     for tod in (0.05, 0.5, 0.95):
         pr.set_lighting(SequenceLighting(tod))
-        imgs.append(linear_to_srgb8(pr.render_linear(T, 0.0, 8, 3)).astype(float))
+        imgs.append(linear_to_srgb8(pr.render(T, 0.0, 8, 3)).astype(float))
     assert np.abs(imgs[0] - imgs[1]).mean() > 5 and np.abs(imgs[2] - imgs[1]).mean() > 5
     assert np.abs(imgs[0] - imgs[2]).mean() > 2  # morning and evening sun from opposite sides
     # a path-traced dataset has byte-identical labels to the raster one; only RGB differs
@@ -142,9 +143,9 @@ def test_indoor_lamps_dim_per_sequence():
     pr = PathRenderer(scene, K, 40, 32, cfg.render.path)
     T = plans[0].poses[0]
     pr.set_lighting(SequenceLighting(0.5, 1.0))
-    bright = np.median(pr.render_linear(T, 0.0, 8, 1))  # median: the window itself may be in view
+    bright = np.median(pr.render(T, 0.0, 8, 1))  # median: the window itself may be in view
     pr.set_lighting(SequenceLighting(0.5, 0.0))
-    dark = np.median(pr.render_linear(T, 0.0, 8, 1))
+    dark = np.median(pr.render(T, 0.0, 8, 1))
     assert dark < 0.8 * bright  # the window still lights the room
 
 
@@ -177,21 +178,19 @@ def test_motion_blur_of_a_still_camera_changes_nothing_and_blurs_a_moving_one():
     cfg = tiny_config("render.sensor.motion_blur=1.0", "render.sensor.motion_blur_samples=4")
     scene, K, plans = plan(cfg)
     sp = plans[0]
-    gen._init_worker(scene, K, cfg.model_dump(mode="json"))
-    try:
-        still = gen.SequencePlan(sp.split, sp.name, np.repeat(sp.poses[2:3], 3, 0), sp.timestamps[:3],
-                                 sp.time_of_day, 0, [], sp.lighting)
-        sharp = gen._W["rgb"].render(still.poses[1], float(still.timestamps[1]), sp.time_of_day)[0]
-        assert np.array_equal(gen.render_rgb(still, 1), sharp)
-        subs = gen.shutter_samples(sp, 2, 1.0, 4)
+    with FrameRenderer(scene, K, cfg) as fr:
+        still = SequencePlan(sp.split, sp.name, np.repeat(sp.poses[2:3], 3, 0), sp.timestamps[:3],
+                             sp.time_of_day, 0, [], sp.lighting)
+        fr.use_sequence(still)
+        sharp = fr.rgb.render(still.poses[1], float(still.timestamps[1]), 1, 0)
+        assert np.array_equal(fr.render_rgb(still, 1), sharp)
+        subs = shutter_samples(sp, 2, 1.0, 4)
         assert len(subs) == 4 and not np.allclose(subs[0][0], subs[-1][0])
         np.testing.assert_allclose(np.mean([T[:3, 3] for T, _ in subs], 0), sp.poses[2][:3, 3], atol=0.02)
-        blurred = gen.render_rgb(sp, 2).astype(float)
-        plain = gen._W["rgb"].render(sp.poses[2], float(sp.timestamps[2]), sp.time_of_day)[0].astype(float)
+        blurred = fr.render_rgb(sp, 2).astype(float)
+        plain = fr.rgb.render(sp.poses[2], float(sp.timestamps[2]), 1, 0).astype(float)
         grad = lambda im: np.abs(np.diff(im, axis=1)).mean()  # noqa: E731
         assert grad(blurred) < grad(plain)
-    finally:
-        gen._W.pop("rgb").close()
 
 
 def test_bad_render_config_named():
@@ -218,7 +217,7 @@ def test_variant_fallback_and_forced_llvm_error_without_libllvm(tmp_path):
 import sys, warnings, numpy as np
 sys.path.insert(0, {str(REPO / 'tests')!r})
 from conftest import tiny_config
-from simscenes.generate import plan
+from simscenes.planning import plan
 from simscenes.render import GroundTruthCaster, PathRenderer
 with warnings.catch_warnings(record=True) as w:
     warnings.simplefilter("always")
@@ -226,7 +225,7 @@ with warnings.catch_warnings(record=True) as w:
     scene, K, plans = plan(cfg)
     print("warnings", sum("falling back to scalar_rgb" in str(x.message) for x in w))
 g = GroundTruthCaster(scene, sys.argv[1]).cast(K, plans[0].poses[1], 32, 40)
-img = PathRenderer(scene, K, 40, 32, cfg.render.path, sys.argv[1]).render_linear(plans[0].poses[1], 0.0, 2, 1)
+img = PathRenderer(scene, K, 40, 32, cfg.render.path, sys.argv[1]).render(plans[0].poses[1], 0.0, 2, 1)
 np.save(sys.argv[2], g.depth)
 print("variant", GroundTruthCaster(scene).variant, "rgb", float(img.mean()) > 0)
 """
@@ -248,7 +247,7 @@ print("variant", GroundTruthCaster(scene).variant, "rgb", float(img.mean()) > 0)
 
 def test_failed_path_render_leaves_no_partial_frame_and_resumes(path_dataset, tmp_path, monkeypatch):
     calls = {"n": 0}
-    real = PathRenderer.render_linear
+    real = PathRenderer.render
 
     def flaky(self, *a, **k):
         calls["n"] += 1
@@ -257,13 +256,13 @@ def test_failed_path_render_leaves_no_partial_frame_and_resumes(path_dataset, tm
         return real(self, *a, **k)
 
     out = tmp_path / "cut"
-    monkeypatch.setattr(PathRenderer, "render_linear", flaky)
+    monkeypatch.setattr(PathRenderer, "render", flaky)
     with pytest.raises(RuntimeError, match="simulated"):
         generate(tiny_config(*PATH), out, progress=False)
     assert frame_path(out, "train", "seq-00", 3, "meta.json").is_file()
     assert not any(frame_path(out, "train", "seq-00", 4, k).exists() for k in ("color.png", "depth.exr", "meta.json"))
     assert not list(out.rglob(".*.tmp*"))
-    monkeypatch.setattr(PathRenderer, "render_linear", real)
+    monkeypatch.setattr(PathRenderer, "render", real)
     generate(tiny_config(*PATH), out, progress=False)
     for p in sorted(path_dataset.rglob("frame-*")):
         assert p.read_bytes() == (out / p.relative_to(path_dataset)).read_bytes(), p
@@ -281,12 +280,12 @@ def test_a_new_frame_reuses_the_compiled_kernels():
     sp = next(p for p in plans if p.occluders)
     pr = PathRenderer(scene, K, cfg.camera.width, cfg.camera.height, cfg.render.path)
     pr.set_dynamic(sp.occluders)
-    pr.render_linear(sp.poses[0], float(sp.timestamps[0]), 4, 0)
+    pr.render(sp.poses[0], float(sp.timestamps[0]), 4, 0)
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
         dr.kernel_history()  # clear
         pr.set_lighting(SequenceLighting(0.8, 0.3))
-        pr.render_linear(sp.poses[3], float(sp.timestamps[3]), 4, 9)
+        pr.render(sp.poses[3], float(sp.timestamps[3]), 4, 9)
         jit = [k for k in dr.kernel_history() if k.get("type") == dr.KernelType.JIT]
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from simscenes import geometry as geo
-from simscenes.build.primitives import mesh_from_quads, quad
+from simscenes.scenegen.primitives import mesh_from_quads, quad
 from simscenes.config import TextureConfig
 from simscenes.render import GroundTruthCaster, RasterRenderer
 from simscenes.scene import NO_SURFACE, Box2D, Light, Scene
@@ -51,8 +51,8 @@ def test_sky_has_no_labels():
 def test_coords_equal_backprojected_depth_and_raster_depth_agrees(kind):
     from conftest import tiny_config
 
-    from simscenes.build import build_scene
-    from simscenes.generate import camera_K
+    from simscenes.scenegen import build_scene
+    from simscenes.planning import camera_K
     from simscenes.trajectory import make_sequences
 
     cfg = tiny_config(f"scene.kind={kind}", "camera.width=80", "camera.height=64")
@@ -68,7 +68,7 @@ def test_coords_equal_backprojected_depth_and_raster_depth_agrees(kind):
     back = geo.depth_to_world(gt.depth, K, T)
     assert np.nanmax(np.abs(back[valid] - gt.coords[valid])) <= 1e-4
     rr = RasterRenderer(scene, K, 80, 64)
-    rgb, zbuf = rr.render(T)
+    rgb, zbuf = rr.render_rgbd(T)
     rr.close()
     both = valid & (zbuf > 0)
     dz = np.abs(zbuf[both] - gt.depth[both])
@@ -82,9 +82,9 @@ def test_closed_room_is_watertight():
     seed 0, train/seq-00/91, pixel (9, 107)); surfaces now overlap at concave corners."""
     from conftest import REPO
 
-    from simscenes.build import build_scene
+    from simscenes.scenegen import build_scene
     from simscenes.config import load_config
-    from simscenes.generate import camera_K
+    from simscenes.planning import camera_K
 
     cfg = load_config(REPO / "configs/scenes/indoor.yaml")
     T = np.array([[0.6476380889717636, 0.02735946592635685, -0.7614567389794555, 2.019620503448675],

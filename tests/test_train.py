@@ -7,11 +7,11 @@ import torch
 from conftest import REPO
 
 from simscenes import geometry as geo
-from train import losses as L
-from train.config import load_train_config
-from train.data import DataError, FrameSource, SequenceSampler, collate, rotate_sample
-from train.localize import localize
-from train.trainer import Trainer, TrainingError, forward_losses
+from simscenes_train import losses as L
+from simscenes_train.config import load_train_config
+from simscenes_train.data import DataError, FrameSource, SequenceSampler, collate, rotate_sample
+from simscenes_train.localize import localize
+from simscenes_train.trainer import Trainer, TrainingError, forward_losses
 
 TINY = REPO / "configs/train/tiny.yaml"
 
@@ -122,7 +122,7 @@ def test_ema_weights_resume_exactly_and_are_what_localize_uses(tiny_dataset, tmp
         torch.testing.assert_close(b["eval_model"][k], v, rtol=1e-5, atol=1e-6)
     raw, ema = a["model"], a["eval_model"]
     assert any(not torch.allclose(raw[k].float(), ema[k].float()) for k in raw)  # an average, not a copy
-    from train.localize import Localizer
+    from simscenes_train.localize import Localizer
 
     loc = Localizer(tmp_path / "full")
     for k, v in loc.model.state_dict().items():
@@ -158,7 +158,7 @@ def test_no_labels_anywhere_errors(tiny_dataset):
     b["coords"][:] = float("nan")
     b["depth"][:] = 0
     cfg = load_train_config(TINY)
-    from train.network import RelocNet
+    from simscenes_train.network import RelocNet
 
     with pytest.raises(TrainingError, match="labels missing everywhere"):
         forward_losses(RelocNet(8), b, cfg, torch.zeros(3), L.pair_indices(2, 2), 1.0)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import copy
 import csv
-import hashlib
 import json
 import traceback
 from pathlib import Path
@@ -24,10 +23,10 @@ from simscenes.config import DatasetConfig, _Strict, parse_config, read_yaml
 
 from .config import TrainConfig
 from .estimators import ESTIMATORS
+from simscenes.errors import SweepError
+from simscenes.hashing import digest
+from simscenes.io import files
 
-
-class SweepError(ValueError):
-    """The sweep config or its output folder cannot be used."""
 
 
 class Setting(_Strict):
@@ -79,7 +78,7 @@ def deep_merge(base: dict, *over: dict) -> dict:
 
 
 def _digest(obj) -> str:
-    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    return digest(obj, 12)
 
 
 def load_sweep(path) -> SweepConfig:
@@ -130,7 +129,7 @@ class Sweep:
         elif self.out.exists() and any(self.out.iterdir()):
             raise SweepError(f"{self.out} is not empty and holds no sweep.json")
         self.out.mkdir(parents=True, exist_ok=True)
-        meta.write_text(json.dumps({"digest": self.digest, "name": self.cfg.name}) + "\n")
+        files.atomic_write_text(meta, json.dumps({"digest": self.digest, "name": self.cfg.name}) + "\n")
 
     def cells(self, seeds: list[int] | None = None):
         for s in self.cfg.settings:
@@ -146,7 +145,7 @@ class Sweep:
                 if c.name[4:].isdigit() and ((c / "metrics.json").is_file() or (c / "error.txt").is_file())}
         return sorted(set(self.seeds) | done)
 
-    def _configs(self, s: Setting, v: Variant, seed: int):
+    def configs(self, s: Setting, v: Variant, seed: int):
         train_ds = deep_merge(self.scene_raw, self.size.dataset, v.dataset, s.dataset)
         eval_ds = deep_merge(train_ds, s.eval_dataset)
         tcfg = deep_merge(self.train_raw, self.size.train, s.train, v.train, {"seed": seed})
@@ -169,18 +168,18 @@ class Sweep:
         cell = self._cell(s, v, seed)
         if (cell / "metrics.json").is_file():
             return cell
-        ds_cfg, ev_cfg, tcfg = self._configs(s, v, seed)
+        ds_cfg, ev_cfg, tcfg = self.configs(s, v, seed)
         train_data = self._dataset(ds_cfg)
         # key on every field that changes the result (TrainConfig.digest leaves out `steps`
         # so that a resumed run may be extended; here a different step count is another run)
-        key = tcfg.model_dump(mode="json", exclude={"log_every", "ckpt_every", "eval_every", "device"})
+        key = tcfg.result_fields(with_steps=True)
         run = self.out / "runs" / _digest([ds_cfg.digest(), key, seed])
         if not (run / "done").is_file():
             Trainer(tcfg, train_data, run, progress=False).train()
-            (run / "done").write_text("ok\n")
+            files.atomic_write_text(run / "done", "ok\n")
         eval_data = self._dataset(ev_cfg)
         evaluate(run, eval_data, self.cfg.split, cell, tuple(v.estimators), overlays=4 if ev_cfg.occluders.count else 0)
-        (cell / "run.txt").write_text(f"{run}\n{train_data}\n{eval_data}\n")
+        files.atomic_write_text(cell / "run.txt", f"{run}\n{train_data}\n{eval_data}\n")
         return cell
 
     def run(self) -> dict:
@@ -196,7 +195,7 @@ class Sweep:
                 (cell / "error.txt").unlink(missing_ok=True)
             except Exception:  # a crashed cell is recorded; the sweep goes on
                 cell.mkdir(parents=True, exist_ok=True)
-                (cell / "error.txt").write_text(traceback.format_exc())
+                files.atomic_write_text(cell / "error.txt", traceback.format_exc())
         return self.report()
 
     def _cell(self, s: Setting, v: Variant, seed: int) -> Path:
@@ -204,7 +203,7 @@ class Sweep:
 
     def _eval_stats(self, s: Setting, v: Variant, seed: int) -> dict:
         """``stats`` of the cell's evaluation dataset (occluder coverage per split and sequence)."""
-        path = self.out / "datasets" / self._configs(s, v, seed)[1].digest() / "dataset.json"
+        path = self.out / "datasets" / self.configs(s, v, seed)[1].digest() / "dataset.json"
         return json.loads(path.read_text())["stats"] if path.is_file() else {}
 
     def rows(self) -> list[dict]:
@@ -231,14 +230,9 @@ class Sweep:
     def report(self) -> dict:
         rows = self.rows()
         keys = sorted({k for r in rows for k in r}, key=lambda k: (k not in ("setting", "value", "variant", "estimator", "seed", "status"), k))
-        with open(self.out / ".results.csv.tmp", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=keys)
-            w.writeheader()
-            w.writerows(rows)
-        (self.out / ".results.csv.tmp").replace(self.out / "results.csv")
+        files.write_csv(self.out / "results.csv", rows, keys)
         md = self._markdown(rows) + self._per_sequence_markdown()
-        (self.out / ".results.md.tmp").write_text(md)
-        (self.out / ".results.md.tmp").replace(self.out / "results.md")
+        files.atomic_write_text(self.out / "results.md", md)
         self._plots(rows)
         return {"rows": rows, "markdown": md}
 
@@ -379,6 +373,6 @@ class Sweep:
         axes[2].set_ylabel("fraction of frames (CDF)")
         axes[2].grid(alpha=0.3)
         fig.tight_layout()
-        fig.savefig(self.out / ".plots.png.tmp.png", dpi=100)
+        with files.atomic_path(self.out / "plots.png") as tmp:
+            fig.savefig(tmp, dpi=100)
         plt.close(fig)
-        (self.out / ".plots.png.tmp.png").replace(self.out / "plots.png")

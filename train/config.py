@@ -7,6 +7,7 @@ from pydantic import Field, model_validator
 
 from simscenes.config import _Strict, apply_overrides, parse_config, read_yaml
 from simscenes.io.labels import check_policy, parse_sparsity
+from simscenes.hashing import digest
 
 
 class LossConfig(_Strict):
@@ -19,6 +20,10 @@ class LossConfig(_Strict):
     across: float = Field(1.0, ge=0.0)
     relative_reduction: Literal["sum", "mean"] = "sum"
     pose_warmup_steps: int = Field(0, ge=0)  # pose/relative weights ramp linearly from 0
+
+
+#: Fields that change how a run is logged, checkpointed or placed, not what it computes.
+RUNTIME_FIELDS = ("log_every", "ckpt_every", "eval_every", "device")
 
 
 class TrainConfig(_Strict):
@@ -55,12 +60,14 @@ class TrainConfig(_Strict):
             raise ValueError("image_height must be a multiple of 8 (output stride)")
         return self
 
-    def digest(self) -> str:
-        import hashlib
-        import json
+    def result_fields(self, with_steps: bool) -> dict:
+        """The fields that change what training computes: all but ``RUNTIME_FIELDS`` (and
+        ``steps`` unless ``with_steps``: a resumed run may be extended)."""
+        return self.model_dump(mode="json", exclude=set(RUNTIME_FIELDS) | (set() if with_steps else {"steps"}))
 
-        keep = self.model_dump(mode="json", exclude={"steps", "log_every", "ckpt_every", "eval_every", "device"})
-        return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
+    def digest(self) -> str:
+        """Identifies a run folder's training for resume (``steps`` left out)."""
+        return digest(self.result_fields(with_steps=False))
 
 
 def load_train_config(path, overrides=()) -> TrainConfig:

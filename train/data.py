@@ -17,13 +17,11 @@ import simscenes
 from simscenes import geometry as geo
 
 from .network import OUTPUT_STRIDE
+from simscenes.errors import DataError
 
 IMAGE_MEAN = np.array([0.485, 0.456, 0.406], np.float32)
 IMAGE_STD = np.array([0.229, 0.224, 0.225], np.float32)
 
-
-class DataError(ValueError):
-    """The dataset cannot serve the requested training setup."""
 
 
 @dataclass

@@ -1,8 +1,6 @@
 """``simscenes evaluate``: every estimator on the same predictions, per frame and summarized."""
 from __future__ import annotations
 
-import csv
-import json
 import time
 from pathlib import Path
 
@@ -14,6 +12,8 @@ from .data import FrameSource, collate
 from .estimators import ESTIMATORS
 from .localize import Localizer
 from .metrics import summarize, thresholds_for, weight_diagnostics
+from simscenes.errors import ConfigError
+from simscenes.io import files
 
 
 def weight_overlays(samples, out_png: Path) -> None:
@@ -37,10 +37,9 @@ def weight_overlays(samples, out_png: Path) -> None:
         for a in ax:
             a.axis("off")
     fig.tight_layout()
-    tmp = out_png.with_name(f".{out_png.stem}.tmp.png")
-    fig.savefig(tmp, dpi=100)
+    with files.atomic_path(out_png) as tmp:
+        fig.savefig(tmp, dpi=100)
     plt.close(fig)
-    tmp.replace(out_png)
 
 
 def evaluate(run, data, split: str, out, estimators=tuple(ESTIMATORS), device: str = "auto",
@@ -49,7 +48,7 @@ def evaluate(run, data, split: str, out, estimators=tuple(ESTIMATORS), device: s
     frames, occluded ones first); return the metrics dict."""
     unknown = [e for e in estimators if e not in ESTIMATORS]
     if unknown:
-        raise ValueError(f"unknown estimators {unknown}; choose from {sorted(ESTIMATORS)}")
+        raise ConfigError(f"unknown estimators {unknown}; choose from {sorted(ESTIMATORS)}")
     loc = Localizer(run, device)
     src = FrameSource(data, split, loc.cfg.image_height, "dense", "observed", loc.cfg.seed)
     kind = src.ds.scene_kind
@@ -94,14 +93,8 @@ def evaluate(run, data, split: str, out, estimators=tuple(ESTIMATORS), device: s
         metrics["weights"] = weight_diagnostics(np.concatenate(diag_w), np.concatenate(diag_occ))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    tmp = out / ".metrics.json.tmp"
-    tmp.write_text(json.dumps(metrics, indent=1, default=float) + "\n")
-    tmp.replace(out / "metrics.json")
-    with open(out / ".frames.csv.tmp", "w", newline="") as f:
-        wr = csv.DictWriter(f, fieldnames=list(rows[0]))
-        wr.writeheader()
-        wr.writerows(rows)
-    (out / ".frames.csv.tmp").replace(out / "frames.csv")
+    files.write_json(out / "metrics.json", metrics, sort_keys=False)
+    files.write_csv(out / "frames.csv", rows, list(rows[0]))
     if overlays:
         shown.sort(key=lambda x: x[2] is None)  # frames with occluders first
         weight_overlays(shown[:overlays], out / "weights.png")

@@ -13,6 +13,7 @@ from . import losses as L
 from .config import TrainConfig
 from .data import FrameSource, collate
 from .trainer import build_model, load_checkpoint, pick_device
+from simscenes.io import files
 
 HEADER = ("# simscenes poses: split seq index then T_wc (4x4 camera-to-world, OpenCV camera, metres) "
           "row-major, then inference ms")
@@ -57,8 +58,6 @@ def localize(run, data, split: str, out: str | Path, device: str = "auto") -> di
         errs.append(geo.pose_errors(T, s.T_wc))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(out)
+    files.atomic_write_text(out, "\n".join(lines) + "\n")
     e = np.array(errs)
     return {"frames": len(e), "median_t_m": float(np.median(e[:, 0])), "median_r_deg": float(np.median(e[:, 1]))}

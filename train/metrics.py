@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.stats import rankdata
+from simscenes.errors import DataError
 
 INDOOR_THRESHOLDS = ((0.02, 2.0), (0.05, 5.0), (0.10, 5.0))
 OUTDOOR_THRESHOLDS = ((0.25, 2.0), (0.5, 5.0), (5.0, 10.0))
@@ -23,7 +24,7 @@ def summarize(t_err: np.ndarray, r_err: np.ndarray, thresholds) -> dict:
     t_err, r_err = np.asarray(t_err, float), np.asarray(r_err, float)
     n = len(t_err)
     if n == 0:
-        raise ValueError("no frames to summarize")
+        raise DataError("no frames to summarize")
     return {
         "frames": n,
         "median_t_m": float(np.median(t_err)),

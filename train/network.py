@@ -12,6 +12,7 @@ import math
 
 import torch
 from torch import nn
+from simscenes.errors import ConfigError, DataError
 
 OUTPUT_STRIDE = 8
 
@@ -56,7 +57,7 @@ class RelocNet(nn.Module):
     def __init__(self, width: int = 32, depth_init: float = 2.0, norm: str = "none"):
         super().__init__()
         if norm not in NORMS:
-            raise ValueError(f"norm must be one of {NORMS}, got {norm!r}")
+            raise ConfigError(f"norm must be one of {NORMS}, got {norm!r}")
         w = width
         self.stem = nn.Sequential(_conv(3, w, 3, norm=norm), _conv(w, 2 * w, 3, 2, norm),
                                   _conv(2 * w, 4 * w, 3, 2, norm), _conv(4 * w, 8 * w, 3, 2, norm))
@@ -71,6 +72,6 @@ class RelocNet(nn.Module):
 
     def forward(self, img_B3HW: torch.Tensor):
         if img_B3HW.shape[-1] % OUTPUT_STRIDE or img_B3HW.shape[-2] % OUTPUT_STRIDE:
-            raise ValueError(f"input size {tuple(img_B3HW.shape[-2:])} must be a multiple of {OUTPUT_STRIDE}")
+            raise DataError(f"input size {tuple(img_B3HW.shape[-2:])} must be a multiple of {OUTPUT_STRIDE}")
         f = self.blocks(self.stem(img_B3HW))
         return (self.coords(f), nn.functional.softplus(self.depth(f)) + 1e-3, torch.sigmoid(self.weights(f)))

@@ -10,7 +10,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 import time
 from pathlib import Path
 
@@ -22,12 +21,11 @@ from . import losses as L
 from .config import TrainConfig
 from .data import FrameSource, SequenceSampler, colour_jitter, collate, rotate_sample, scene_mean
 from .network import RelocNet
+from simscenes.errors import TrainingError
+from simscenes.io import files
 
 TERMS = ("l3d", "ld", "pose", "along", "across")
 
-
-class TrainingError(RuntimeError):
-    """Training cannot continue (non-finite loss, incompatible checkpoint, ...)."""
 
 
 def pick_device(name: str) -> torch.device:
@@ -154,13 +152,12 @@ class Trainer:
 
     def save(self) -> None:
         self.run.mkdir(parents=True, exist_ok=True)
-        tmp = self.ckpt_path.with_name(f".checkpoint.pt.tmp{os.getpid()}")
         extra = {} if self.ema is None else {"ema": self.ema.state_dict(), "eval_model": self.ema.module.state_dict()}
-        torch.save({"model": self.model.state_dict(), "optim": self.opt.state_dict(), "step": self.step, **extra,
-                    "config": self.cfg.model_dump(mode="json"), "config_digest": self.cfg.digest(),
-                    "scene_mean": self.mean.tolist(), "K": self.source.K.tolist(),
-                    "image_height": self.cfg.image_height}, tmp)
-        os.replace(tmp, self.ckpt_path)
+        with files.atomic_path(self.ckpt_path) as tmp:
+            torch.save({"model": self.model.state_dict(), "optim": self.opt.state_dict(), "step": self.step, **extra,
+                        "config": self.cfg.model_dump(mode="json"), "config_digest": self.cfg.digest(),
+                        "scene_mean": self.mean.tolist(), "K": self.source.K.tolist(),
+                        "image_height": self.cfg.image_height}, tmp)
 
     def _open_log(self):
         path = self.run / "losses.csv"

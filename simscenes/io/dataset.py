@@ -1,20 +1,20 @@
-"""Reading datasets: ``load_dataset(path, format="auto", sparsity=..., labels=..., label_stride=...)``.
+"""The dataset interface: ``Frame``, ``RawFrame`` and the ``Dataset`` base of every reader.
 
 ``Dataset`` is the one interface the method sees. It owns the label policy and the GT sparsity
 (applied on load); a reader subclass only says which frames exist (``_splits``) and reads one
-frame's raw arrays (``_read``). Readers: simscenes (this module), 7Scenes, 12Scenes, Cambridge
-Landmarks and the DSAC*/ACE layout (``simscenes.io.formats``).
+frame's raw arrays (``_read``). The readers (simscenes, 7Scenes, 12Scenes, Cambridge Landmarks,
+the DSAC*/ACE layout) and ``load_dataset`` live in ``simscenes.io.formats``.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
-from ..scene import NO_SURFACE, STATIC_ID
-from . import files, layout
+from ..errors import ConfigError, DataError
+from ..scene import NO_SURFACE, STATIC_ID, occluder_mask
+from . import files
 from .labels import (TRACK_MAX_AXIS_DEG, TRACK_PARTNERS, check_policy, frame_rng, keypoints, parse_sparsity,
                      sparsity_mask, track_views)
 
@@ -40,7 +40,7 @@ class Frame:
 
     @property
     def occluder_mask(self) -> np.ndarray:
-        return (self.instance != STATIC_ID) & (self.instance != NO_SURFACE)
+        return occluder_mask(self.instance)
 
 
 @dataclass
@@ -77,7 +77,7 @@ class Dataset:
 
     def __init__(self, sparsity: str = "dense", labels: str = "observed", label_stride: int = 1, seed: int = 0):
         if label_stride < 1:
-            raise ValueError(f"label_stride must be >= 1, got {label_stride}")
+            raise ConfigError(f"label_stride must be >= 1, got {label_stride}")
         self.sparsity = parse_sparsity(sparsity)
         self.labels = check_policy(labels)
         self.label_stride = int(label_stride)
@@ -92,12 +92,12 @@ class Dataset:
 
     def sequences(self, split: str) -> list[str]:
         if split not in self._splits:
-            raise KeyError(f"unknown split {split!r}; have {self.splits()}")
+            raise DataError(f"unknown split {split!r}; have {self.splits()}")
         return sorted(self._splits[split])
 
     def _check_seq(self, split: str, seq: str) -> None:
         if seq not in self.sequences(split):
-            raise KeyError(f"unknown sequence {split}/{seq}; have {self.sequences(split)}")
+            raise DataError(f"unknown sequence {split}/{seq}; have {self.sequences(split)}")
 
     def num_frames(self, split: str, seq: str) -> int:
         self._check_seq(split, seq)
@@ -120,13 +120,13 @@ class Dataset:
     def frame(self, split: str, seq: str, index: int) -> Frame:
         n = self.num_frames(split, seq)
         if not 0 <= index < n:
-            raise IndexError(f"{split}/{seq} has {n} frames; index {index} out of range")
+            raise DataError(f"{split}/{seq} has {n} frames; index {index} out of range")
         r = self._read(split, seq, index)
         for name, a in (("rgb", r.rgb), ("depth", r.depth), ("coords", r.coords), ("instance", r.instance)):
             if a.shape[:2] != self.image_size:
                 raise files.DatasetFileError(f"{self.root} {split}/{seq}/{index}: {name} size {a.shape[:2]} "
                                              f"!= dataset {self.image_size}")
-        occ = (r.instance != STATIC_ID) & (r.instance != NO_SURFACE)
+        occ = occluder_mask(r.instance)
         lab_d, lab_c = r.depth, r.coords
         if self.labels == "static_map" and r.static_depth is not None:
             lab_d, lab_c = r.static_depth, r.static_coords
@@ -182,63 +182,3 @@ class Dataset:
         per = [float(self.frame(split, q, i).label_mask.sum()) / cells
                for q in self.sequences(split) for i in range(self.num_frames(split, q))]
         return (float(np.mean(per)) if per else 0.0), per
-
-
-class SimscenesDataset(Dataset):
-    """A generated simscenes dataset folder. See docs/FORMAT.md for the layout."""
-
-    format = "simscenes"
-
-    def __init__(self, root: str | Path, **kw):
-        super().__init__(**kw)
-        self.root = Path(root)
-        if not self.root.is_dir():
-            raise files.DatasetFileError(f"dataset folder not found: {self.root}")
-        self.meta = files.read_json(self.root / "dataset.json")
-        if self.meta.get("format") != layout.FORMAT_NAME:
-            raise files.DatasetFileError(f"{self.root}/dataset.json: not a simscenes dataset")
-        if self.meta.get("format_version") != layout.FORMAT_VERSION:
-            raise files.DatasetFileError(f"{self.root}: format version {self.meta.get('format_version')} "
-                                         f"is not supported (expected {layout.FORMAT_VERSION})")
-        if self.meta.get("status") != "complete":
-            raise files.DatasetFileError(f"{self.root}: generation did not finish (status "
-                                         f"{self.meta.get('status')!r}); re-run `simscenes generate` to resume")
-        self.name = self.meta["name"]
-        self.scene_kind = self.meta["config"]["scene"]["kind"]
-        self.K = np.array(self.meta["K"], dtype=np.float64)
-        self.image_size = (int(self.meta["image_size"]["height"]), int(self.meta["image_size"]["width"]))
-        self._splits = {s: {q: int(v["frames"]) for q, v in seqs.items()} for s, seqs in self.meta["splits"].items()}
-
-    def has_occluders(self, split: str, seq: str) -> bool:
-        self._check_seq(split, seq)
-        return bool(self.meta["splits"][split][seq]["occluders"])
-
-    def poses(self, split: str, seq: str) -> np.ndarray:
-        self._check_seq(split, seq)
-        return np.array(files.read_json(self.root / split / seq / "sequence.json")["poses"], dtype=np.float64)
-
-    def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
-        return files.read_pose(layout.frame_path(self.root, split, seq, index, "pose.txt"))
-
-    def _read(self, split: str, seq: str, index: int) -> RawFrame:
-        p = lambda kind: layout.frame_path(self.root, split, seq, index, kind)  # noqa: E731
-        rgb = files.read_png(p("color.png"), 3, np.uint8)
-        depth = files.read_exr(p("depth.exr"), ("Z",))
-        coords = files.read_exr(p("coords.exr"), ("X", "Y", "Z"))
-        instance = files.read_png(p("instance.png"), 1, np.uint16)
-        T = self._pose(split, seq, index)
-        sd = sc = None
-        if self.has_occluders(split, seq):
-            sd = files.read_exr(p("static_depth.exr"), ("Z",))
-            sc = files.read_exr(p("static_coords.exr"), ("X", "Y", "Z"))
-        return RawFrame(rgb, depth, coords, instance, T, self.K.copy(), sd, sc, files.read_json(p(layout.META_FILE)))
-
-
-def load_dataset(path: str | Path, format: str = "auto", sparsity: str = "dense", labels: str = "observed",
-                 label_stride: int = 1, seed: int = 0) -> Dataset:
-    """Open a dataset folder in any supported format (``auto``: detected from its files; or one of
-    ``simscenes``, ``7scenes``, ``12scenes``, ``cambridge``, ``dsac``). Sparsity and label policy
-    apply on load."""
-    from .formats import open_dataset
-
-    return open_dataset(path, format, sparsity=sparsity, labels=labels, label_stride=label_stride, seed=seed)

@@ -16,8 +16,9 @@ import numpy as np
 
 from .. import geometry as geo
 from . import files
-from .dataset import load_dataset
+from .formats import load_dataset
 from .formats.common import SIDECAR
+from ..errors import ConfigError, ExportError
 
 EXPORT_FORMATS = ("7scenes", "dsac")
 
@@ -30,11 +31,11 @@ def _write_k(path: Path, K: np.ndarray) -> None:
 def export(src: str | Path, fmt: str, out: str | Path, overwrite: bool = False, progress: bool = False) -> Path:
     """Write dataset ``src`` to ``out`` in layout ``fmt``; return ``out``."""
     if fmt not in EXPORT_FORMATS:
-        raise ValueError(f"unknown export format {fmt!r}; use one of {EXPORT_FORMATS}")
+        raise ConfigError(f"unknown export format {fmt!r}; use one of {EXPORT_FORMATS}")
     ds = load_dataset(src)
     out = Path(out)
     if out.exists() and not overwrite:
-        raise FileExistsError(f"{out} exists; pass --overwrite to replace it")
+        raise ExportError(f"{out} exists; pass --overwrite to replace it")
     seq_names = {}
     for s in ("train", "test"):
         for q in ds.sequences(s) if s in ds.splits() else []:
@@ -74,7 +75,7 @@ def _write_frames(ds, fmt: str, part: Path, seq_names: dict, jobs: list, progres
         f = ds.frame(s, q, i)
         if fmt == "7scenes":
             if not np.allclose(f.K, ds.K, rtol=0, atol=1e-9):
-                raise ValueError(f"the 7Scenes layout holds one K per dataset, but {s}/{q}/{i} has another "
+                raise ExportError(f"the 7Scenes layout holds one K per dataset, but {s}/{q}/{i} has another "
                                  "K than the first frame; export with --format dsac")
             d = part / seq_names[(s, q)]
             d.mkdir(exist_ok=True)

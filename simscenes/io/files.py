@@ -5,36 +5,51 @@ so a killed process never leaves a half-written file under a final name.
 """
 from __future__ import annotations
 
+import csv
 import json
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import cv2
 import numpy as np
+from ..errors import DatasetFileError, GeometryError
 
 
-class DatasetFileError(ValueError):
-    """A dataset file is missing, unreadable or has unexpected content (message names it)."""
 
-
-def _tmp(path: Path) -> Path:
-    return path.with_name(f".{path.name}.tmp{os.getpid()}")
+@contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A temporary path beside ``path`` (same extension) to write to; renamed onto ``path``
+    when the block ends without error, removed when it raises. The one atomic-write helper."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
-    path = Path(path)
-    tmp = _tmp(path)
-    with open(tmp, "wb") as f:
-        f.write(data)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
     atomic_write_bytes(path, text.encode())
 
 
-def write_json(path: str | Path, obj) -> None:
-    atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=True) + "\n")
+def write_json(path: str | Path, obj, sort_keys: bool = True) -> None:
+    atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=sort_keys, default=float) + "\n")
+
+
+def write_csv(path: str | Path, rows: list[dict], fieldnames: list[str]) -> None:
+    """Rows of dicts as CSV with a header, written atomically."""
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fieldnames)
+        w.writeheader()
+        w.writerows(rows)
 
 
 def read_json(path: str | Path):
@@ -72,11 +87,9 @@ def write_exr(path: str | Path, channels: dict[str, np.ndarray]) -> None:
     """Float32 EXR (ZIP) with named 2-D channels, written atomically."""
     import OpenEXR
 
-    path = Path(path)
-    tmp = _tmp(path)
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    OpenEXR.File(header, {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}).write(str(tmp))
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        OpenEXR.File(header, {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}).write(str(tmp))
 
 
 def read_exr(path: str | Path, names: tuple[str, ...]) -> np.ndarray:
@@ -139,7 +152,7 @@ def read_pose(path: str | Path, tol: float = 1e-4, repair: bool = False) -> np.n
     T = read_numbers(path, 4, 4)
     try:
         T = geo.check_pose(T, tol=tol, name=str(path))
-    except ValueError as err:
+    except GeometryError as err:
         raise DatasetFileError(str(err)) from None
     if repair and not geo.is_rotation(T[:3, :3], 1e-12):
         T[:3, :3] = geo.nearest_rotation(T[:3, :3])

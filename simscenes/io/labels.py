@@ -9,7 +9,6 @@ never changed.
 """
 from __future__ import annotations
 
-import zlib
 from dataclasses import dataclass
 
 import cv2
@@ -17,6 +16,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import geometry as geo
+from ..errors import ConfigError
+from ..streams import name_key
 
 LABEL_POLICIES = ("observed", "exclude", "static_map")
 KEYPOINT_DETECTORS = ("orb", "fast")
@@ -54,33 +55,33 @@ def parse_sparsity(spec: str | Sparsity) -> Sparsity:
                 raise ValueError
             return Sparsity(mode, n)
     except ValueError:
-        raise ValueError(f"sparsity {spec!r}: {mode} needs a {'fraction in (0, 1]' if mode == 'fraction' else 'positive integer'}") from None
+        raise ConfigError(f"sparsity {spec!r}: {mode} needs a {'fraction in (0, 1]' if mode == 'fraction' else 'positive integer'}") from None
     if mode == "keypoints":
         if arg not in KEYPOINT_DETECTORS:
-            raise ValueError(f"sparsity {spec!r}: keypoint detector must be one of {KEYPOINT_DETECTORS}")
+            raise ConfigError(f"sparsity {spec!r}: keypoint detector must be one of {KEYPOINT_DETECTORS}")
         return Sparsity("keypoints", arg)
     if mode == "tracks":
         det, _, views = arg.partition(":")
         views = views or "2"
         if det not in KEYPOINT_DETECTORS:
-            raise ValueError(f"sparsity {spec!r}: keypoint detector must be one of {KEYPOINT_DETECTORS}")
+            raise ConfigError(f"sparsity {spec!r}: keypoint detector must be one of {KEYPOINT_DETECTORS}")
         if not views.isdigit() or not 2 <= int(views) <= TRACK_PARTNERS:
-            raise ValueError(f"sparsity {spec!r}: the minimum number of training views must be an integer "
+            raise ConfigError(f"sparsity {spec!r}: the minimum number of training views must be an integer "
                              f"in [2, {TRACK_PARTNERS}] (the frames searched per keypoint)")
         return Sparsity("tracks", f"{det}:{int(views)}")
-    raise ValueError(f"unknown sparsity mode {spec!r}; use dense, fraction:F, count:N, stride:S, "
+    raise ConfigError(f"unknown sparsity mode {spec!r}; use dense, fraction:F, count:N, stride:S, "
                      f"keypoints:orb|fast or tracks:orb|fast[:MIN_VIEWS]")
 
 
 def check_policy(policy: str) -> str:
     if policy not in LABEL_POLICIES:
-        raise ValueError(f"unknown label policy {policy!r}; use one of {LABEL_POLICIES}")
+        raise ConfigError(f"unknown label policy {policy!r}; use one of {LABEL_POLICIES}")
     return policy
 
 
 def frame_rng(seed: int, split: str, seq: str, index: int) -> np.random.Generator:
     """Generator fixed by (seed, split, sequence, frame): the same labels in every run."""
-    return np.random.default_rng([seed, zlib.crc32(f"{split}/{seq}".encode()), index])
+    return np.random.default_rng([seed, name_key(f"{split}/{seq}"), index])
 
 
 def keypoints(rgb: np.ndarray, detector: str, n: int = 500) -> np.ndarray:
@@ -138,7 +139,7 @@ def sparsity_mask(valid_HW: np.ndarray, spec: Sparsity, stride: int, rng: np.ran
         chosen &= grid_valid
     elif spec.mode in ("fraction", "count"):
         if spec.mode == "count" and spec.value > h * w:
-            raise ValueError(f"sparsity count:{spec.value} exceeds the {h * w} cells of the stride-{stride} grid")
+            raise ConfigError(f"sparsity count:{spec.value} exceeds the {h * w} cells of the stride-{stride} grid")
         idx = np.flatnonzero(grid_valid)
         n = int(round(spec.value * h * w)) if spec.mode == "fraction" else int(spec.value)
         pick = rng.permutation(idx)[: min(n, len(idx))]

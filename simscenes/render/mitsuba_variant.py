@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from ..errors import ConfigError, RenderError
 
 VARIANTS = ("auto", "llvm_ad_rgb", "scalar_rgb", "cuda_ad_rgb")
 ENV = "SIMSCENES_MITSUBA_VARIANT"
@@ -35,11 +36,11 @@ def use_variant(requested: str = "auto") -> str:
 
     wanted = os.environ.get(ENV) or requested
     if wanted not in VARIANTS:
-        raise ValueError(f"unknown mitsuba variant {wanted!r} (from {'$' + ENV if os.environ.get(ENV) else 'config'}); "
+        raise ConfigError(f"unknown mitsuba variant {wanted!r} (from {'$' + ENV if os.environ.get(ENV) else 'config'}); "
                          f"use one of {VARIANTS}")
     if _CHOSEN is not None:
         if wanted not in ("auto", _CHOSEN):
-            raise RuntimeError(f"this process already uses mitsuba variant {_CHOSEN}; objects of two variants "
+            raise RenderError(f"this process already uses mitsuba variant {_CHOSEN}; objects of two variants "
                                f"cannot be mixed (asked for {wanted}): use a separate process")
         return _CHOSEN
     if wanted == "auto":
@@ -57,7 +58,7 @@ def use_variant(requested: str = "auto") -> str:
         hint = ("install Debian's libllvm19 (`apt-get install libllvm19`) or point DRJIT_LIBLLVM_PATH at "
                 "libLLVM.so.19.1" if wanted.startswith("llvm") else "needs an NVIDIA GPU and driver" if
                 wanted.startswith("cuda") else "")
-        raise RuntimeError(f"mitsuba variant {wanted} is unavailable ({why}); {hint}")
+        raise RenderError(f"mitsuba variant {wanted} is unavailable ({why}); {hint}")
     _CHOSEN = wanted
     return wanted
 

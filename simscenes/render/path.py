@@ -18,14 +18,12 @@ from __future__ import annotations
 import numpy as np
 
 from .. import geometry as geo
+from ..errors import RenderError
 from ..scene import Scene
 from . import lighting
 from .gt import flat_positions, mi_mesh
 from .mitsuba_variant import use_variant
 
-
-class PathRenderError(ValueError):
-    """The scene or camera cannot be path traced as requested."""
 
 
 def _rect_to_world(centre, normal, size) -> np.ndarray:
@@ -43,7 +41,9 @@ def _rect_to_world(centre, normal, size) -> np.ndarray:
 
 
 class PathRenderer:
-    """mitsuba path tracer for a Scene at a fixed image size and K."""
+    """mitsuba path tracer for a Scene at a fixed image size and K (linear radiance output)."""
+
+    linear = True  # render() returns linear radiance
 
     CACHE = 4  # mitsuba scenes kept, one per set of moving objects (sequence)
 
@@ -53,9 +53,10 @@ class PathRenderer:
         import mitsuba as mi
 
         self._mi, self._dr, self.cfg, self.scene = mi, dr, cfg, scene
+        self.spp, self.exposure_ev = int(cfg.spp), float(cfg.exposure_ev)
         K = np.asarray(K, dtype=np.float64)
         if abs(K[0, 0] - K[1, 1]) > 1e-6 * K[0, 0] or abs(K[0, 1]) > 1e-12:
-            raise PathRenderError(f"the path tracer needs square pixels without skew (fx == fy), got K={K.tolist()}")
+            raise RenderError(f"the path tracer needs square pixels without skew (fx == fy), got K={K.tolist()}")
         self.K, self.size = K, (height, width)
         self._outdoor = scene.kind == "outdoor"
         self._static = {f"static{k}": self._textured(m.name, m.vertices, m.faces, m.uv, m.texture)
@@ -64,6 +65,11 @@ class PathRenderer:
         self._cache: dict = {}
         self._lighting = lighting.SequenceLighting(0.5)
         self.set_dynamic(scene.dynamic)
+
+    @classmethod
+    def from_config(cls, scene: Scene, K: np.ndarray, size_hw: tuple[int, int], cfg) -> "PathRenderer":
+        """The backend for a DatasetConfig (``render.path``, ``render.mitsuba_variant``)."""
+        return cls(scene, K, size_hw[1], size_hw[0], cfg.render.path, cfg.render.mitsuba_variant)
 
     def _base(self) -> dict:
         mi = self._mi
@@ -141,14 +147,18 @@ class PathRenderer:
             p[f"{key}.vertex_positions"] = flat_positions(mi, dr, o.mesh_at(t).vertices)
         p.update()
 
-    def render_linear(self, T_wc: np.ndarray, t: float = 0.0, spp: int | None = None, seed: int = 0) -> np.ndarray:
+    def render(self, T_wc: np.ndarray, t: float = 0.0, spp: int | None = None, seed: int = 0) -> np.ndarray:
         """Linear RGB radiance (H, W, 3) float32 for camera T_wc at time t; deterministic in seed."""
         self._place(T_wc, t)
         img = self._mi.render(self._mi_scene, spp=int(spp or self.cfg.spp), seed=int(seed) & 0xFFFFFFFF)
         out = np.array(img, dtype=np.float32).reshape(self.size[0], self.size[1], -1)[..., :3]
         if not np.all(np.isfinite(out)):
-            raise PathRenderError("path tracer returned NaN/Inf radiance")
+            raise RenderError("path tracer returned NaN/Inf radiance")
         return out
+
+    def close(self) -> None:
+        """Drop the cached mitsuba scenes."""
+        self._cache.clear()
 
     @property
     def mitsuba_scene(self):

@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 
 from .. import geometry as geo  # noqa: E402
 from ..scene import Mesh, Scene  # noqa: E402
-from .lighting import light_scale  # noqa: E402
+from .lighting import SequenceLighting, light_scale  # noqa: E402
 
 
 def _fix_pyrender_program_cache() -> None:
@@ -42,7 +42,11 @@ def _vertex_normals(m: Mesh) -> np.ndarray:
 
 
 class RasterRenderer:
-    """pyrender view of a Scene at a fixed image size and K."""
+    """pyrender view of a Scene at a fixed image size and K (8-bit sRGB output)."""
+
+    linear = False  # render() returns 8-bit sRGB
+    spp = 1
+    exposure_ev = 0.0
 
     def __init__(self, scene: Scene, K: np.ndarray, width: int, height: int,
                  znear: float = 0.05, zfar: float = 1000.0, ambient: float = 0.35):
@@ -52,6 +56,7 @@ class RasterRenderer:
         self._pr = pyrender
         self.scene = scene
         self._ambient = ambient
+        self._time_of_day = 0.5
         self._pscene = pyrender.Scene(bg_color=[*scene.sky_color, 1.0], ambient_light=[ambient] * 3)
         for m in scene.static:
             # pyrender sorts nodes by distance of their pose to the camera and falls back to
@@ -102,10 +107,23 @@ class RasterRenderer:
                             texcoord_0=uv, indices=m.faces, material=mat)
         return pr.Mesh([prim], name=m.name)
 
-    def render(self, T_wc: np.ndarray, t: float = 0.0, time_of_day: float = 0.5,
-               with_dynamic: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        """RGB (H, W, 3) uint8 and raster z-depth (H, W) float32 for camera T_wc (OpenCV)."""
-        scale, tint = light_scale(time_of_day)
+    @classmethod
+    def from_config(cls, scene: Scene, K: np.ndarray, size_hw: tuple[int, int], cfg) -> "RasterRenderer":
+        """The backend for a DatasetConfig (``camera.znear/zfar``, ``render.ambient``)."""
+        return cls(scene, K, size_hw[1], size_hw[0], cfg.camera.znear, cfg.camera.zfar, cfg.render.ambient)
+
+    def set_lighting(self, lighting: SequenceLighting) -> None:
+        """Sun and point lights follow the sequence's time of day (lamps are the path tracer's)."""
+        self._time_of_day = lighting.time_of_day
+
+    def render(self, T_wc: np.ndarray, t: float = 0.0, spp: int = 1, seed: int = 0) -> np.ndarray:
+        """8-bit sRGB (H, W, 3) for camera T_wc (OpenCV) at time ``t``; one sample at each pixel
+        centre (``spp`` and ``seed`` do not apply to a rasteriser)."""
+        return self.render_rgbd(T_wc, t)[0]
+
+    def render_rgbd(self, T_wc: np.ndarray, t: float = 0.0, with_dynamic: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """RGB (H, W, 3) uint8 and the raster z-buffer depth (H, W) float32 (for cross-checks)."""
+        scale, tint = light_scale(self._time_of_day)
         for lt, light in self._lights:
             light.intensity = lt.intensity * scale
             light.color = np.asarray(lt.color) * tint

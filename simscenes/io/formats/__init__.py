@@ -1,16 +1,22 @@
-"""Dataset readers by format, and detection of a folder's format."""
+"""Dataset readers by format name, format detection, and ``load_dataset``.
+
+``READERS`` is the only list of formats: detection tries each reader's ``detect(root)`` in
+this order. A new reader is one module with a ``Dataset`` subclass (``format``, ``signature``,
+``detect``, ``_read``, ``_pose``) plus one entry here.
+"""
 from __future__ import annotations
 
 from pathlib import Path
 
-from .. import files
-from ..dataset import Dataset, SimscenesDataset
-from .cambridge import CambridgeDataset, is_cambridge
-from .dsac import DsacDataset, is_dsac
-from .sevenscenes import SevenScenesDataset, is_7scenes
-from .twelvescenes import TwelveScenesDataset, is_12scenes
+from ...errors import ConfigError, DatasetFileError
+from ..dataset import Dataset
+from .cambridge import CambridgeDataset
+from .dsac import DsacDataset
+from .sevenscenes import SevenScenesDataset
+from .simscenes import SimscenesDataset
+from .twelvescenes import TwelveScenesDataset
 
-READERS = {
+READERS: dict[str, type[Dataset]] = {
     "simscenes": SimscenesDataset,
     "7scenes": SevenScenesDataset,
     "12scenes": TwelveScenesDataset,
@@ -24,22 +30,21 @@ def detect_format(root: str | Path) -> str:
     """Name of the format of a dataset folder, from the files it holds."""
     root = Path(root)
     if not root.is_dir():
-        raise files.DatasetFileError(f"dataset folder not found: {root}")
-    if (root / "dataset.json").is_file():
-        return "simscenes"
-    for name, probe in (("7scenes", is_7scenes), ("12scenes", is_12scenes), ("cambridge", is_cambridge),
-                        ("dsac", is_dsac)):
-        if probe(root):
+        raise DatasetFileError(f"dataset folder not found: {root}")
+    for name, reader in READERS.items():
+        if reader.detect(root):
             return name
-    raise files.DatasetFileError(
-        f"{root}: no known dataset format (simscenes dataset.json; 7Scenes TrainSplit.txt/TestSplit.txt; "
-        "12Scenes info.txt + data/; Cambridge dataset_train.txt + reconstruction.nvm; DSAC* train/rgb)")
+    known = "; ".join(f"{name}: {r.signature}" for name, r in READERS.items())
+    raise DatasetFileError(f"{root}: no known dataset format ({known})")
 
 
-def open_dataset(root: str | Path, format: str = "auto", **kw) -> Dataset:
+def load_dataset(path: str | Path, format: str = "auto", sparsity: str = "dense", labels: str = "observed",
+                 label_stride: int = 1, seed: int = 0) -> Dataset:
+    """Open a dataset folder in any supported format (``auto``: detected from its files; or one of
+    ``READERS``). Sparsity and label policy apply on load."""
     if format not in FORMATS:
-        raise ValueError(f"unknown dataset format {format!r}; use one of {FORMATS}")
-    name = detect_format(root) if format == "auto" else format
-    if not Path(root).is_dir():
-        raise files.DatasetFileError(f"dataset folder not found: {root}")
-    return READERS[name](root, **kw)
+        raise ConfigError(f"unknown dataset format {format!r}; use one of {FORMATS}")
+    if not Path(path).is_dir():
+        raise DatasetFileError(f"dataset folder not found: {path}")
+    name = detect_format(path) if format == "auto" else format
+    return READERS[name](path, sparsity=sparsity, labels=labels, label_stride=label_stride, seed=seed)

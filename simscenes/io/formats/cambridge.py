@@ -29,10 +29,6 @@ NVM = "reconstruction.nvm"
 TARGET_HEIGHT, WIDTH_MULTIPLE, MAX_DEPTH = 480, 32, 1000.0
 
 
-def is_cambridge(root: Path) -> bool:
-    return (root / "dataset_train.txt").is_file() or (root / NVM).is_file()
-
-
 def _stem(name: str) -> str:
     return name.rsplit(".", 1)[0]
 
@@ -136,6 +132,11 @@ def sparse_labels(pts_world_N3: np.ndarray, K: np.ndarray, T_wc: np.ndarray, hw:
 
 class CambridgeDataset(Dataset):
     format = "cambridge"
+    signature = "Cambridge dataset_train.txt + reconstruction.nvm"
+
+    @staticmethod
+    def detect(root: Path) -> bool:
+        return (root / "dataset_train.txt").is_file() or (root / NVM).is_file()
 
     def __init__(self, root, **kw):
         super().__init__(**kw)

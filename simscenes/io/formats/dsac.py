@@ -23,10 +23,6 @@ from .common import (depth_labels, frame_key, no_labels, read_rgb, read_sidecar,
 SPLIT_DIRS = {"train": ("train", "training"), "test": ("test",)}
 
 
-def is_dsac(root: Path) -> bool:
-    return any((root / d / "rgb").is_dir() for names in SPLIT_DIRS.values() for d in names)
-
-
 def _index(folder: Path, required: bool) -> dict[str, Path]:
     if not folder.is_dir():
         if required:
@@ -58,6 +54,11 @@ def read_calibration(path: Path, hw: tuple[int, int]) -> np.ndarray:
 
 class DsacDataset(Dataset):
     format = "dsac"
+    signature = "DSAC*/ACE train/rgb or test/rgb"
+
+    @staticmethod
+    def detect(root: Path) -> bool:
+        return any((root / d / "rgb").is_dir() for names in SPLIT_DIRS.values() for d in names)
 
     def __init__(self, root, **kw):
         super().__init__(**kw)

@@ -35,10 +35,6 @@ SPLIT_FILES = {"train": "TrainSplit.txt", "test": "TestSplit.txt"}
 _LINE = re.compile(r"^sequence(\d+)$")
 
 
-def is_7scenes(root: Path) -> bool:
-    return (root / "TrainSplit.txt").is_file() or (root / "TestSplit.txt").is_file()
-
-
 def read_split_file(path: Path) -> list[str]:
     """``sequence3`` lines -> ``seq-03`` folder names; errors name the file and line."""
     if not path.is_file():
@@ -57,6 +53,11 @@ def read_split_file(path: Path) -> list[str]:
 
 class SevenScenesDataset(Dataset):
     format = "7scenes"
+    signature = "7Scenes TrainSplit.txt/TestSplit.txt"
+
+    @staticmethod
+    def detect(root: Path) -> bool:
+        return (root / "TrainSplit.txt").is_file() or (root / "TestSplit.txt").is_file()
 
     def __init__(self, root, **kw):
         super().__init__(**kw)

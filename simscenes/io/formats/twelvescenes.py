@@ -25,10 +25,6 @@ INFO_KEYS = ("m_colorWidth", "m_colorHeight", "m_depthWidth", "m_depthHeight", "
              "m_calibrationColorIntrinsic", "m_calibrationDepthIntrinsic")
 
 
-def is_12scenes(root: Path) -> bool:
-    return (root / "info.txt").is_file() and (root / "data").is_dir()
-
-
 def read_info(path: Path) -> dict[str, list[float]]:
     if not path.is_file():
         raise files.DatasetFileError(f"missing file: {path}")
@@ -82,6 +78,11 @@ def _pose_ok(path: Path) -> bool:
 
 class TwelveScenesDataset(Dataset):
     format = "12scenes"
+    signature = "12Scenes info.txt + data/"
+
+    @staticmethod
+    def detect(root: Path) -> bool:
+        return (root / "info.txt").is_file() and (root / "data").is_dir()
 
     def __init__(self, root, **kw):
         super().__init__(**kw)

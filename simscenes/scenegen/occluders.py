@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..scene import NO_SURFACE, STATIC_ID, DynamicObject, KeyframePath, Scene
+from ..scene import DynamicObject, KeyframePath, Scene, occluder_mask
 from .primitives import box_quads, mesh_from_quads, prism_quads
+from ..errors import OccluderError
 
 CAMERA_MARGIN = 0.4  # metres kept between an occluder's footprint and the camera
 BEARINGS = (0.0, 0.15, -0.15, 0.3, -0.3, 0.5, -0.5, 0.7, -0.7)  # radians tried around the preferred one
@@ -20,11 +21,8 @@ BEARINGS = (0.0, 0.15, -0.15, 0.3, -0.3, 0.5, -0.5, 0.7, -0.7)  # radians tried 
 
 def occluder_coverage(instance) -> float:
     """Share of pixels showing an occluder (instance id not static and not 'no surface')."""
-    return float(((instance != STATIC_ID) & (instance != NO_SURFACE)).mean())
+    return float(occluder_mask(instance).mean())
 
-
-class OccluderError(ValueError):
-    """Occluders cannot be placed as configured."""
 
 
 def _occluder_mesh(kind: str, size: float, rng, tex_cfg, name: str):

@@ -2,13 +2,12 @@
 from .indoor import build_indoor
 from .outdoor import build_outdoor
 from .occluders import make_occluders
+from .. import streams
 
 
 def build_scene(cfg):
     """Build the static scene for a DatasetConfig (occluders are added separately)."""
-    import numpy as np
-
-    rng = np.random.default_rng([cfg.seed, 1])
+    rng = streams.rng(cfg.seed, streams.SCENE)
     if cfg.scene.kind == "indoor":
         return build_indoor(cfg.scene.indoor, cfg.scene.textures, rng)
     return build_outdoor(cfg.scene.outdoor, cfg.scene.textures, rng)

@@ -5,6 +5,7 @@ import numpy as np
 
 from ..scene import Box2D, Light, Scene
 from .primitives import Quad, box_quads, mesh_from_quads, prism_quads, quad
+from ..errors import ConfigError
 
 WALL_GAP = 0.2  # thickness of the wall between adjacent rooms (the door reveal depth)
 # Surfaces meeting at a concave corner overlap by this much: a ray through an exact
@@ -88,7 +89,7 @@ def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
     for (a, _), (b, _) in zip(rooms[:-1], rooms[1:]):
         span = min(a.y1, b.y1)
         if span < cfg.door_width + 0.4:
-            raise ValueError("indoor: rooms too narrow for indoor.door_width")
+            raise ConfigError("indoor: rooms too narrow for indoor.door_width")
         d0 = rng.uniform(0.2, span - cfg.door_width - 0.2)
         doors.append((d0, d0 + cfg.door_width, cfg.door_height))
     meshes, obstacles, lights = [], [], []

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from ..errors import ConfigError
 
 KINDS = ("noise", "bricks", "wood", "tiles", "posters", "asphalt", "glass", "plaster", "stripes")
 OCCLUDER_KINDS = ("stripes",)  # never used by static-scene builders
@@ -116,7 +117,7 @@ def _stripes(rng, h, w):
 def texture(rng: np.random.Generator, kind: str, h: int, w: int, px_per_m: float = 48.0) -> np.ndarray:
     """An (h, w, 3) uint8 texture of the given kind."""
     if kind not in KINDS:
-        raise ValueError(f"unknown texture kind {kind!r}; choose from {KINDS}")
+        raise ConfigError(f"unknown texture kind {kind!r}; choose from {KINDS}")
     h, w = max(2, int(h)), max(2, int(w))
     img = {
         "noise": lambda: _noise(rng, h, w),

@@ -1,0 +1,64 @@
+"""The simscenes dataset folder (see docs/FORMAT.md for the layout)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .. import files, layout
+from ..dataset import Dataset, RawFrame
+
+
+class SimscenesDataset(Dataset):
+    """A generated simscenes dataset folder. See docs/FORMAT.md for the layout."""
+
+    format = "simscenes"
+    signature = "dataset.json"
+
+    @staticmethod
+    def detect(root: Path) -> bool:
+        return (root / "dataset.json").is_file()
+
+    def __init__(self, root: str | Path, **kw):
+        super().__init__(**kw)
+        self.root = Path(root)
+        if not self.root.is_dir():
+            raise files.DatasetFileError(f"dataset folder not found: {self.root}")
+        self.meta = files.read_json(self.root / "dataset.json")
+        if self.meta.get("format") != layout.FORMAT_NAME:
+            raise files.DatasetFileError(f"{self.root}/dataset.json: not a simscenes dataset")
+        if self.meta.get("format_version") != layout.FORMAT_VERSION:
+            raise files.DatasetFileError(f"{self.root}: format version {self.meta.get('format_version')} "
+                                         f"is not supported (expected {layout.FORMAT_VERSION})")
+        if self.meta.get("status") != "complete":
+            raise files.DatasetFileError(f"{self.root}: generation did not finish (status "
+                                         f"{self.meta.get('status')!r}); re-run `simscenes generate` to resume")
+        self.name = self.meta["name"]
+        self.scene_kind = self.meta["config"]["scene"]["kind"]
+        self.K = np.array(self.meta["K"], dtype=np.float64)
+        self.image_size = (int(self.meta["image_size"]["height"]), int(self.meta["image_size"]["width"]))
+        self._splits = {s: {q: int(v["frames"]) for q, v in seqs.items()} for s, seqs in self.meta["splits"].items()}
+
+    def has_occluders(self, split: str, seq: str) -> bool:
+        self._check_seq(split, seq)
+        return bool(self.meta["splits"][split][seq]["occluders"])
+
+    def poses(self, split: str, seq: str) -> np.ndarray:
+        self._check_seq(split, seq)
+        return np.array(files.read_json(self.root / split / seq / "sequence.json")["poses"], dtype=np.float64)
+
+    def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
+        return files.read_pose(layout.frame_path(self.root, split, seq, index, "pose.txt"))
+
+    def _read(self, split: str, seq: str, index: int) -> RawFrame:
+        p = lambda kind: layout.frame_path(self.root, split, seq, index, kind)  # noqa: E731
+        rgb = files.read_png(p("color.png"), 3, np.uint8)
+        depth = files.read_exr(p("depth.exr"), ("Z",))
+        coords = files.read_exr(p("coords.exr"), ("X", "Y", "Z"))
+        instance = files.read_png(p("instance.png"), 1, np.uint16)
+        T = self._pose(split, seq, index)
+        sd = sc = None
+        if self.has_occluders(split, seq):
+            sd = files.read_exr(p("static_depth.exr"), ("Z",))
+            sc = files.read_exr(p("static_coords.exr"), ("X", "Y", "Z"))
+        return RawFrame(rgb, depth, coords, instance, T, self.K.copy(), sd, sc, files.read_json(p(layout.META_FILE)))
