@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 SIM := $(VENV)/bin/simscenes
 OUT ?= out/demo
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test lint bench clean
 
 $(VENV)/.setup-done: pyproject.toml scripts/setup.sh
 	VENV=$(VENV) bash scripts/setup.sh
@@ -22,8 +22,12 @@ demo: setup
 	$(SIM) evaluate $(OUT)/run --data $(OUT)/data --split test --out $(OUT)/report --overlays 2
 	@echo "demo written to $(OUT)/ (report: $(OUT)/report/metrics.json, frames.csv, weights.png; preview.png)"
 
-test: setup
+test: setup lint
 	$(PY) -m pytest -q tests
+
+lint: setup
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 bench: setup
 	$(PY) benchmarks/render.py

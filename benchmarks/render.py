@@ -9,6 +9,7 @@ times ``PathRenderer`` frames (sensor and vertex updates, render, tonemap to 8-b
 raw ``mi.render`` calls on the same prepared scene and frames, and writes
 benchmarks/results/render_path_<variant>.json (one variant per process: mitsuba's rule).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -66,10 +67,18 @@ def whole(cfg, workers):
 def indoor_config(size: str, train: tuple[int, int], test: tuple[int, int], *extra: str):
     """indoor.yaml at ``size`` (WxH) with (sequences, frames) per split."""
     w, h = map(int, size.split("x"))
-    return load_config(ROOT / "configs/scenes/indoor.yaml", [
-        f"camera.width={w}", f"camera.height={h}", f"trajectory.train.sequences={train[0]}",
-        f"trajectory.train.frames={train[1]}", f"trajectory.test.sequences={test[0]}",
-        f"trajectory.test.frames={test[1]}", *extra])
+    return load_config(
+        ROOT / "configs/scenes/indoor.yaml",
+        [
+            f"camera.width={w}",
+            f"camera.height={h}",
+            f"trajectory.train.sequences={train[0]}",
+            f"trajectory.train.frames={train[1]}",
+            f"trajectory.test.sequences={test[0]}",
+            f"trajectory.test.frames={test[1]}",
+            *extra,
+        ],
+    )
 
 
 def path_rows(args) -> list[dict]:
@@ -95,15 +104,21 @@ def path_rows(args) -> list[dict]:
             ours = (time.perf_counter() - t0) / len(poses)
             raw = 0.0
             for k, T in enumerate(poses):  # the bare call: sensor pose set, then mi.render
-                pr._params["sensor.to_world"] = mi.ScalarTransform4f(
-                    geo.opencv_to_mitsuba(T).tolist())
+                pr._params["sensor.to_world"] = mi.ScalarTransform4f(geo.opencv_to_mitsuba(T).tolist())
                 pr._params.update()
                 t1 = time.perf_counter()
                 np.array(mi.render(pr.mitsuba_scene, spp=spp, seed=k))
                 raw += time.perf_counter() - t1
             raw /= len(poses)
-            row = {"variant": pr.variant, "size": size, "spp": spp, "frames": len(poses),
-                   "path_fps": 1.0 / ours, "raw_mi_render_fps": 1.0 / raw, "overhead_ratio": ours / raw}
+            row = {
+                "variant": pr.variant,
+                "size": size,
+                "spp": spp,
+                "frames": len(poses),
+                "path_fps": 1.0 / ours,
+                "raw_mi_render_fps": 1.0 / raw,
+                "overhead_ratio": ours / raw,
+            }
             rows.append(row)
             print(json.dumps(row))
     return rows
@@ -125,11 +140,17 @@ def main():
     else:
         rows = raster_rows(args)
         out_path = args.out or str(ROOT / "benchmarks/results/render.json")
-    out = {"machine": f"{platform.node()} {platform.processor() or platform.machine()} {os.cpu_count()} cores",
-           "date": time.strftime("%Y-%m-%d"), "command": "python benchmarks/render.py " + " ".join(
-               f"--{k}" if v is True else f"--{k} {' '.join(map(str, v)) if isinstance(v, list) else v}"
-               for k, v in vars(args).items() if k != "out" and v not in (None, False)),
-           "rows": rows}
+    out = {
+        "machine": f"{platform.node()} {platform.processor() or platform.machine()} {os.cpu_count()} cores",
+        "date": time.strftime("%Y-%m-%d"),
+        "command": "python benchmarks/render.py "
+        + " ".join(
+            f"--{k}" if v is True else f"--{k} {' '.join(map(str, v)) if isinstance(v, list) else v}"
+            for k, v in vars(args).items()
+            if k != "out" and v not in (None, False)
+        ),
+        "rows": rows,
+    }
     Path(out_path).parent.mkdir(parents=True, exist_ok=True)
     Path(out_path).write_text(json.dumps(out, indent=1) + "\n")
 
@@ -142,8 +163,14 @@ def raster_rows(args) -> list[dict]:
         raw_s, n_raw = raw_calls(cfg, args.frames)
         one_s, n = whole(cfg, 1)
         par_s, _ = whole(cfg, args.workers)
-        row = {"size": size, "frames": n, "raw_s_per_frame": raw_s, "whole_s_per_frame_1worker": one_s,
-               "overhead_ratio_1worker": one_s / raw_s, f"whole_fps_{args.workers}workers": 1.0 / par_s}
+        row = {
+            "size": size,
+            "frames": n,
+            "raw_s_per_frame": raw_s,
+            "whole_s_per_frame_1worker": one_s,
+            "overhead_ratio_1worker": one_s / raw_s,
+            f"whole_fps_{args.workers}workers": 1.0 / par_s,
+        }
         rows.append(row)
         print(json.dumps(row))
     return rows

@@ -5,6 +5,7 @@ pre-loaded tensors, inference latency, and weighted Kabsch vs OpenCV solvePnPRan
 Usage: python benchmarks/train.py [--steps 6] [--presets cpu-small paper]
 Writes benchmarks/results/train.json. Generates small datasets in a temporary folder.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -29,9 +30,17 @@ PRESET_SIZE = {"cpu-small": (160, 120), "paper": (640, 480)}
 
 
 def _dataset(tmp: Path, w: int, h: int) -> Path:
-    cfg = load_config(ROOT / "configs/scenes/indoor.yaml", [f"camera.width={w}", f"camera.height={h}",
-                                                          "trajectory.train.frames=24", "trajectory.test.frames=8",
-                                                          "trajectory.train.sequences=2", "trajectory.test.sequences=1"])
+    cfg = load_config(
+        ROOT / "configs/scenes/indoor.yaml",
+        [
+            f"camera.width={w}",
+            f"camera.height={h}",
+            "trajectory.train.frames=24",
+            "trajectory.test.frames=8",
+            "trajectory.train.sequences=2",
+            "trajectory.test.sequences=1",
+        ],
+    )
     out = tmp / f"ds{w}x{h}"
     generate(cfg, out, workers=2, progress=False)
     return out
@@ -62,12 +71,24 @@ def step_costs(preset: str, data: Path, steps: int, tmp: Path) -> dict:
     infer_ms = 1000 * (time.perf_counter() - t0) / 5
     with torch.no_grad():
         c, d, w = tr.model(img)
-    maps = (c[0].numpy().astype(np.float64) + tr.mean[:, None, None], d[0, 0].numpy().astype(np.float64),
-            w[0, 0].numpy().astype(np.float64), batch["uv"][0].numpy().astype(np.float64), batch["K"][0].numpy())
-    return {"preset": preset, "input": list(batch["image"].shape[-2:]),
-            "params": sum(p.numel() for p in tr.model.parameters()), "batch": cfg.sequences_per_batch * cfg.frames_per_sequence,
-            "s_per_step_pipeline": pipeline, "s_per_step_preloaded": preloaded, "pipeline_ratio": pipeline / preloaded,
-            "inference_ms_per_image": infer_ms, "_maps": maps}
+    maps = (
+        c[0].numpy().astype(np.float64) + tr.mean[:, None, None],
+        d[0, 0].numpy().astype(np.float64),
+        w[0, 0].numpy().astype(np.float64),
+        batch["uv"][0].numpy().astype(np.float64),
+        batch["K"][0].numpy(),
+    )
+    return {
+        "preset": preset,
+        "input": list(batch["image"].shape[-2:]),
+        "params": sum(p.numel() for p in tr.model.parameters()),
+        "batch": cfg.sequences_per_batch * cfg.frames_per_sequence,
+        "s_per_step_pipeline": pipeline,
+        "s_per_step_preloaded": preloaded,
+        "pipeline_ratio": pipeline / preloaded,
+        "inference_ms_per_image": infer_ms,
+        "_maps": maps,
+    }
 
 
 def solver_costs(maps, reps: int = 20) -> dict:
@@ -99,10 +120,14 @@ def main():
             solvers.append({"preset": preset, **solver_costs(maps)})
             rows.append(row)
             print(json.dumps(row), json.dumps(solvers[-1]), flush=True)
-    out = {"machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} cores, torch {torch.__version__}, "
-                      f"{torch.get_num_threads()} threads", "date": time.strftime("%Y-%m-%d"),
-           "command": f"python benchmarks/train.py --steps {args.steps} --presets {' '.join(args.presets)}",
-           "steps": rows, "solvers": solvers}
+    out = {
+        "machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} cores, torch {torch.__version__}, "
+        f"{torch.get_num_threads()} threads",
+        "date": time.strftime("%Y-%m-%d"),
+        "command": f"python benchmarks/train.py --steps {args.steps} --presets {' '.join(args.presets)}",
+        "steps": rows,
+        "solvers": solvers,
+    }
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
 

@@ -1,4 +1,5 @@
 """simscenes: synthetic scenes with exact ground truth for single-image camera relocalization."""
+
 import os
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")  # before anything imports OpenGL

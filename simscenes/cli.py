@@ -3,6 +3,7 @@
 User errors (``SimscenesError``) are caught in one place, ``_Commands.invoke``: the message is
 printed and the exit code is 2. Any other exception is a bug and keeps its traceback.
 """
+
 from __future__ import annotations
 
 import logging
@@ -41,16 +42,21 @@ LabelPolicy = _choices("LabelPolicy", LABEL_POLICIES)
 Split = _choices("Split", ("train", "test"))
 Device = _choices("Device", ("auto", "cpu", "cuda"))
 
-app = typer.Typer(cls=_Commands, add_completion=False, no_args_is_help=True,
-                  help="Synthetic scenes with exact ground truth for camera relocalization.")
+app = typer.Typer(
+    cls=_Commands,
+    add_completion=False,
+    no_args_is_help=True,
+    help="Synthetic scenes with exact ground truth for camera relocalization.",
+)
 
 SPARSITY_HELP = "Sparsity spec: dense, fraction:F, count:N, stride:S, keypoints:orb, tracks:orb[:MIN_VIEWS]."
 
 
 @app.callback()
 def _main(verbose: bool = typer.Option(False, "--verbose", "-v", help="Log progress details (DEBUG level).")):
-    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, format="%(levelname)s %(name)s: %(message)s",
-                        force=True)
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.INFO, format="%(levelname)s %(name)s: %(message)s", force=True
+    )
     for noisy in ("matplotlib", "PIL", "OpenGL", "trimesh"):
         logging.getLogger(noisy).setLevel(logging.WARNING)
 
@@ -89,8 +95,10 @@ def info(
     st = ds.meta.get("stats")
     head = f"format v{ds.meta['format_version']}, seed {ds.meta['seed']}" if ds.format == "simscenes" else ds.format
     typer.echo(f"dataset     {ds.name}  ({head})")
-    typer.echo(f"scene       {ds.scene_kind}; image {W}x{H}; "
-               f"fx {ds.K[0, 0]:.2f} fy {ds.K[1, 1]:.2f} cx {ds.K[0, 2]:.2f} cy {ds.K[1, 2]:.2f} (first frame)")
+    typer.echo(
+        f"scene       {ds.scene_kind}; image {W}x{H}; "
+        f"fx {ds.K[0, 0]:.2f} fy {ds.K[1, 1]:.2f} cx {ds.K[0, 2]:.2f} cy {ds.K[1, 2]:.2f} (first frame)"
+    )
     if st:
         typer.echo(f"depth range {st['depth_range'][0]:.3f} .. {st['depth_range'][1]:.3f} m")
     for split in ds.splits():
@@ -98,12 +106,16 @@ def info(
         if not seqs:
             continue
         frac, per = ds.labelled_fraction(split)
-        line = (f"{split:<6} {len(seqs)} sequences, {len(per)} frames; labelled [{sparsity}, {labels.value}, "
-                f"stride {label_stride}] mean {frac:.5f} (min {min(per):.5f}, max {max(per):.5f})")
+        line = (
+            f"{split:<6} {len(seqs)} sequences, {len(per)} frames; labelled [{sparsity}, {labels.value}, "
+            f"stride {label_stride}] mean {frac:.5f} (min {min(per):.5f}, max {max(per):.5f})"
+        )
         if st:
             cov = [c for q in seqs for c in st["per_sequence"][f"{split}/{q}"]["occluder_coverage"]]
-            line += (f"; surface pixels {st['labelled_fraction'][split]:.4f}; occluder coverage mean "
-                     f"{np.mean(cov):.4f} (min {min(cov):.4f}, max {max(cov):.4f})")
+            line += (
+                f"; surface pixels {st['labelled_fraction'][split]:.4f}; occluder coverage mean "
+                f"{np.mean(cov):.4f} (min {min(cov):.4f}, max {max(cov):.4f})"
+            )
         typer.echo(line)
 
 
@@ -130,8 +142,9 @@ def preview(
     sparsity: str = typer.Option("dense", help="Draw the labelled points of this sparsity spec."),
     labels: LabelPolicy = typer.Option("observed", help="Label policy."),
     label_stride: int = typer.Option(1, help="Label grid stride."),
-    backends: Optional[str] = typer.Option(None, help="SEQ/INDEX: show that frame of --split rendered by every "
-                                                       "RGB backend side by side."),
+    backends: Optional[str] = typer.Option(
+        None, help="SEQ/INDEX: show that frame of --split rendered by every RGB backend side by side."
+    ),
     spp: int = typer.Option(64, help="Samples per pixel of the path-traced image (with --backends)."),
 ):
     """Contact sheet: RGB with occluders and labelled points, depth, coordinates, instances."""
@@ -185,8 +198,9 @@ def evaluate(
     data: Path = typer.Option(..., "--data", help="Dataset folder."),
     split: Split = typer.Option("test", help="Split to evaluate."),
     out: Path = typer.Option(..., "--out", help="Folder for metrics.json and frames.csv."),
-    estimator: List[str] = typer.Option([], "--estimator",
-                                        help="Estimators (default: all): kabsch-weighted, kabsch-uniform, pnp-ransac."),
+    estimator: List[str] = typer.Option(
+        [], "--estimator", help="Estimators (default: all): kabsch-weighted, kabsch-uniform, pnp-ransac."
+    ),
     device: Device = typer.Option("auto", help="Where the network runs."),
     overlays: int = typer.Option(0, help="Also write weights.png: weight heat maps over RGB for this many frames."),
 ):
@@ -196,8 +210,10 @@ def evaluate(
 
     m = run_eval(run, data, split.value, out, tuple(estimator) or tuple(ESTIMATORS), device.value, overlays=overlays)
     for name, v in m["estimators"].items():
-        typer.echo(f"{name:<16} median {v['median_t_m']:.3f} m {v['median_r_deg']:.2f} deg  failures {v['failures']}  "
-                   f"{v['ms_per_frame']:.1f} ms/frame  recall {v['recall']}")
+        typer.echo(
+            f"{name:<16} median {v['median_t_m']:.3f} m {v['median_r_deg']:.2f} deg  failures {v['failures']}  "
+            f"{v['ms_per_frame']:.1f} ms/frame  recall {v['recall']}"
+        )
 
 
 @app.command()
@@ -206,10 +222,15 @@ def ablate(
     out: Path = typer.Option(..., "--out", help="Sweep folder (finished cells are skipped on re-run)."),
     quick: bool = typer.Option(False, "--quick", help="The sweep's CI smoke size (same as --size quick)."),
     size: Optional[str] = typer.Option(None, help="A size from the sweep's `sizes` (quick, cpu, paper)."),
-    seed: List[int] = typer.Option([], "--seed", help="Run only these seeds (repeatable; default: the sweep's; "
-                                                      "the report covers all seeds run)."),
-    setting: List[str] = typer.Option([], "--setting", help="Run only these settings (repeatable; the report lists all)."),
-    variant: List[str] = typer.Option([], "--variant", help="Run only these variants (repeatable; the report lists all)."),
+    seed: List[int] = typer.Option(
+        [], "--seed", help="Run only these seeds (repeatable; default: the sweep's; the report covers all seeds run)."
+    ),
+    setting: List[str] = typer.Option(
+        [], "--setting", help="Run only these settings (repeatable; the report lists all)."
+    ),
+    variant: List[str] = typer.Option(
+        [], "--variant", help="Run only these variants (repeatable; the report lists all)."
+    ),
     quiet: bool = typer.Option(False, help="No progress bar."),
 ):
     """Train and evaluate every setting x variant x seed; write results.csv, results.md, plots.png."""
@@ -217,15 +238,26 @@ def ablate(
 
     if quick and size not in (None, "quick"):
         raise ConfigError("--quick and --size are exclusive")
-    rep = Sweep(config, out, "quick" if quick else size, progress=not quiet, seeds=seed or None,
-                settings=setting or None, variants=variant or None).run()
+    rep = Sweep(
+        config,
+        out,
+        "quick" if quick else size,
+        progress=not quiet,
+        seeds=seed or None,
+        settings=setting or None,
+        variants=variant or None,
+    ).run()
     typer.echo(rep["markdown"])
-    cells = {st: {(r["setting"], r["variant"], r["seed"]) for r in rep["rows"] if r["status"] == st}
-             for st in ("crashed", "missing")}
+    cells = {
+        st: {(r["setting"], r["variant"], r["seed"]) for r in rep["rows"] if r["status"] == st}
+        for st in ("crashed", "missing")
+    }
     if cells["crashed"]:
         typer.secho(f"{len(cells['crashed'])} cell(s) crashed; see error.txt under {out}/cells", fg=typer.colors.YELLOW)
     if cells["missing"]:
-        typer.echo(f"{len(cells['missing'])} cell(s) not run yet (left out by --seed/--setting/--variant or interrupted)")
+        typer.echo(
+            f"{len(cells['missing'])} cell(s) not run yet (left out by --seed/--setting/--variant or interrupted)"
+        )
 
 
 def main() -> None:

@@ -2,6 +2,7 @@
 
 Unknown keys and out-of-range values raise ``ConfigError`` naming the field.
 """
+
 from __future__ import annotations
 
 import copy
@@ -10,9 +11,9 @@ from typing import Any, Literal, Optional
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
 from .errors import ConfigError
 from .hashing import digest
-
 
 
 class _Strict(BaseModel):

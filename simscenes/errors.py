@@ -5,6 +5,7 @@ config value, a missing or corrupt file, a request the data cannot satisfy); the
 it in one place, prints the message and exits with code 2. Anything else is a bug and is
 shown with its traceback. The subclasses that report bad values are also ``ValueError``s.
 """
+
 from __future__ import annotations
 
 

@@ -5,6 +5,7 @@ the seed; rendering runs in worker processes, one chunk of frames per task. A fr
 complete iff its ``meta.json`` exists (written last, every file atomic), so re-running on a
 partly written folder renders only the missing frames.
 """
+
 from __future__ import annotations
 
 import multiprocessing as mp
@@ -15,16 +16,15 @@ import numpy as np
 from tqdm import tqdm
 
 from . import geometry as geo
+from .config import DatasetConfig
+from .errors import GenerationError
+from .io import files, layout
 from .planning import SequencePlan, plan
 from .render import FrameRenderer
-from .scenegen.occluders import occluder_coverage
-from .config import DatasetConfig
-from .io import files, layout
 from .scene import Scene
-from .errors import GenerationError
+from .scenegen.occluders import occluder_coverage
 
 CHUNK = 8  # frames per worker task
-
 
 
 # ------------------------------------------------------------------ workers
@@ -52,17 +52,22 @@ def _write_frame(root: Path, sp: SequencePlan, i: int, rgb, gt) -> None:
     files.write_png(p("instance.png"), gt.instance)
     if sp.occluders:
         files.write_exr(p("static_depth.exr"), {"Z": gt.static_depth})
-        files.write_exr(p("static_coords.exr"), {"X": gt.static_coords[..., 0], "Y": gt.static_coords[..., 1],
-                                                  "Z": gt.static_coords[..., 2]})
+        files.write_exr(
+            p("static_coords.exr"),
+            {"X": gt.static_coords[..., 0], "Y": gt.static_coords[..., 1], "Z": gt.static_coords[..., 2]},
+        )
     files.write_pose(p("pose.txt"), sp.poses[i])
     valid = gt.depth > 0
-    files.write_json(p(layout.META_FILE), {
-        "timestamp": float(sp.timestamps[i]),
-        "occluder_coverage": occluder_coverage(gt.instance),
-        "valid_fraction": float(valid.mean()),
-        "depth_min": float(gt.depth[valid].min()) if valid.any() else 0.0,
-        "depth_max": float(gt.depth[valid].max()) if valid.any() else 0.0,
-    })
+    files.write_json(
+        p(layout.META_FILE),
+        {
+            "timestamp": float(sp.timestamps[i]),
+            "occluder_coverage": occluder_coverage(gt.instance),
+            "valid_fraction": float(valid.mean()),
+            "depth_min": float(gt.depth[valid].min()) if valid.any() else 0.0,
+            "depth_max": float(gt.depth[valid].max()) if valid.any() else 0.0,
+        },
+    )
 
 
 def _render_chunk(root: str, sp: SequencePlan, indices: list[int]) -> list[int]:
@@ -85,8 +90,10 @@ def _check_target(out: Path, digest: str, overwrite: bool) -> None:
     if meta.is_file():
         info = files.read_json(meta)
         if info.get("config_digest") != digest:
-            raise GenerationError(f"{out} holds another dataset (config digest {info.get('config_digest')} != {digest}); "
-                                  "choose another --out or pass --overwrite")
+            raise GenerationError(
+                f"{out} holds another dataset (config digest {info.get('config_digest')} != {digest}); "
+                "choose another --out or pass --overwrite"
+            )
     elif any(p for p in out.iterdir() if not p.name.startswith(".")):
         raise GenerationError(f"{out} exists, is not empty and holds no dataset.json; choose an empty folder")
 
@@ -95,26 +102,36 @@ def _dataset_json(cfg, K, plans, status, stats=None) -> dict:
     splits: dict = {s: {} for s in layout.SPLITS}
     for sp in plans:
         splits[sp.split][sp.name] = {
-            "frames": len(sp.poses), "time_of_day": sp.time_of_day, "source_plan": sp.source_plan,
+            "frames": len(sp.poses),
+            "time_of_day": sp.time_of_day,
+            "source_plan": sp.source_plan,
             "occluders": [{"instance_id": o.instance_id, "kind": o.kind} for o in sp.occluders],
             "lighting": sp.lighting.as_dict(),
             "fps": cfg.trajectory.fps / cfg.trajectory.frame_step,
         }
     d = {
-        "format": layout.FORMAT_NAME, "format_version": layout.FORMAT_VERSION, "status": status,
-        "conventions": geo.CONVENTIONS, "name": cfg.name, "seed": cfg.seed, "config_digest": cfg.digest(),
-        "config": cfg.model_dump(mode="json"), "K": np.asarray(K).tolist(),
+        "format": layout.FORMAT_NAME,
+        "format_version": layout.FORMAT_VERSION,
+        "status": status,
+        "conventions": geo.CONVENTIONS,
+        "name": cfg.name,
+        "seed": cfg.seed,
+        "config_digest": cfg.digest(),
+        "config": cfg.model_dump(mode="json"),
+        "K": np.asarray(K).tolist(),
         "image_size": {"height": cfg.camera.height, "width": cfg.camera.width},
         "instance_ids": {"static": 0, "occluders": "1..count per sequence", "no_surface": 65535},
-        "scene_mesh": "scene/static.ply", "splits": splits,
+        "scene_mesh": "scene/static.ply",
+        "splits": splits,
     }
     if stats is not None:
         d["stats"] = stats
     return d
 
 
-def generate(cfg: DatasetConfig, out: str | Path, workers: int = 1, overwrite: bool = False,
-             progress: bool = True) -> Path:
+def generate(
+    cfg: DatasetConfig, out: str | Path, workers: int = 1, overwrite: bool = False, progress: bool = True
+) -> Path:
     """Generate (or resume) the dataset for ``cfg`` in ``out``; returns the folder."""
     import trimesh
 
@@ -127,15 +144,23 @@ def generate(cfg: DatasetConfig, out: str | Path, workers: int = 1, overwrite: b
     files.write_json(out / "dataset.json", _dataset_json(cfg, K, plans, "in_progress"))
     (out / "scene").mkdir(exist_ok=True)
     verts, faces = scene.static_merged()
-    files.atomic_write_bytes(out / "scene" / "static.ply", trimesh.Trimesh(verts, faces, process=False).export(file_type="ply"))
+    files.atomic_write_bytes(
+        out / "scene" / "static.ply", trimesh.Trimesh(verts, faces, process=False).export(file_type="ply")
+    )
     tasks = []
     for sp in plans:
         seq_dir = out / sp.split / sp.name
         seq_dir.mkdir(parents=True, exist_ok=True)
-        files.write_json(seq_dir / "sequence.json", {
-            "poses": sp.poses.tolist(), "timestamps": sp.timestamps.tolist(), "time_of_day": sp.time_of_day})
-        todo = [i for i in range(len(sp.poses)) if not layout.frame_path(out, sp.split, sp.name, i, layout.META_FILE).is_file()]
-        tasks += [(str(out), sp, todo[k:k + CHUNK]) for k in range(0, len(todo), CHUNK)]
+        files.write_json(
+            seq_dir / "sequence.json",
+            {"poses": sp.poses.tolist(), "timestamps": sp.timestamps.tolist(), "time_of_day": sp.time_of_day},
+        )
+        todo = [
+            i
+            for i in range(len(sp.poses))
+            if not layout.frame_path(out, sp.split, sp.name, i, layout.META_FILE).is_file()
+        ]
+        tasks += [(str(out), sp, todo[k : k + CHUNK]) for k in range(0, len(todo), CHUNK)]
     n_todo = sum(len(t[2]) for t in tasks)
     bar = tqdm(total=n_todo, desc="render", unit="frame", disable=not progress)
     init_args = (scene, K, cfg.model_dump(mode="json"))

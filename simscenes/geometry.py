@@ -13,9 +13,11 @@ Conventions (used by every other module, written into every dataset's metadata):
 
 Functions are numpy, batched over leading dimensions where noted.
 """
+
 from __future__ import annotations
 
 import numpy as np
+
 from .errors import GeometryError
 
 CONVENTIONS = {

@@ -1,4 +1,5 @@
 """Content digests that identify datasets, runs and sweeps (resume keys, folder names)."""
+
 from __future__ import annotations
 
 import hashlib

@@ -3,6 +3,7 @@
 Planning runs in the driver and is deterministic in ``cfg.seed``; rendering (any engine, any
 worker count) only reads the plans, so the same config gives the same frames everywhere.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -66,8 +67,17 @@ def plan(cfg: DatasetConfig) -> tuple[Scene, np.ndarray, list[SequencePlan]]:
         if s.split in occ_splits and cfg.occluders.count > 0:
             rng = streams.rng(cfg.seed, streams.OCCLUDERS, i)
             ocfg = cfg.occluders if s.split == "test" else cfg.occluders.model_copy(update={"coverage_target": None})
-            occ = make_occluders(scene, s.poses, s.timestamps, K, (cfg.camera.height, cfg.camera.width),
-                                 ocfg, cfg.scene.textures, rng, caster)
+            occ = make_occluders(
+                scene,
+                s.poses,
+                s.timestamps,
+                K,
+                (cfg.camera.height, cfg.camera.width),
+                ocfg,
+                cfg.scene.textures,
+                rng,
+                caster,
+            )
         light = draw_lighting(s.time_of_day, cfg.render, streams.rng(cfg.seed, streams.LIGHTING, i))
         plans.append(SequencePlan(s.split, s.name, s.poses, s.timestamps, s.time_of_day, s.source_plan, occ, light))
     return scene, K, plans

@@ -1,15 +1,16 @@
 """Contact sheet of a few frames: RGB (+ labelled points, occluder outline), depth, coords, instances;
 and a side-by-side of the raster and path-traced RGB of one frame."""
+
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
 
-from .io.dataset import Dataset
-from .scene import NO_SURFACE, occluder_mask
 from .errors import DataError
 from .io import files
+from .io.dataset import Dataset
+from .scene import NO_SURFACE, occluder_mask
 
 
 def _coords_rgb(coords: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

@@ -3,6 +3,7 @@
 Renderers "view" a ``Scene``; nothing here knows about pyrender or mitsuba.
 Instance ids: 0 = static map, k >= 1 = dynamic occluder k, ``NO_SURFACE`` = nothing hit.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -48,7 +49,7 @@ class Mesh:
         if self.texture.dtype != np.uint8 or self.texture.ndim != 3 or self.texture.shape[2] != 3:
             raise GeometryError(f"mesh {self.name}: texture must be (h, w, 3) uint8")
 
-    def transformed(self, T: np.ndarray) -> "Mesh":
+    def transformed(self, T: np.ndarray) -> Mesh:
         return Mesh(self.name, geo.transform_points(T, self.vertices), self.faces, self.uv, self.texture)
 
     def bounds(self) -> np.ndarray:
@@ -117,7 +118,7 @@ class Box2D:
             & (xy[:, 1] <= self.y1 - margin)
         )
 
-    def grown(self, m: float) -> "Box2D":
+    def grown(self, m: float) -> Box2D:
         return Box2D(self.x0 - m, self.y0 - m, self.x1 + m, self.y1 + m)
 
 

@@ -3,6 +3,7 @@
 A stream is ``numpy.random.default_rng([seed, STREAM, *keys])``; the numbers are part of the
 dataset definition (changing one changes every dataset), so they are fixed here once.
 """
+
 from __future__ import annotations
 
 import zlib

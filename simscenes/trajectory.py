@@ -6,6 +6,7 @@ re-uses a training plan, displaced by up to ``test_stray_m`` / ``test_stray_deg`
 sampled at a different phase, so test views stay within the training coverage (as in
 7Scenes) unless the stray knobs are raised.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -15,10 +16,9 @@ from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
 from . import geometry as geo
-from .scene import Scene
-from .errors import TrajectoryError
 from . import streams
-
+from .errors import TrajectoryError
+from .scene import Scene
 
 
 @dataclass
@@ -65,7 +65,8 @@ def _smooth_walk(rng, scene: Scene, cfg, length_m: float, spacing: float = 1.0) 
     raise TrajectoryError(
         f"could not place a {length_m:.1f} m path with clearance {cfg.min_clearance_m} m in {cfg.max_attempts} "
         "attempts: the scene is too small or too cluttered for the requested trajectories "
-        "(reduce trajectory.frames / speed_mps / min_clearance_m or enlarge the scene)")
+        "(reduce trajectory.frames / speed_mps / min_clearance_m or enlarge the scene)"
+    )
 
 
 def _make_plan(rng, scene: Scene, cfg, n_frames: int) -> _Plan:
@@ -142,21 +143,32 @@ def make_sequences(scene: Scene, cfg, seed: int, view_check=None) -> list[Sequen
             if _valid(scene, cfg, poses, view_check):
                 break
         else:
-            raise TrajectoryError(f"train sequence {k}: no valid path in {cfg.max_attempts} attempts "
-                                  "(camera too close to geometry); enlarge the scene or relax trajectory limits")
+            raise TrajectoryError(
+                f"train sequence {k}: no valid path in {cfg.max_attempts} attempts "
+                "(camera too close to geometry); enlarge the scene or relax trajectory limits"
+            )
         plans.append(plan)
         out.append(Sequence(f"seq-{k:02d}", "train", poses, _timestamps(cfg, len(poses)), float(rng.random()), k))
     for j in range(cfg.test.sequences):
         rng = streams.rng(seed, streams.TEST_PLANS, j)
         src = j % n_train
         for _ in range(cfg.max_attempts):
-            poses = _sample(plans[src], cfg, cfg.test.frames, rng.uniform(0.25, 0.75), rng,
-                            cfg.test_stray_m, np.radians(cfg.test_stray_deg))
+            poses = _sample(
+                plans[src],
+                cfg,
+                cfg.test.frames,
+                rng.uniform(0.25, 0.75),
+                rng,
+                cfg.test_stray_m,
+                np.radians(cfg.test_stray_deg),
+            )
             if _valid(scene, cfg, poses, view_check):
                 break
         else:
-            raise TrajectoryError(f"test sequence {j}: no valid path near training plan {src}; "
-                                  "lower trajectory.test_stray_m or enlarge the scene")
+            raise TrajectoryError(
+                f"test sequence {j}: no valid path near training plan {src}; "
+                "lower trajectory.test_stray_m or enlarge the scene"
+            )
         out.append(Sequence(f"seq-{j:02d}", "test", poses, _timestamps(cfg, len(poses)), float(rng.random()), src))
     return out
 

@@ -1,4 +1,5 @@
 """Shared fixtures: tiny datasets generated once per test session."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -17,9 +18,15 @@ def tiny_config(*overrides, seed=None):
 
 
 def occluded_config():
-    return tiny_config("occluders.count=2", "occluders.splits=both", "occluders.size_range=[0.8,1.4]",
-                       "occluders.coverage_target=0.2", "camera.width=80", "camera.height=64",
-                       "trajectory.test.frames=6")
+    return tiny_config(
+        "occluders.count=2",
+        "occluders.splits=both",
+        "occluders.size_range=[0.8,1.4]",
+        "occluders.coverage_target=0.2",
+        "camera.width=80",
+        "camera.height=64",
+        "trajectory.test.frames=6",
+    )
 
 
 @pytest.fixture(scope="session")
@@ -36,3 +43,15 @@ def occluded_dataset(tmp_path_factory):
     cfg = occluded_config()
     generate(cfg, out, progress=False)
     return out
+
+
+def assert_figure_png(path, size_in, dpi, min_colours=50):
+    """A matplotlib figure written as PNG: decodes, has the figure's pixel size, and shows
+    something (many distinct colours), not a blank canvas."""
+    import cv2
+    import numpy as np
+
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    assert img is not None, f"{path} is not a readable PNG"
+    assert img.shape[:2] == (round(size_in[1] * dpi), round(size_in[0] * dpi)), (img.shape, size_in, dpi)
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) >= min_colours, f"{path} looks blank"

@@ -1,10 +1,12 @@
 """Ablation runner: a --quick sweep end to end, resume, shared runs, crashed cells, bad input."""
+
 import csv
 import json
 
+import numpy as np
 import pytest
 import yaml
-from conftest import REPO
+from conftest import REPO, assert_figure_png
 
 from simscenes.config import ConfigError
 from simscenes_train.ablate import Sweep, SweepError
@@ -24,10 +26,20 @@ def test_quick_sparsity_sweep_has_every_cell(sparsity_sweep):
     rows = list(csv.DictReader(open(out / "results.csv")))
     assert len(rows) == 4 * 5 and all(r["status"] == "ok" for r in rows), [r for r in rows if r["status"] != "ok"]
     md = (out / "results.md").read_text()
-    for name in ("dense", "10pct", "1pct", "count15", "baseline-pnp", "baseline-rigid", "plus-pose", "plus-along", "full"):
+    for name in (
+        "dense",
+        "10pct",
+        "1pct",
+        "count15",
+        "baseline-pnp",
+        "baseline-rigid",
+        "plus-pose",
+        "plus-along",
+        "full",
+    ):
         assert name in md
     assert "missing" not in md and "crashed" not in md
-    assert (out / "plots.png").stat().st_size > 10000
+    assert_figure_png(out / "plots.png", (15, 4), 100)
     # the count15 cell really trained on 15 labelled cells per frame (same code as simscenes info)
     m = json.loads((out / "cells/count15/full/seed0/metrics.json").read_text())
     assert m["estimators"]["kabsch-weighted"]["frames"] == 4
@@ -48,7 +60,9 @@ def test_sweep_resumes_without_redoing(sparsity_sweep):
 @pytest.mark.parametrize("sweep", ["constraints.yaml", "sparsity-headline.yaml"])
 def test_other_shipped_quick_sweeps_run(sweep, tmp_path):
     rep = Sweep(SWEEPS / sweep, tmp_path / "s", "quick", progress=False).run()
-    assert rep["rows"] and all(r["status"] == "ok" for r in rep["rows"]), [r for r in rep["rows"] if r["status"] != "ok"]
+    assert rep["rows"] and all(r["status"] == "ok" for r in rep["rows"]), [
+        r for r in rep["rows"] if r["status"] != "ok"
+    ]
 
 
 def test_other_sweep_in_same_folder_refused(sparsity_sweep):
@@ -63,7 +77,25 @@ def test_occlusion_settings_share_training_and_report_weights(tmp_path):
     assert all(r["status"] == "ok" for r in rep["rows"])
     assert len(list((out / "runs").iterdir())) == 2  # one training per variant (x 1 seed), 4 eval settings
     m = json.loads((out / "cells/cov20/train-clean/seed0/metrics.json").read_text())
-    assert 0.0 <= m["weights"]["auc_occluder"] <= 1.0 and m["weights"]["cells_occluder"] > 0
+    # the weight-head AUC equals an independent Mann-Whitney U over the same cells
+    from scipy.stats import mannwhitneyu
+
+    from simscenes_train.data import FrameSource, collate
+    from simscenes_train.localize import Localizer
+
+    run, _, eval_data = (out / "cells/cov20/train-clean/seed0/run.txt").read_text().split()
+    loc = Localizer(run, "cpu")
+    src = FrameSource(eval_data, "test", loc.cfg.image_height, "dense", "observed", loc.cfg.seed)
+    w_occ, w_static = [], []
+    for q, i in (f for f in src.frames() if src.ds.has_occluders("test", f[0])):
+        occ = src.ds.frame("test", q, i).occluder_mask[np.ix_(src.rows, src.cols)]
+        w = loc.predict(collate([src.load(q, i)]))[2][0, 0].numpy()
+        w_occ.append(w[occ])
+        w_static.append(w[~occ])
+    w_occ, w_static = np.concatenate(w_occ), np.concatenate(w_static)
+    assert m["weights"]["cells_occluder"] == len(w_occ) > 0 and m["weights"]["cells_static"] == len(w_static)
+    u = mannwhitneyu(1.0 - w_occ, 1.0 - w_static).statistic
+    assert m["weights"]["auc_occluder"] == pytest.approx(u / (len(w_occ) * len(w_static)), abs=1e-9)
     assert "weights" not in json.loads((out / "cells/cov00/train-clean/seed0/metrics.json").read_text())
     assert (out / "cells/cov20/train-clean/seed0/weights.png").is_file()
 
@@ -78,9 +110,14 @@ def _write_sweep(tmp_path, **changes):
 
 
 def test_crashed_cell_is_recorded_and_sweep_goes_on(tmp_path):
-    p = _write_sweep(tmp_path, settings=[{"name": "dense", "value": 100}],
-                     variants=[{"name": "ok", "estimators": ["kabsch-weighted"]},
-                               {"name": "too-many-seqs", "train": {"sequences_per_batch": 5}}])
+    p = _write_sweep(
+        tmp_path,
+        settings=[{"name": "dense", "value": 100}],
+        variants=[
+            {"name": "ok", "estimators": ["kabsch-weighted"]},
+            {"name": "too-many-seqs", "train": {"sequences_per_batch": 5}},
+        ],
+    )
     rep = Sweep(p, tmp_path / "out", "quick", progress=False).run()
     status = {r["variant"]: r["status"] for r in rep["rows"]}
     assert status == {"ok": "ok", "too-many-seqs": "crashed"}
@@ -90,19 +127,32 @@ def test_crashed_cell_is_recorded_and_sweep_goes_on(tmp_path):
 
 
 def test_setting_and_variant_filters_run_only_those_cells(tmp_path):
-    p = _write_sweep(tmp_path, settings=[{"name": "dense", "value": 100}, {"name": "1pct", "value": 1, "train": {"sparsity": "fraction:0.01"}}],
-                     variants=[{"name": "a", "estimators": ["kabsch-uniform"]}, {"name": "b"}])
+    p = _write_sweep(
+        tmp_path,
+        settings=[
+            {"name": "dense", "value": 100},
+            {"name": "1pct", "value": 1, "train": {"sparsity": "fraction:0.01"}},
+        ],
+        variants=[{"name": "a", "estimators": ["kabsch-uniform"]}, {"name": "b"}],
+    )
     from typer.testing import CliRunner
 
     from simscenes.cli import app
 
-    r = CliRunner().invoke(app, ["ablate", str(p), "--out", str(tmp_path / "out"), "--quick", "--quiet",
-                                 "--setting", "1pct", "--variant", "b"])
+    r = CliRunner().invoke(
+        app,
+        ["ablate", str(p), "--out", str(tmp_path / "out"), "--quick", "--quiet", "--setting", "1pct", "--variant", "b"],
+    )
     assert r.exit_code == 0, r.output
     assert "3 cell(s) not run yet" in r.output and "crashed" not in r.output
     rows = list(csv.DictReader(open(tmp_path / "out/results.csv")))
     status = {(r["setting"], r["variant"]): r["status"] for r in rows}
-    assert status == {("dense", "a"): "missing", ("dense", "b"): "missing", ("1pct", "a"): "missing", ("1pct", "b"): "ok"}
+    assert status == {
+        ("dense", "a"): "missing",
+        ("dense", "b"): "missing",
+        ("1pct", "a"): "missing",
+        ("1pct", "b"): "ok",
+    }
     rep = Sweep(p, tmp_path / "out", "quick", progress=False).run()  # the rest, same folder
     assert all(r["status"] == "ok" for r in rep["rows"])
     with pytest.raises(SweepError, match=r"unknown setting\(s\) \['10pct'\]"):
@@ -113,20 +163,36 @@ def test_setting_and_variant_filters_run_only_those_cells(tmp_path):
 
 def test_report_tables_from_known_cells(tmp_path):
     """results.md from hand-made cells: mean ± std over seeds, per sequence, coverage, weights."""
-    p = _write_sweep(tmp_path, settings=[{"name": "cov20", "value": 20}], variants=[{"name": "v", "estimators": ["kabsch-weighted"]}])
+    p = _write_sweep(
+        tmp_path, settings=[{"name": "cov20", "value": 20}], variants=[{"name": "v", "estimators": ["kabsch-weighted"]}]
+    )
     sw = Sweep(p, tmp_path / "out", "quick", progress=False, seeds=[0, 1, 2])  # seed 2 never ran
     per_seed = {0: {"seq-00": (1.0, 10.0), "seq-01": (0.2, 2.0)}, 1: {"seq-00": (3.0, 30.0), "seq-01": (0.4, 4.0)}}
     for seed, seqs in per_seed.items():
         cell = tmp_path / f"out/cells/cov20/v/seed{seed}"
         cell.mkdir(parents=True)
-        r = {"median_t_m": 0.5 + seed, "median_r_deg": 5.0 + seed, "mean_t_m": 1, "mean_r_deg": 1, "failures": 0, "recall": {}}
+        r = {
+            "median_t_m": 0.5 + seed,
+            "median_r_deg": 5.0 + seed,
+            "mean_t_m": 1,
+            "mean_r_deg": 1,
+            "failures": 0,
+            "recall": {},
+        }
         per = {q: {"median_t_m": t, "median_r_deg": a} for q, (t, a) in seqs.items()}
         w = {"mean_weight_occluder": 0.1 * (seed + 1), "mean_weight_static": 0.5, "auc_occluder": 0.6 + 0.2 * seed}
-        (cell / "metrics.json").write_text(json.dumps({"estimators": {"kabsch-weighted": r}, "per_sequence": {"kabsch-weighted": per}, "weights": w}))
+        (cell / "metrics.json").write_text(
+            json.dumps({"estimators": {"kabsch-weighted": r}, "per_sequence": {"kabsch-weighted": per}, "weights": w})
+        )
     eval_ds = tmp_path / "out/datasets" / sw.configs(sw.cfg.settings[0], sw.cfg.variants[0], 0)[1].digest()
     eval_ds.mkdir(parents=True)
-    stats = {"occluder_coverage_mean": {"test": 0.11}, "per_sequence": {"test/seq-00": {"occluder_coverage": [0.1, 0.3]},
-                                                                          "test/seq-01": {"occluder_coverage": [0.02, 0.0]}}}
+    stats = {
+        "occluder_coverage_mean": {"test": 0.11},
+        "per_sequence": {
+            "test/seq-00": {"occluder_coverage": [0.1, 0.3]},
+            "test/seq-01": {"occluder_coverage": [0.02, 0.0]},
+        },
+    }
     (eval_ds / "dataset.json").write_text(json.dumps({"stats": stats}))
     md = sw.report()["markdown"]
     assert "| v | kabsch-weighted | 1.000 ± 0.500 / 5.50 ± 0.50 (1 missing of 3 seeds) |" in md  # 0.5, 1.5 / 5, 6
@@ -159,17 +225,34 @@ def test_paper_sizes_are_faithful_to_the_paper_preset(sweep, tmp_path):
     sw = Sweep(SWEEPS / sweep, tmp_path / "p", "paper", progress=False)
     s, v, seed = next(iter(sw.cells()))
     _, _, t = sw.configs(s, v, seed)
-    for k in ("norm", "frame_step", "lr", "betas", "eps", "weight_decay", "rotation_deg", "lr_schedule",
-              "image_height", "colour_jitter", "sequences_per_batch", "frames_per_sequence"):
+    for k in (
+        "norm",
+        "frame_step",
+        "lr",
+        "betas",
+        "eps",
+        "weight_decay",
+        "rotation_deg",
+        "lr_schedule",
+        "image_height",
+        "colour_jitter",
+        "sequences_per_batch",
+        "frames_per_sequence",
+    ):
         if not (sweep == "constraints.yaml" and k in ("sequences_per_batch", "frames_per_sequence")):
             assert getattr(t, k) == getattr(paper, k), k
     assert t.losses.relative_reduction == "sum" and t.losses.pose_warmup_steps == 0
 
 
 def test_runs_differing_only_in_steps_are_not_shared(tmp_path):
-    p = _write_sweep(tmp_path, settings=[{"name": "short", "value": 1, "train": {"steps": 2}},
-                                         {"name": "long", "value": 2, "train": {"steps": 4}}],
-                     variants=[{"name": "full", "estimators": ["kabsch-weighted"]}])
+    p = _write_sweep(
+        tmp_path,
+        settings=[
+            {"name": "short", "value": 1, "train": {"steps": 2}},
+            {"name": "long", "value": 2, "train": {"steps": 4}},
+        ],
+        variants=[{"name": "full", "estimators": ["kabsch-weighted"]}],
+    )
     Sweep(p, tmp_path / "out", "quick", progress=False).run()
     runs = list((tmp_path / "out/runs").iterdir())
     assert len(runs) == 2

@@ -1,15 +1,16 @@
 """Procedural builders: multi-room doors, texture styles, trajectory clearance and coverage."""
+
 import numpy as np
 import pytest
 from conftest import tiny_config
 
 from simscenes import geometry as geo
-from simscenes.scenegen import build_scene
-from simscenes.scenegen.primitives import mesh_from_quads, quad
 from simscenes.config import TextureConfig
-from simscenes.scenegen.indoor import WALL_GAP
 from simscenes.render import GroundTruthCaster
 from simscenes.scene import NO_SURFACE
+from simscenes.scenegen import build_scene
+from simscenes.scenegen.indoor import WALL_GAP
+from simscenes.scenegen.primitives import mesh_from_quads, quad
 from simscenes.trajectory import make_sequences
 
 

@@ -11,15 +11,18 @@ def test_unknown_key_named(tmp_path):
         load_config(p)
 
 
-@pytest.mark.parametrize("override, field", [
-    ("camera.fov_y_deg=190", "camera.fov_y_deg"),
-    ("camera.fov_y_deg=0", "camera.fov_y_deg"),
-    ("trajectory.train.frames=0", "trajectory.train.frames"),
-    ("scene.indoor.size_min=[-1,3,3]", "size_min"),
-    ("occluders.coverage_target=1.0", "coverage_target"),
-    ("occluders.size_range=[2,1]", "size_range"),
-    ("scene.kind=cave", "scene.kind"),
-])
+@pytest.mark.parametrize(
+    "override, field",
+    [
+        ("camera.fov_y_deg=190", "camera.fov_y_deg"),
+        ("camera.fov_y_deg=0", "camera.fov_y_deg"),
+        ("trajectory.train.frames=0", "trajectory.train.frames"),
+        ("scene.indoor.size_min=[-1,3,3]", "size_min"),
+        ("occluders.coverage_target=1.0", "coverage_target"),
+        ("occluders.size_range=[2,1]", "size_range"),
+        ("scene.kind=cave", "scene.kind"),
+    ],
+)
 def test_out_of_range_values_named(override, field):
     with pytest.raises(ConfigError, match=field.replace("[", r"\[")):
         load_config(TINY, [override])
@@ -44,6 +47,41 @@ def test_bad_files(tmp_path):
         load_config(TINY, ["camera.width"])
 
 
-def test_shipped_configs_validate():
-    for name in ("tiny", "indoor", "outdoor"):
-        load_config(REPO / f"configs/scenes/{name}.yaml")
+def _leaves(d, prefix=()):
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from _leaves(v, prefix + (k,))
+        else:
+            yield prefix + (k,), v
+
+
+def _get(d, path):
+    for k in path:
+        d = d[k]
+    return d
+
+
+def _same(a, b):
+    return list(a) == list(b) if isinstance(a, (list, tuple)) else a == b
+
+
+def test_every_shipped_config_validates_with_its_values(tmp_path):
+    """Each shipped YAML validates, and every value it states is the value the config holds."""
+    import yaml
+
+    from simscenes_train.ablate import Sweep
+    from simscenes_train.config import load_train_config
+
+    loaders = {"scenes": load_config, "train": load_train_config}
+    for kind, load in loaders.items():
+        paths = sorted((REPO / "configs" / kind).glob("*.yaml"))
+        assert paths
+        for path in paths:
+            dumped = load(path).model_dump(mode="json")
+            for key, value in _leaves(yaml.safe_load(path.read_text())):
+                assert _same(_get(dumped, key), value), (path.name, key)
+    for path in sorted((REPO / "configs/ablations").glob("*.yaml")):
+        sw = Sweep(path, tmp_path / path.stem, "cpu", progress=False)
+        for s, v, seed in sw.cells():
+            ds_cfg, ev_cfg, tcfg = sw.configs(s, v, seed)
+            assert tcfg.seed == seed and ev_cfg.seed == ds_cfg.seed, (path.name, s.name, v.name)

@@ -1,11 +1,12 @@
 """Writer/reader round trip, determinism, resume and bad input on a tiny dataset."""
+
 import filecmp
 import os
 import shutil
 
 import numpy as np
 import pytest
-from conftest import TINY, tiny_config
+from conftest import TINY, assert_figure_png, tiny_config
 
 import simscenes
 from simscenes import geometry as geo
@@ -137,7 +138,7 @@ def test_cli_info_and_preview(tiny_dataset, tmp_path):
     assert r.exit_code == 0, r.output
     assert "train  2 sequences, 12 frames" in r.output and "mean 0.01172" in r.output  # 15 / (32*40)
     r = CliRunner().invoke(app, ["preview", str(tiny_dataset), "--out", str(tmp_path / "p.png")])
-    assert r.exit_code == 0 and (tmp_path / "p.png").stat().st_size > 10000
-    r = CliRunner().invoke(app, ["generate", str(TINY), "--out", str(tmp_path / "y"),
-                                 "--set", "camera.fov_y_deg=200"])
+    assert r.exit_code == 0, r.output
+    assert_figure_png(tmp_path / "p.png", (12, 2.4 * 4), 110)  # 4 frames: 2 per sequence
+    r = CliRunner().invoke(app, ["generate", str(TINY), "--out", str(tmp_path / "y"), "--set", "camera.fov_y_deg=200"])
     assert r.exit_code == 2 and "camera.fov_y_deg" in r.output

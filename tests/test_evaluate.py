@@ -1,9 +1,10 @@
 """Metrics, estimators and weight diagnostics against known truth; evaluate end to end."""
+
 import json
 
 import numpy as np
 import pytest
-from conftest import REPO
+from conftest import REPO, assert_figure_png
 
 from simscenes import geometry as geo
 from simscenes_train.data import FrameSource
@@ -76,10 +77,24 @@ def test_evaluate_end_to_end(tiny_dataset, tmp_path):
     from simscenes_train.config import load_train_config
     from simscenes_train.trainer import Trainer
 
-    Trainer(load_train_config(REPO / "configs/train/tiny.yaml", ["steps=5"]), tiny_dataset, tmp_path / "run",
-            progress=False).train()
-    r = CliRunner().invoke(app, ["evaluate", str(tmp_path / "run"), "--data", str(tiny_dataset), "--split", "test",
-                                 "--out", str(tmp_path / "ev"), "--overlays", "2"])
+    Trainer(
+        load_train_config(REPO / "configs/train/tiny.yaml", ["steps=5"]), tiny_dataset, tmp_path / "run", progress=False
+    ).train()
+    r = CliRunner().invoke(
+        app,
+        [
+            "evaluate",
+            str(tmp_path / "run"),
+            "--data",
+            str(tiny_dataset),
+            "--split",
+            "test",
+            "--out",
+            str(tmp_path / "ev"),
+            "--overlays",
+            "2",
+        ],
+    )
     assert r.exit_code == 0, r.output
     m = json.loads((tmp_path / "ev" / "metrics.json").read_text())
     assert set(m["estimators"]) == set(ESTIMATORS)
@@ -88,4 +103,4 @@ def test_evaluate_end_to_end(tiny_dataset, tmp_path):
         assert v["frames"] == 4
     rows = (tmp_path / "ev" / "frames.csv").read_text().splitlines()
     assert len(rows) == 1 + 4 * len(ESTIMATORS)
-    assert (tmp_path / "ev" / "weights.png").stat().st_size > 5000
+    assert_figure_png(tmp_path / "ev" / "weights.png", (7, 2.6 * 2), 100)  # --overlays 2

@@ -1,5 +1,6 @@
 """Real-dataset readers (7Scenes, 12Scenes, Cambridge, DSAC*/ACE) on tiny fixtures with known
 poses, and export -> read round trips."""
+
 import json
 
 import cv2
@@ -71,7 +72,9 @@ def write_7scenes(root, seqs=((1, "train"), (2, "train"), (3, "test")), n=2):
 def test_7scenes_registers_raw_depth_and_poses_to_the_rgb_camera(tmp_path):
     truth = write_7scenes(tmp_path / "chess")
     ds = simscenes.load_dataset(tmp_path / "chess")
-    assert ds.format == "7scenes" and ds.sequences("train") == ["seq-01", "seq-02"] and ds.sequences("test") == ["seq-03"]
+    assert (
+        ds.format == "7scenes" and ds.sequences("train") == ["seq-01", "seq-02"] and ds.sequences("test") == ["seq-03"]
+    )
     np.testing.assert_allclose(ds.K, [[525, 0, 320.5], [0, 525, 240.5], [0, 0, 1]])
     for (split, q, i), T in truth.items():
         f = ds.frame(split, q, i)
@@ -119,10 +122,12 @@ def write_12scenes(root, n_test=2, n_train=3, inf_frame=3):
         "m_depthWidth = 64\nm_depthHeight = 48\nm_depthShift = 1000\n"
         f"m_calibrationColorIntrinsic = {mat(Kc)}\nm_calibrationColorExtrinsic = 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n"
         f"m_calibrationDepthIntrinsic = {mat(Kd)}\nm_calibrationDepthExtrinsic = 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n"
-        f"m_frames.size = {n_test + n_train}\n")
+        f"m_frames.size = {n_test + n_train}\n"
+    )
     (root / "split.txt").write_text(
         f"sequence0 [frames={n_test}]  [start=0 ; end={n_test - 1}]\n"
-        f"sequence1 [frames={n_train}]  [start={n_test} ; end={n_test + n_train - 1}]\n")
+        f"sequence1 [frames={n_train}]  [start={n_test} ; end={n_test + n_train - 1}]\n"
+    )
     truth = {}
     for i in range(n_test + n_train):
         T = camera(0.4 * i)
@@ -144,8 +149,9 @@ def test_12scenes_reader_splits_skips_inf_and_registers_depth(tmp_path):
     assert ds.format == "12scenes" and ds.image_size == (48, 64)
     assert ds.num_frames("test", "sequence0") == 2 and ds.num_frames("train", "sequence1") == 2  # INF skipped
     np.testing.assert_allclose(ds.K, geo.scale_intrinsics(geo.intrinsics_from_index_convention(Kc), 0.5, 0.5))
-    got = [ds.frame("test", "sequence0", i).T_wc for i in range(2)] + \
-          [ds.frame("train", "sequence1", i).T_wc for i in range(2)]
+    got = [ds.frame("test", "sequence0", i).T_wc for i in range(2)] + [
+        ds.frame("train", "sequence1", i).T_wc for i in range(2)
+    ]
     for T, i in zip(got, [0, 1, 2, 4]):
         np.testing.assert_allclose(T, truth[i], atol=1e-12)
     f = ds.frame("train", "sequence1", 1)
@@ -163,7 +169,10 @@ def write_cambridge(root, hw0=(108, 192), focal=150.0):
     pts = np.stack([np.full(200, WALL_X), rng.uniform(-1.5, 2, 200), rng.uniform(0, 2.5, 200)], 1)
     pts = np.concatenate([pts, [[2.0, 0.5, 1.2]]])  # one point in front of the wall
     K0 = geo.intrinsics(focal, focal, hw0[1] / 2, hw0[0] / 2)
-    names = {"train": [f"seq1/frame{i:05d}.png" for i in range(1, 4)], "test": [f"seq2/frame{i:05d}.png" for i in (1, 2)]}
+    names = {
+        "train": [f"seq1/frame{i:05d}.png" for i in range(1, 4)],
+        "test": [f"seq2/frame{i:05d}.png" for i in (1, 2)],
+    }
     poses, cams, lines = {}, [], {}
     for split, ns in names.items():
         lines[split] = ["Visual Landmark Dataset V1", "ImageFile, Camera Position [X Y Z W P Q R]", ""]
@@ -182,10 +191,16 @@ def write_cambridge(root, hw0=(108, 192), focal=150.0):
         nvm.append(f"{n[:-3]}jpg {focal} " + " ".join(f"{v:.10g}" for v in (*q, *c)) + " 0 0")
     nvm += ["", str(len(pts))]
     for p in pts:
-        seen = [ci for ci, n in enumerate(cams)
-                if (lambda uv, z: z > 0 and 0 <= uv[0] < hw0[1] and 0 <= uv[1] < hw0[0])(*[a[0] for a in geo.project(K0, poses[n], p[None])])]
-        nvm.append(" ".join(f"{v:.10g}" for v in p) + " 128 128 128 " + str(len(seen)) +
-                   "".join(f" {ci} 0 0 0" for ci in seen))
+        seen = [
+            ci
+            for ci, n in enumerate(cams)
+            if (lambda uv, z: z > 0 and 0 <= uv[0] < hw0[1] and 0 <= uv[1] < hw0[0])(
+                *[a[0] for a in geo.project(K0, poses[n], p[None])]
+            )
+        ]
+        nvm.append(
+            " ".join(f"{v:.10g}" for v in p) + " 128 128 128 " + str(len(seen)) + "".join(f" {ci} 0 0 0" for ci in seen)
+        )
     (root / "reconstruction.nvm").write_text("\n".join(nvm) + "\n")
     return poses, pts, K0
 
@@ -206,7 +221,13 @@ def test_cambridge_poses_focal_and_zbuffered_sparse_labels(tmp_path, stride):
         np.testing.assert_allclose(f.T_wc, poses[n], atol=1e-12)
         # every labelled cell holds the nearest of the points projecting into it, at its centre pixel
         uv, z = geo.project(f.K, f.T_wc, pts)
-        ok = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 1] >= 0) & (uv[:, 0] < W // stride * stride) & (uv[:, 1] < H // stride * stride)
+        ok = (
+            (z > 0)
+            & (uv[:, 0] >= 0)
+            & (uv[:, 1] >= 0)
+            & (uv[:, 0] < W // stride * stride)
+            & (uv[:, 1] < H // stride * stride)
+        )
         cells = {}
         for p, (u, v), d in zip(pts[ok], uv[ok], z[ok]):
             key = (int(v // stride), int(u // stride))
@@ -228,8 +249,9 @@ def test_cambridge_quaternion_convention_round_trips():
         np.testing.assert_allclose(geo.pose_from_centre_and_quat_cw(c, q), T, atol=1e-12)
         # the quaternion is the world-to-camera rotation: it maps the world point to camera coordinates
         p = np.array([WALL_X, 0.2, 1.1])
-        np.testing.assert_allclose(geo.quat_wxyz_to_R(q) @ (p - c), geo.transform_points(geo.invert_pose(T), p),
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            geo.quat_wxyz_to_R(q) @ (p - c), geo.transform_points(geo.invert_pose(T), p), atol=1e-12
+        )
 
 
 def test_cambridge_bad_input(tmp_path):
@@ -331,13 +353,28 @@ def test_train_and_evaluate_on_an_exported_dataset(tiny_dataset, tmp_path):
 
     from simscenes.cli import app
 
-    r = CliRunner().invoke(app, ["export", str(tiny_dataset), "--format", "dsac", "--out", str(tmp_path / "d"), "--quiet"])
+    r = CliRunner().invoke(
+        app, ["export", str(tiny_dataset), "--format", "dsac", "--out", str(tmp_path / "d"), "--quiet"]
+    )
     assert r.exit_code == 0, r.output
-    r = CliRunner().invoke(app, ["train", str(REPO / "configs/train/tiny.yaml"), "--data", str(tmp_path / "d"),
-                                 "--out", str(tmp_path / "run"), "--set", "steps=4", "--quiet"])
+    r = CliRunner().invoke(
+        app,
+        [
+            "train",
+            str(REPO / "configs/train/tiny.yaml"),
+            "--data",
+            str(tmp_path / "d"),
+            "--out",
+            str(tmp_path / "run"),
+            "--set",
+            "steps=4",
+            "--quiet",
+        ],
+    )
     assert r.exit_code == 0, r.output
-    r = CliRunner().invoke(app, ["evaluate", str(tmp_path / "run"), "--data", str(tmp_path / "d"),
-                                 "--out", str(tmp_path / "ev")])
+    r = CliRunner().invoke(
+        app, ["evaluate", str(tmp_path / "run"), "--data", str(tmp_path / "d"), "--out", str(tmp_path / "ev")]
+    )
     assert r.exit_code == 0, r.output
     m = json.loads((tmp_path / "ev/metrics.json").read_text())
     assert m["estimators"]["kabsch-weighted"]["frames"] == 4

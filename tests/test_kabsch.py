@@ -1,4 +1,5 @@
 """Weighted Kabsch: exact recovery, scipy agreement, reflections, safe gradients."""
+
 import numpy as np
 import pytest
 import torch

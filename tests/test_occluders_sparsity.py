@@ -1,15 +1,16 @@
 """Dynamic occluders, static-map labels, label policies and GT sparsity (known truth)."""
+
 import numpy as np
 import pytest
 from conftest import occluded_config, tiny_config
 
 import simscenes
-from simscenes.planning import plan
 from simscenes import geometry as geo
-from simscenes.scenegen.occluders import OccluderError
 from simscenes.io.labels import TRACK_RADIUS_PX, keypoints, parse_sparsity, track_views
+from simscenes.planning import plan
 from simscenes.render import GroundTruthCaster
 from simscenes.scene import NO_SURFACE, Scene
+from simscenes.scenegen.occluders import OccluderError
 
 
 @pytest.fixture(scope="module")
@@ -73,8 +74,10 @@ def test_occluder_plan_is_deterministic_per_seed():
 
 
 def test_label_policies_change_only_occluder_pixels(occluded_dataset):
-    frames = {p: simscenes.load_dataset(occluded_dataset, labels=p).frame("test", "seq-00", 1)
-              for p in ("observed", "exclude", "static_map")}
+    frames = {
+        p: simscenes.load_dataset(occluded_dataset, labels=p).frame("test", "seq-00", 1)
+        for p in ("observed", "exclude", "static_map")
+    }
     occ = frames["observed"].occluder_mask
     assert occ.any()
     for p in ("exclude", "static_map"):
@@ -126,10 +129,14 @@ def test_track_views_count_only_visible_detected_views():
     K = geo.intrinsics(50.0, 50.0, 20.0, 16.0)
     T_a = geo.look_at(np.array([0.0, 0.0, 1.0]), np.array([0.0, 3.0, 1.0]))
     T_b = geo.look_at(np.array([0.2, 0.0, 1.0]), np.array([0.2, 3.0, 1.0]))
-    pts = np.array([[0.1, 3.0, 1.1],    # seen and detected by both views
-                    [-0.2, 3.0, 0.9],   # seen by both, detected only in view a
-                    [0.0, 3.0, 1.0],    # hidden in view b by something 1 m in front
-                    [0.0, -1.0, 1.0]])  # behind both cameras
+    pts = np.array(
+        [
+            [0.1, 3.0, 1.1],  # seen and detected by both views
+            [-0.2, 3.0, 0.9],  # seen by both, detected only in view a
+            [0.0, 3.0, 1.0],  # hidden in view b by something 1 m in front
+            [0.0, -1.0, 1.0],
+        ]
+    )  # behind both cameras
     views = []
     for T, hide in ((T_a, False), (T_b, True)):
         uv, z = geo.project(K, T, pts)
@@ -150,8 +157,13 @@ def test_track_views_count_only_visible_detected_views():
 def test_track_labels_are_keypoints_seen_in_enough_training_frames(tiny_dataset):
     def masks(spec):
         ds = simscenes.load_dataset(tiny_dataset, sparsity=spec)
-        return [ds.frame(s, q, i).label_mask for s in ("train", "test") for q in ds.sequences(s)
-                for i in range(ds.num_frames(s, q))]
+        return [
+            ds.frame(s, q, i).label_mask
+            for s in ("train", "test")
+            for q in ds.sequences(s)
+            for i in range(ds.num_frames(s, q))
+        ]
+
     kp, t2, t2b, t8 = masks("keypoints:orb"), masks("tracks:orb"), masks("tracks:orb"), masks("tracks:orb:8")
     for a, b, c, d in zip(kp, t2, t2b, t8):
         np.testing.assert_array_equal(b, c)  # deterministic
@@ -161,9 +173,16 @@ def test_track_labels_are_keypoints_seen_in_enough_training_frames(tiny_dataset)
 
 
 def test_bad_sparsity_and_occluder_inputs(tiny_dataset):
-    for spec, msg in [("count:0", "positive integer"), ("fraction:1.5", "fraction"), ("sift", "unknown sparsity"),
-                      ("keypoints:sift", "detector"), ("tracks:sift", "detector"), ("tracks:orb:1", r"\[2, 8\]"),
-                      ("tracks:orb:9", r"\[2, 8\]"), ("tracks:orb:x", "integer")]:
+    for spec, msg in [
+        ("count:0", "positive integer"),
+        ("fraction:1.5", "fraction"),
+        ("sift", "unknown sparsity"),
+        ("keypoints:sift", "detector"),
+        ("tracks:sift", "detector"),
+        ("tracks:orb:1", r"\[2, 8\]"),
+        ("tracks:orb:9", r"\[2, 8\]"),
+        ("tracks:orb:x", "integer"),
+    ]:
         with pytest.raises(ValueError, match=msg):
             parse_sparsity(spec)
     with pytest.raises(ValueError, match="exceeds"):

@@ -1,5 +1,6 @@
 """Path-traced RGB (mitsuba): camera mapping, geometry shared with the ground truth, silhouettes,
 time of day, determinism, sensor knobs, variant fallback, bad input and resume."""
+
 import os
 import subprocess
 import sys
@@ -11,9 +12,9 @@ from conftest import REPO, tiny_config
 from simscenes import geometry as geo
 from simscenes.config import ConfigError, load_config
 from simscenes.generate import generate
-from simscenes.planning import SequencePlan, plan
 from simscenes.io import files
 from simscenes.io.layout import frame_path
+from simscenes.planning import SequencePlan, plan
 from simscenes.render import FrameRenderer, GroundTruthCaster, PathRenderer
 from simscenes.render.frame import shutter_samples
 from simscenes.render.lighting import SequenceLighting, sky_colour
@@ -24,8 +25,10 @@ PATH = ("render.renderer=path", "render.path.spp=4")
 
 @pytest.fixture(scope="module")
 def outdoor():
-    cfg = load_config(REPO / "configs/scenes/outdoor.yaml", ["camera.width=80", "camera.height=60",
-                                                             "trajectory.train.frames=4", "trajectory.test.frames=4"])
+    cfg = load_config(
+        REPO / "configs/scenes/outdoor.yaml",
+        ["camera.width=80", "camera.height=60", "trajectory.train.frames=4", "trajectory.test.frames=4"],
+    )
     scene, K, plans = plan(cfg)
     return cfg, scene, K, plans, PathRenderer(scene, K, 80, 60, cfg.render.path)
 
@@ -60,7 +63,6 @@ def test_path_scene_geometry_equals_ground_truth():
     same z-depth (median <= 1e-4 m, > 1 cm off on <= 0.5% of pixels) and same instances."""
     import drjit as dr
     import mitsuba as mi
-
     from conftest import occluded_config
 
     cfg = occluded_config()
@@ -71,19 +73,24 @@ def test_path_scene_geometry_equals_ground_truth():
     pr.set_dynamic(sp.occluders)
     gt.set_dynamic(sp.occluders)
     ids = {s.id(): int(s.id()[3:]) if s.id().startswith("occ") else 0 for s in pr.mitsuba_scene.shapes()}
-    reg = {int(np.array(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s)))[0]): ids[s.id()] for s in pr.mitsuba_scene.shapes()}
+    reg = {
+        int(np.array(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s)))[0]): ids[s.id()]
+        for s in pr.mitsuba_scene.shapes()
+    }
     seen = 0
     for i in (0, 3, 5):
         T, t = sp.poses[i], float(sp.timestamps[i])
         pr._place(T, t)
         o, d = geo.camera_rays(K, T, H, W)
-        si = pr.mitsuba_scene.ray_intersect(mi.Ray3f(mi.Point3f(np.repeat(o[:, None], len(d), 1)),
-                                                     mi.Vector3f(np.ascontiguousarray(d.T))))
+        si = pr.mitsuba_scene.ray_intersect(
+            mi.Ray3f(mi.Point3f(np.repeat(o[:, None], len(d), 1)), mi.Vector3f(np.ascontiguousarray(d.T)))
+        )
         p = np.array(si.p).T
         valid = np.array(si.is_valid())
         z = np.where(valid, geo.world_to_zdepth(T, p), 0.0).reshape(H, W)
-        inst = np.where(valid, [reg.get(int(k), -1) for k in np.array(dr.reinterpret_array(mi.UInt32, si.shape))],
-                        65535).reshape(H, W)
+        inst = np.where(
+            valid, [reg.get(int(k), -1) for k in np.array(dr.reinterpret_array(mi.UInt32, si.shape))], 65535
+        ).reshape(H, W)
         g = gt.cast(K, T, H, W, t)
         dz = np.abs(z - g.depth)
         assert np.median(dz) <= 1e-4 and (dz > 0.01).mean() <= 0.005
@@ -134,8 +141,12 @@ def test_time_of_day_changes_rgb_not_labels(outdoor, path_dataset, tiny_dataset)
 
 
 def test_indoor_lamps_dim_per_sequence():
-    cfg = tiny_config(*PATH, "render.path.lamp_dimming=[0.2,1.0]", "render.path.lamps_off_probability=0.3",
-                      "trajectory.train.sequences=4")
+    cfg = tiny_config(
+        *PATH,
+        "render.path.lamp_dimming=[0.2,1.0]",
+        "render.path.lamps_off_probability=0.3",
+        "trajectory.train.sequences=4",
+    )
     scene, K, plans = plan(cfg)
     lamps = [p.lighting.lamp_factor for p in plans]
     assert len(set(lamps)) > 1 and all(0.0 <= v <= 1.0 for v in lamps)
@@ -158,8 +169,12 @@ def test_path_dataset_is_deterministic_across_workers(path_dataset, tmp_path):
 
 
 def test_sensor_knobs_touch_rgb_only_and_are_deterministic(tiny_dataset, tmp_path):
-    knobs = ("render.sensor.noise_std=0.02", "render.sensor.exposure_jitter_ev=0.5",
-             "render.sensor.motion_blur=0.8", "render.sensor.motion_blur_samples=3")
+    knobs = (
+        "render.sensor.noise_std=0.02",
+        "render.sensor.exposure_jitter_ev=0.5",
+        "render.sensor.motion_blur=0.8",
+        "render.sensor.motion_blur_samples=3",
+    )
     a, b = tmp_path / "a", tmp_path / "b"
     generate(tiny_config(*knobs), a, progress=False)
     generate(tiny_config(*knobs), b, workers=2, progress=False)
@@ -179,8 +194,9 @@ def test_motion_blur_of_a_still_camera_changes_nothing_and_blurs_a_moving_one():
     scene, K, plans = plan(cfg)
     sp = plans[0]
     with FrameRenderer(scene, K, cfg) as fr:
-        still = SequencePlan(sp.split, sp.name, np.repeat(sp.poses[2:3], 3, 0), sp.timestamps[:3],
-                             sp.time_of_day, 0, [], sp.lighting)
+        still = SequencePlan(
+            sp.split, sp.name, np.repeat(sp.poses[2:3], 3, 0), sp.timestamps[:3], sp.time_of_day, 0, [], sp.lighting
+        )
         fr.use_sequence(still)
         sharp = fr.rgb.render(still.poses[1], float(still.timestamps[1]), 1, 0)
         assert np.array_equal(fr.render_rgb(still, 1), sharp)
@@ -194,9 +210,14 @@ def test_motion_blur_of_a_still_camera_changes_nothing_and_blurs_a_moving_one():
 
 
 def test_bad_render_config_named():
-    for bad, field in (("render.path.spp=0", "render.path.spp"), ("render.mitsuba_variant=llvm", "render.mitsuba_variant"),
-                       ("render.path.lamp_dimming=[0.8,0.2]", "lamp_dimming"), ("render.path.sun_intensity=-1", "sun_intensity"),
-                       ("render.sensor.motion_blur=2", "motion_blur"), ("render.renderer=mitsuba", "render.renderer")):
+    for bad, field in (
+        ("render.path.spp=0", "render.path.spp"),
+        ("render.mitsuba_variant=llvm", "render.mitsuba_variant"),
+        ("render.path.lamp_dimming=[0.8,0.2]", "lamp_dimming"),
+        ("render.path.sun_intensity=-1", "sun_intensity"),
+        ("render.sensor.motion_blur=2", "motion_blur"),
+        ("render.renderer=mitsuba", "render.renderer"),
+    ):
         with pytest.raises(ConfigError, match=field):
             tiny_config(bad)
     from simscenes.render.mitsuba_variant import use_variant
@@ -215,7 +236,7 @@ def test_variant_fallback_and_forced_llvm_error_without_libllvm(tmp_path):
     this frame, path RGB renders); a forced llvm variant fails with a message naming libllvm19."""
     code = f"""
 import sys, warnings, numpy as np
-sys.path.insert(0, {str(REPO / 'tests')!r})
+sys.path.insert(0, {str(REPO / "tests")!r})
 from conftest import tiny_config
 from simscenes.planning import plan
 from simscenes.render import GroundTruthCaster, PathRenderer
@@ -233,15 +254,25 @@ print("variant", GroundTruthCaster(scene).variant, "rgb", float(img.mean()) > 0)
     script.write_text(code)
     env = dict(os.environ, DRJIT_LIBLLVM_PATH="/nonexistent/libLLVM.so")
     env.pop("SIMSCENES_MITSUBA_VARIANT", None)
-    r = subprocess.run([sys.executable, str(script), "auto", str(tmp_path / "s.npy")], env=env,
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, str(script), "auto", str(tmp_path / "s.npy")],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     assert "warnings 1" in r.stdout and "variant scalar_rgb rgb True" in r.stdout
     scene, K, plans = plan(tiny_config())
     ref = GroundTruthCaster(scene).cast(K, plans[0].poses[1], 32, 40).depth
     np.testing.assert_allclose(np.load(tmp_path / "s.npy"), ref, atol=1e-5)
-    r = subprocess.run([sys.executable, str(script), "llvm_ad_rgb", str(tmp_path / "x.npy")], env=env,
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, str(script), "llvm_ad_rgb", str(tmp_path / "x.npy")],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode != 0 and "libllvm19" in r.stderr
 
 
@@ -272,7 +303,6 @@ def test_a_new_frame_reuses_the_compiled_kernels():
     """Per frame only parameters change (pose, occluder vertices, lights): every JIT kernel of the
     second frame is a cache hit, so nothing is reloaded or re-traced."""
     import drjit as dr
-
     from conftest import occluded_config
 
     cfg = occluded_config()

@@ -1,17 +1,23 @@
 """Ground truth against analytic truth and across the two backends."""
+
 import numpy as np
 import pytest
 
 from simscenes import geometry as geo
-from simscenes.scenegen.primitives import mesh_from_quads, quad
 from simscenes.config import TextureConfig
 from simscenes.render import GroundTruthCaster, RasterRenderer
 from simscenes.scene import NO_SURFACE, Box2D, Light, Scene
+from simscenes.scenegen.primitives import mesh_from_quads, quad
 
 
 def plane_scene(z=3.0, half=50.0):
-    m = mesh_from_quads("plane", [quad((-half, -half, z), (2 * half, 0, 0), (0, 2 * half, 0))], "noise",
-                        np.random.default_rng(0), TextureConfig(px_per_m=4))
+    m = mesh_from_quads(
+        "plane",
+        [quad((-half, -half, z), (2 * half, 0, 0), (0, 2 * half, 0))],
+        "noise",
+        np.random.default_rng(0),
+        TextureConfig(px_per_m=4),
+    )
     return Scene("indoor", [m], [Light("directional")], [Box2D(-1, -1, 1, 1)], [], ceiling=None)
 
 
@@ -51,14 +57,21 @@ def test_sky_has_no_labels():
 def test_coords_equal_backprojected_depth_and_raster_depth_agrees(kind):
     from conftest import tiny_config
 
-    from simscenes.scenegen import build_scene
     from simscenes.planning import camera_K
+    from simscenes.scenegen import build_scene
     from simscenes.trajectory import make_sequences
 
     cfg = tiny_config(f"scene.kind={kind}", "camera.width=80", "camera.height=64")
     if kind == "outdoor":
-        cfg = tiny_config("scene.kind=outdoor", "camera.width=80", "camera.height=64", "trajectory.min_clearance_m=1.0",
-                          "scene.outdoor.street_length=30", "scene.outdoor.buildings_per_side=2", "trajectory.speed_mps=1.0")
+        cfg = tiny_config(
+            "scene.kind=outdoor",
+            "camera.width=80",
+            "camera.height=64",
+            "trajectory.min_clearance_m=1.0",
+            "scene.outdoor.street_length=30",
+            "scene.outdoor.buildings_per_side=2",
+            "trajectory.speed_mps=1.0",
+        )
     scene = build_scene(cfg)
     K = camera_K(cfg)
     T = make_sequences(scene, cfg.trajectory, cfg.seed)[0].poses[2]
@@ -82,14 +95,18 @@ def test_closed_room_is_watertight():
     seed 0, train/seq-00/91, pixel (9, 107)); surfaces now overlap at concave corners."""
     from conftest import REPO
 
-    from simscenes.scenegen import build_scene
     from simscenes.config import load_config
     from simscenes.planning import camera_K
+    from simscenes.scenegen import build_scene
 
     cfg = load_config(REPO / "configs/scenes/indoor.yaml")
-    T = np.array([[0.6476380889717636, 0.02735946592635685, -0.7614567389794555, 2.019620503448675],
-                  [0.7619401253699629, -0.027826615176063326, 0.6470493990717006, 2.6711907475116408],
-                  [-0.0034858376622295445, -0.9992382794469334, -0.0388678507731619, 1.2261705920764134],
-                  [0.0, 0.0, 0.0, 1.0]])
+    T = np.array(
+        [
+            [0.6476380889717636, 0.02735946592635685, -0.7614567389794555, 2.019620503448675],
+            [0.7619401253699629, -0.027826615176063326, 0.6470493990717006, 2.6711907475116408],
+            [-0.0034858376622295445, -0.9992382794469334, -0.0388678507731619, 1.2261705920764134],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
     gt = GroundTruthCaster(build_scene(cfg)).cast(camera_K(cfg), T, 120, 160)
     assert (gt.instance != NO_SURFACE).all()

@@ -1,4 +1,5 @@
 """The method: losses at ground truth, pair counts, sampler, augmentation, learning, resume."""
+
 import csv
 
 import numpy as np

@@ -6,6 +6,7 @@ Datasets and runs are keyed by content digests, so settings that only change the
 data (e.g. test-time occlusion) share one training run. A cell is done iff its metrics.json
 exists; a crashed cell is recorded (error.txt) and the sweep goes on.
 """
+
 from __future__ import annotations
 
 import copy
@@ -20,13 +21,12 @@ from pydantic import Field, model_validator
 from tqdm import tqdm
 
 from simscenes.config import DatasetConfig, _Strict, parse_config, read_yaml
-
-from .config import TrainConfig
-from .estimators import ESTIMATORS
 from simscenes.errors import SweepError
 from simscenes.hashing import digest
 from simscenes.io import files
 
+from .config import TrainConfig
+from .estimators import ESTIMATORS
 
 
 class Setting(_Strict):
@@ -97,8 +97,16 @@ class Sweep:
     requested seeds and every seed already run in ``out`` (``report_seeds``).
     """
 
-    def __init__(self, path, out, size: str | None = None, progress: bool = True, seeds: list[int] | None = None,
-                 settings: list[str] | None = None, variants: list[str] | None = None):
+    def __init__(
+        self,
+        path,
+        out,
+        size: str | None = None,
+        progress: bool = True,
+        seeds: list[int] | None = None,
+        settings: list[str] | None = None,
+        variants: list[str] | None = None,
+    ):
         self.path, self.out, self.progress = Path(path), Path(out), progress
         self.cfg = load_sweep(self.path)
         if size is not None and size not in self.cfg.sizes:
@@ -116,7 +124,12 @@ class Sweep:
         base = self.path.parent
         self.scene_raw = read_yaml((base / self.cfg.scene).resolve())
         self.train_raw = read_yaml((base / self.cfg.train).resolve())
-        ident = {"sweep": self.cfg.model_dump(mode="json"), "size": size, "scene": self.scene_raw, "train": self.train_raw}
+        ident = {
+            "sweep": self.cfg.model_dump(mode="json"),
+            "size": size,
+            "scene": self.scene_raw,
+            "train": self.train_raw,
+        }
         self.digest = _digest(ident)
         self._claim()
 
@@ -125,7 +138,9 @@ class Sweep:
         if meta.is_file():
             have = json.loads(meta.read_text()).get("digest")
             if have != self.digest:
-                raise SweepError(f"{self.out} holds a different sweep (digest {have} != {self.digest}); use another --out")
+                raise SweepError(
+                    f"{self.out} holds a different sweep (digest {have} != {self.digest}); use another --out"
+                )
         elif self.out.exists() and any(self.out.iterdir()):
             raise SweepError(f"{self.out} is not empty and holds no sweep.json")
         self.out.mkdir(parents=True, exist_ok=True)
@@ -141,23 +156,31 @@ class Sweep:
     def report_seeds(self) -> list[int]:
         """The seeds this run asked for and every seed with a finished or crashed cell in the
         folder, so a run that adds seeds reports over all of them."""
-        done = {int(c.name[4:]) for c in (self.out / "cells").glob("*/*/seed*")
-                if c.name[4:].isdigit() and ((c / "metrics.json").is_file() or (c / "error.txt").is_file())}
+        done = {
+            int(c.name[4:])
+            for c in (self.out / "cells").glob("*/*/seed*")
+            if c.name[4:].isdigit() and ((c / "metrics.json").is_file() or (c / "error.txt").is_file())
+        }
         return sorted(set(self.seeds) | done)
 
     def configs(self, s: Setting, v: Variant, seed: int):
         train_ds = deep_merge(self.scene_raw, self.size.dataset, v.dataset, s.dataset)
         eval_ds = deep_merge(train_ds, s.eval_dataset)
         tcfg = deep_merge(self.train_raw, self.size.train, s.train, v.train, {"seed": seed})
-        return (parse_config(DatasetConfig, train_ds, f"{self.path} [{s.name}/{v.name}] dataset"),
-                parse_config(DatasetConfig, eval_ds, f"{self.path} [{s.name}/{v.name}] eval dataset"),
-                parse_config(TrainConfig, tcfg, f"{self.path} [{s.name}/{v.name}] train"))
+        return (
+            parse_config(DatasetConfig, train_ds, f"{self.path} [{s.name}/{v.name}] dataset"),
+            parse_config(DatasetConfig, eval_ds, f"{self.path} [{s.name}/{v.name}] eval dataset"),
+            parse_config(TrainConfig, tcfg, f"{self.path} [{s.name}/{v.name}] train"),
+        )
 
     def _dataset(self, cfg: DatasetConfig) -> Path:
         from simscenes.generate import generate
 
         path = self.out / "datasets" / cfg.digest()
-        if not (path / "dataset.json").is_file() or json.loads((path / "dataset.json").read_text())["status"] != "complete":
+        if (
+            not (path / "dataset.json").is_file()
+            or json.loads((path / "dataset.json").read_text())["status"] != "complete"
+        ):
             generate(cfg, path, progress=False)
         return path
 
@@ -184,8 +207,11 @@ class Sweep:
 
     def run(self) -> dict:
         """Run every unfinished cell, then write results.csv, results.md and plots."""
-        cells = [(s, v, seed) for s, v, seed in self.cells()
-                 if s.name in self.only["setting"] and v.name in self.only["variant"]]
+        cells = [
+            (s, v, seed)
+            for s, v, seed in self.cells()
+            if s.name in self.only["setting"] and v.name in self.only["variant"]
+        ]
         bar = tqdm(cells, desc=f"ablate {self.cfg.name}", disable=not self.progress)
         for s, v, seed in bar:
             bar.set_postfix_str(f"{s.name} / {v.name} / seed {seed}")
@@ -216,12 +242,28 @@ class Sweep:
                 cov = self._eval_stats(s, v, seed).get("occluder_coverage_mean", {}).get(self.cfg.split)
                 for e in v.estimators:
                     r = m["estimators"][e]
-                    rows.append({**base, "estimator": e, "status": "ok", "median_t_m": r["median_t_m"],
-                                 "median_r_deg": r["median_r_deg"], "mean_t_m": r["mean_t_m"],
-                                 "mean_r_deg": r["mean_r_deg"], "failures": r["failures"], "test_coverage": cov,
-                                 **{f"recall_{k}": x for k, x in r["recall"].items()},
-                                 **({k: m["weights"][k] for k in ("auc_occluder", "mean_weight_occluder", "mean_weight_static")}
-                                    if "weights" in m else {})})
+                    rows.append(
+                        {
+                            **base,
+                            "estimator": e,
+                            "status": "ok",
+                            "median_t_m": r["median_t_m"],
+                            "median_r_deg": r["median_r_deg"],
+                            "mean_t_m": r["mean_t_m"],
+                            "mean_r_deg": r["mean_r_deg"],
+                            "failures": r["failures"],
+                            "test_coverage": cov,
+                            **{f"recall_{k}": x for k, x in r["recall"].items()},
+                            **(
+                                {
+                                    k: m["weights"][k]
+                                    for k in ("auc_occluder", "mean_weight_occluder", "mean_weight_static")
+                                }
+                                if "weights" in m
+                                else {}
+                            ),
+                        }
+                    )
             else:
                 status = "crashed" if (cell / "error.txt").is_file() else "missing"
                 rows += [{**base, "estimator": e, "status": status} for e in v.estimators]
@@ -229,7 +271,10 @@ class Sweep:
 
     def report(self) -> dict:
         rows = self.rows()
-        keys = sorted({k for r in rows for k in r}, key=lambda k: (k not in ("setting", "value", "variant", "estimator", "seed", "status"), k))
+        keys = sorted(
+            {k for r in rows for k in r},
+            key=lambda k: (k not in ("setting", "value", "variant", "estimator", "seed", "status"), k),
+        )
         files.write_csv(self.out / "results.csv", rows, keys)
         md = self._markdown(rows) + self._per_sequence_markdown()
         files.atomic_write_text(self.out / "results.md", md)
@@ -255,8 +300,13 @@ class Sweep:
 
     def _variant_table(self, value) -> list[str]:
         """Markdown table, one row per variant by setting columns; ``value(v, s)`` gives a cell."""
-        lines = ["| variant | " + " | ".join(s.name for s in self.cfg.settings) + " |", "|---|" + "---|" * len(self.cfg.settings)]
-        return lines + [f"| {v.name} | " + " | ".join(value(v, s) for s in self.cfg.settings) + " |" for v in self.cfg.variants]
+        lines = [
+            "| variant | " + " | ".join(s.name for s in self.cfg.settings) + " |",
+            "|---|" + "---|" * len(self.cfg.settings),
+        ]
+        return lines + [
+            f"| {v.name} | " + " | ".join(value(v, s) for s in self.cfg.settings) + " |" for v in self.cfg.variants
+        ]
 
     def _markdown(self, rows) -> str:
         def value(v, e, s):
@@ -272,17 +322,24 @@ class Sweep:
         lines = [head, ""] + self._table(value)
         diag = [r for r in rows if r.get("auc_occluder") is not None]
         if diag:
+
             def weights(v, st):
                 # one row per (seed, estimator) holds the cell's diagnostics: keep one per seed
                 rs = list({r["seed"]: r for r in diag if r["variant"] == v.name and r["setting"] == st.name}.values())
                 if not rs:
                     return "-"
-                wo, ws, auc = (np.array([r[k] for r in rs]) for k in ("mean_weight_occluder", "mean_weight_static", "auc_occluder"))
+                wo, ws, auc = (
+                    np.array([r[k] for r in rs]) for k in ("mean_weight_occluder", "mean_weight_static", "auc_occluder")
+                )
                 sd = f" ± {auc.std():.3f}" if len(rs) > 1 else ""
                 return f"{wo.mean():.3f} / {ws.mean():.3f}, AUC {auc.mean():.3f}{sd}"
 
-            lines += ["", "## weight head on occluded test frames: mean weight on occluder / static cells, "
-                          "ROC-AUC of (1 - w) for occluder cells (0.5 = chance), mean ± std over seeds", ""]
+            lines += [
+                "",
+                "## weight head on occluded test frames: mean weight on occluder / static cells, "
+                "ROC-AUC of (1 - w) for occluder cells (0.5 = chance), mean ± std over seeds",
+                "",
+            ]
             lines += self._variant_table(weights)
         return "\n".join(lines) + "\n"
 
@@ -308,13 +365,19 @@ class Sweep:
             return ""
         lines = []
         for q in names:
+
             def value(v, e, s, q=q):
                 got = per.get((q, v.name, e, s.name))
                 return self._mean_std(*zip(*got)) if got else "-"
+
             lines += ["", f"## test sequence {q}", ""] + self._table(value)
         if any(c > 0 for c in cov.values()):
+
             def coverage(v, s):
-                return ", ".join(f"{q} {100 * cov[(v.name, s.name, q)]:.1f}%" for q in names if (v.name, s.name, q) in cov) or "-"
+                return (
+                    ", ".join(f"{q} {100 * cov[(v.name, s.name, q)]:.1f}%" for q in names if (v.name, s.name, q) in cov)
+                    or "-"
+                )
 
             lines += ["", "## achieved occluder coverage of the test split, per sequence (mean over frames)", ""]
             lines += self._variant_table(coverage)
@@ -331,8 +394,14 @@ class Sweep:
             for e in v.estimators:
                 xs, ts, tsd, rs_, rsd = [], [], [], [], []
                 for s in self.cfg.settings:
-                    ok = [r for r in rows if r["variant"] == v.name and r["estimator"] == e and r["setting"] == s.name
-                          and r["status"] == "ok"]
+                    ok = [
+                        r
+                        for r in rows
+                        if r["variant"] == v.name
+                        and r["estimator"] == e
+                        and r["setting"] == s.name
+                        and r["status"] == "ok"
+                    ]
                     if ok:
                         t = np.array([r["median_t_m"] for r in ok])
                         a = np.array([r["median_r_deg"] for r in ok])

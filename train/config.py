@@ -1,4 +1,5 @@
 """Training configuration (YAML, validated like the dataset config)."""
+
 from __future__ import annotations
 
 from typing import Literal
@@ -6,8 +7,8 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from simscenes.config import _Strict, apply_overrides, parse_config, read_yaml
-from simscenes.io.labels import check_policy, parse_sparsity
 from simscenes.hashing import digest
+from simscenes.io.labels import check_policy, parse_sparsity
 
 
 class LossConfig(_Strict):

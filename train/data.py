@@ -5,6 +5,7 @@ grid (stride 8 in network-input pixels = ``label_stride = 8 * factor`` in datase
 loaded through ``simscenes.load_dataset`` so sparsity and label policy are the same code as
 ``simscenes info``. The input image is downscaled by the integer ``factor``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -15,13 +16,12 @@ import torch
 
 import simscenes
 from simscenes import geometry as geo
+from simscenes.errors import DataError
 
 from .network import OUTPUT_STRIDE
-from simscenes.errors import DataError
 
 IMAGE_MEAN = np.array([0.485, 0.456, 0.406], np.float32)
 IMAGE_STD = np.array([0.229, 0.224, 0.225], np.float32)
-
 
 
 @dataclass
@@ -72,8 +72,14 @@ class FrameSource:
         img = ((img.astype(np.float32) / 255.0 - IMAGE_MEAN) / IMAGE_STD).transpose(2, 0, 1)
         sub = np.ix_(self.rows, self.cols)
         K = geo.scale_intrinsics(f.K, 1.0 / self.factor, 1.0 / self.factor)  # per frame (Cambridge focal)
-        return Sample(np.ascontiguousarray(img), f.coords[sub].transpose(2, 0, 1).copy(), f.depth[sub].copy(),
-                      self.uv.copy(), K, f.T_wc)
+        return Sample(
+            np.ascontiguousarray(img),
+            f.coords[sub].transpose(2, 0, 1).copy(),
+            f.depth[sub].copy(),
+            self.uv.copy(),
+            K,
+            f.T_wc,
+        )
 
 
 def scene_mean(samples) -> np.ndarray:
@@ -101,8 +107,10 @@ class SequenceSampler:
         if K > len(lengths):
             raise DataError(f"K = {K} sequences per batch, but the split has only {len(lengths)}")
         if len(self.eligible) < K:
-            raise DataError(f"only {len(self.eligible)} sequences have the {span} frames that N = {N} "
-                            f"with frame_step {frame_step} needs; K = {K}")
+            raise DataError(
+                f"only {len(self.eligible)} sequences have the {span} frames that N = {N} "
+                f"with frame_step {frame_step} needs; K = {K}"
+            )
         self.lengths, self.K, self.N, self.step, self.seed = lengths, K, N, frame_step, seed
 
     def batch(self, step: int) -> list[tuple[str, int]]:
@@ -124,8 +132,14 @@ def rotate_sample(s: Sample, angle_deg: float) -> Sample:
     Rz = geo.rot_z(a)
     A = s.K @ Rz.T @ np.linalg.inv(s.K)  # input pixel (homog.) -> rotated pixel
     h_in, w_in = s.image.shape[1:]
-    img = cv2.warpAffine(s.image.transpose(1, 2, 0), A[:2], (w_in, h_in), flags=cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_CONSTANT, borderValue=0.0).transpose(2, 0, 1)
+    img = cv2.warpAffine(
+        s.image.transpose(1, 2, 0),
+        A[:2],
+        (w_in, h_in),
+        flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=0.0,
+    ).transpose(2, 0, 1)
     # each output cell takes the label of the source cell nearest to A^-1 (its centre)
     Ainv = np.linalg.inv(A)
     uv = s.uv.reshape(2, -1)
@@ -140,8 +154,14 @@ def rotate_sample(s: Sample, angle_deg: float) -> Sample:
     depth[inside] = s.depth[i[inside], j[inside]]
     coords[:, inside] = s.coords[:, i[inside], j[inside]]
     T = s.T_wc @ geo.make_pose(Rz, np.zeros(3))
-    return Sample(np.ascontiguousarray(img, dtype=np.float32), coords.reshape(3, h, w), depth.reshape(h, w),
-                  s.uv.copy(), s.K.copy(), T)
+    return Sample(
+        np.ascontiguousarray(img, dtype=np.float32),
+        coords.reshape(3, h, w),
+        depth.reshape(h, w),
+        s.uv.copy(),
+        s.K.copy(),
+        T,
+    )
 
 
 def colour_jitter(s: Sample, rng: np.random.Generator, strength: float) -> Sample:

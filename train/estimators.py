@@ -4,6 +4,7 @@ Each takes numpy maps of one frame: world coordinates (3,h,w), depth (h,w), weig
 per-cell pixel centres uv (2,h,w) of the network-input image and its K, and returns a 4x4
 camera-to-world pose, or None when the solver fails (counted as infinite error).
 """
+
 from __future__ import annotations
 
 import cv2
@@ -19,9 +20,14 @@ PNP_THRESHOLD_PX = 10.0
 
 
 def kabsch(coords, depth, weights, uv, K, uniform: bool = False):
-    R, t = L.predicted_pose(torch.from_numpy(coords[None]).double(), torch.from_numpy(depth[None, None]).double(),
-                            torch.from_numpy(weights[None, None]).double(), torch.from_numpy(uv[None]).double(),
-                            torch.from_numpy(np.asarray(K)[None]).double(), uniform=uniform)
+    R, t = L.predicted_pose(
+        torch.from_numpy(coords[None]).double(),
+        torch.from_numpy(depth[None, None]).double(),
+        torch.from_numpy(weights[None, None]).double(),
+        torch.from_numpy(uv[None]).double(),
+        torch.from_numpy(np.asarray(K)[None]).double(),
+        uniform=uniform,
+    )
     return geo.make_pose(R[0].numpy(), t[0].numpy())
 
 
@@ -34,9 +40,16 @@ def pnp_ransac(coords, depth, weights, uv, K, seed: int = 0):
     if len(obj) < 4:
         return None
     cv2.setRNGSeed(seed)
-    found, rvec, tvec, inliers = cv2.solvePnPRansac(obj, img, np.asarray(K, np.float64), None,
-                                                    iterationsCount=PNP_ITERATIONS, reprojectionError=PNP_THRESHOLD_PX,
-                                                    confidence=0.999, flags=cv2.SOLVEPNP_EPNP)
+    found, rvec, tvec, inliers = cv2.solvePnPRansac(
+        obj,
+        img,
+        np.asarray(K, np.float64),
+        None,
+        iterationsCount=PNP_ITERATIONS,
+        reprojectionError=PNP_THRESHOLD_PX,
+        confidence=0.999,
+        flags=cv2.SOLVEPNP_EPNP,
+    )
     if not found or inliers is None or len(inliers) < 4:
         return None
     idx = inliers[:, 0]

@@ -1,4 +1,5 @@
 """``simscenes evaluate``: every estimator on the same predictions, per frame and summarized."""
+
 from __future__ import annotations
 
 import time
@@ -7,13 +8,13 @@ from pathlib import Path
 import numpy as np
 
 from simscenes import geometry as geo
+from simscenes.errors import ConfigError
+from simscenes.io import files
 
 from .data import FrameSource, collate
 from .estimators import ESTIMATORS
 from .localize import Localizer
 from .metrics import summarize, thresholds_for, weight_diagnostics
-from simscenes.errors import ConfigError
-from simscenes.io import files
 
 
 def weight_overlays(samples, out_png: Path) -> None:
@@ -42,8 +43,9 @@ def weight_overlays(samples, out_png: Path) -> None:
     plt.close(fig)
 
 
-def evaluate(run, data, split: str, out, estimators=tuple(ESTIMATORS), device: str = "auto",
-             thresholds=None, overlays: int = 0) -> dict:
+def evaluate(
+    run, data, split: str, out, estimators=tuple(ESTIMATORS), device: str = "auto", thresholds=None, overlays: int = 0
+) -> dict:
     """Write ``out/metrics.json``, ``out/frames.csv`` (and ``out/weights.png`` with ``overlays``
     frames, occluded ones first); return the metrics dict."""
     unknown = [e for e in estimators if e not in ESTIMATORS]
@@ -80,15 +82,30 @@ def evaluate(run, data, split: str, out, estimators=tuple(ESTIMATORS), device: s
             errs[e].append((te, re))
             times[e].append(ms)
             per_seq.setdefault(e, {}).setdefault(q, []).append((te, re))
-            rows.append({"estimator": e, "split": split, "seq": q, "index": i, "t_err_m": te, "r_err_deg": re,
-                         "ms": round(ms, 3)})
-    metrics = {"split": split, "scene_kind": kind, "thresholds": [list(t) for t in thresholds], "estimators": {},
-               "per_sequence": {}}
+            rows.append(
+                {
+                    "estimator": e,
+                    "split": split,
+                    "seq": q,
+                    "index": i,
+                    "t_err_m": te,
+                    "r_err_deg": re,
+                    "ms": round(ms, 3),
+                }
+            )
+    metrics = {
+        "split": split,
+        "scene_kind": kind,
+        "thresholds": [list(t) for t in thresholds],
+        "estimators": {},
+        "per_sequence": {},
+    }
     for e in estimators:
         a = np.array(errs[e])
         metrics["estimators"][e] = {**summarize(a[:, 0], a[:, 1], thresholds), "ms_per_frame": float(np.mean(times[e]))}
-        metrics["per_sequence"][e] = {q: summarize(np.array(v)[:, 0], np.array(v)[:, 1], thresholds)
-                                      for q, v in per_seq[e].items()}
+        metrics["per_sequence"][e] = {
+            q: summarize(np.array(v)[:, 0], np.array(v)[:, 1], thresholds) for q, v in per_seq[e].items()
+        }
     if diag_w:
         metrics["weights"] = weight_diagnostics(np.concatenate(diag_w), np.concatenate(diag_occ))
     out = Path(out)

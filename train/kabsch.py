@@ -13,9 +13,11 @@ singular values (symmetric point sets) are harmless; they vanish only for rank-d
 (collinear or coincident points) or a near-reflection, where they are clamped to +-EPS_DENOM
 (roma and DSAC* guard the same places). Forward and backward run in float64.
 """
+
 from __future__ import annotations
 
 import torch
+
 from simscenes.errors import GeometryError
 
 EPS_DENOM = 1e-6
@@ -61,9 +63,13 @@ def weighted_kabsch(pts_cam: torch.Tensor, pts_world: torch.Tensor, weights: tor
     ValueError on shape mismatch, non-finite input, or a batch element with zero total weight.
     """
     if pts_cam.shape != pts_world.shape or pts_cam.shape[-1] != 3 or pts_cam.dim() != 3:
-        raise GeometryError(f"weighted_kabsch: need (B,N,3) point sets, got {tuple(pts_cam.shape)} and {tuple(pts_world.shape)}")
+        raise GeometryError(
+            f"weighted_kabsch: need (B,N,3) point sets, got {tuple(pts_cam.shape)} and {tuple(pts_world.shape)}"
+        )
     if weights.shape != pts_cam.shape[:2]:
-        raise GeometryError(f"weighted_kabsch: weights must be (B,N) = {tuple(pts_cam.shape[:2])}, got {tuple(weights.shape)}")
+        raise GeometryError(
+            f"weighted_kabsch: weights must be (B,N) = {tuple(pts_cam.shape[:2])}, got {tuple(weights.shape)}"
+        )
     dtype = pts_cam.dtype
     y, x, w = pts_cam.double(), pts_world.double(), weights.double()
     if not (torch.isfinite(y).all() and torch.isfinite(x).all() and torch.isfinite(w).all()):

@@ -1,4 +1,5 @@
 """Localize frames with a trained run: per frame the weighted-Kabsch pose of the predicted maps."""
+
 from __future__ import annotations
 
 import time
@@ -8,15 +9,17 @@ import numpy as np
 import torch
 
 from simscenes import geometry as geo
+from simscenes.io import files
 
 from . import losses as L
 from .config import TrainConfig
 from .data import FrameSource, collate
 from .trainer import build_model, load_checkpoint, pick_device
-from simscenes.io import files
 
-HEADER = ("# simscenes poses: split seq index then T_wc (4x4 camera-to-world, OpenCV camera, metres) "
-          "row-major, then inference ms")
+HEADER = (
+    "# simscenes poses: split seq index then T_wc (4x4 camera-to-world, OpenCV camera, metres) "
+    "row-major, then inference ms"
+)
 
 
 class Localizer:
@@ -39,8 +42,14 @@ class Localizer:
     @torch.no_grad()
     def pose(self, batch, uniform: bool = False) -> np.ndarray:
         c, d, w = self.predict(batch)
-        R, t = L.predicted_pose(c, d, w, batch["uv"].to(self.device), batch["K"].to(self.device),
-                                uniform=uniform or self.cfg.weights_head == "uniform")
+        R, t = L.predicted_pose(
+            c,
+            d,
+            w,
+            batch["uv"].to(self.device),
+            batch["K"].to(self.device),
+            uniform=uniform or self.cfg.weights_head == "uniform",
+        )
         return geo.make_pose(R.cpu().numpy(), t.cpu().numpy())
 
 

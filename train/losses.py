@@ -2,6 +2,7 @@
 
 Batches are sequence-major: frame (k, i) of K sequences x N frames sits at row k*N + i.
 """
+
 from __future__ import annotations
 
 import torch

@@ -1,10 +1,12 @@
 """Evaluation conventions, stated once: per-frame camera-centre error (m) and geodesic rotation
 error (deg); a frame whose estimator failed counts as infinite error (never dropped); medians
 and means include those infinities; recall = share of frames under both thresholds."""
+
 from __future__ import annotations
 
 import numpy as np
 from scipy.stats import rankdata
+
 from simscenes.errors import DataError
 
 INDOOR_THRESHOLDS = ((0.02, 2.0), (0.05, 5.0), (0.10, 5.0))

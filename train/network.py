@@ -6,12 +6,14 @@ via softplus), weights (1, sigmoid). ReLU after every layer except the outputs.
 ``width`` scales every channel count so one architecture serves GPU and CPU presets;
 ``norm`` (none in the paper) optionally adds batch or group normalisation after each conv.
 """
+
 from __future__ import annotations
 
 import math
 
 import torch
 from torch import nn
+
 from simscenes.errors import ConfigError, DataError
 
 OUTPUT_STRIDE = 8
@@ -59,8 +61,12 @@ class RelocNet(nn.Module):
         if norm not in NORMS:
             raise ConfigError(f"norm must be one of {NORMS}, got {norm!r}")
         w = width
-        self.stem = nn.Sequential(_conv(3, w, 3, norm=norm), _conv(w, 2 * w, 3, 2, norm),
-                                  _conv(2 * w, 4 * w, 3, 2, norm), _conv(4 * w, 8 * w, 3, 2, norm))
+        self.stem = nn.Sequential(
+            _conv(3, w, 3, norm=norm),
+            _conv(w, 2 * w, 3, 2, norm),
+            _conv(2 * w, 4 * w, 3, 2, norm),
+            _conv(4 * w, 8 * w, 3, 2, norm),
+        )
         self.blocks = nn.Sequential(*[_Residual(8 * w, norm) for _ in range(3)])
         self.coords = _Head(8 * w, 3)
         self.depth = _Head(8 * w, 1)

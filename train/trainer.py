@@ -5,6 +5,7 @@ initialised from the seed, so a run killed and resumed from its last checkpoint 
 same losses as an uninterrupted run (CPU; float tolerance). Per-step losses go to
 ``RUN/losses.csv``; the checkpoint is ``RUN/checkpoint.pt`` (written to a temp name, renamed).
 """
+
 from __future__ import annotations
 
 import csv
@@ -17,15 +18,15 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from . import losses as L
-from .config import TrainConfig
-from .data import FrameSource, SequenceSampler, colour_jitter, collate, rotate_sample, scene_mean
-from .network import RelocNet
 from simscenes.errors import TrainingError
 from simscenes.io import files
 
-TERMS = ("l3d", "ld", "pose", "along", "across")
+from . import losses as L
+from .config import TrainConfig
+from .data import FrameSource, SequenceSampler, collate, colour_jitter, rotate_sample, scene_mean
+from .network import RelocNet
 
+TERMS = ("l3d", "ld", "pose", "along", "across")
 
 
 def pick_device(name: str) -> torch.device:
@@ -64,14 +65,22 @@ def forward_losses(model, batch, cfg: TrainConfig, mean: torch.Tensor, pairs, we
     gt_c = batch["coords"] - mean[None, :, None, None]
     terms = {"l3d": L.l3d(coords_off, gt_c), "ld": L.ld(depth, batch["depth"])}
     if terms["l3d"] is None and terms["ld"] is None:
-        raise TrainingError("a batch has no labelled cell at all (labels missing everywhere); "
-                            "use a denser sparsity spec or another label policy")
+        raise TrainingError(
+            "a batch has no labelled cell at all (labels missing everywhere); "
+            "use a denser sparsity spec or another label policy"
+        )
     zero = coords_off.new_zeros(())
     terms = {k: (v if v is not None else zero) for k, v in terms.items()}
     need_pose = any(getattr(cfg.losses, k) > 0 for k in ("pose", "along", "across"))
     if need_pose:
-        R, t = L.predicted_pose(coords_off + mean[None, :, None, None], depth, weights, batch["uv"], batch["K"],
-                                uniform=cfg.weights_head == "uniform")
+        R, t = L.predicted_pose(
+            coords_off + mean[None, :, None, None],
+            depth,
+            weights,
+            batch["uv"],
+            batch["K"],
+            uniform=cfg.weights_head == "uniform",
+        )
         R_gt, t_gt = batch["T_wc"][:, :3, :3].double(), batch["T_wc"][:, :3, 3].double()
         tr, rot = L.pose_terms(R, t, R_gt, t_gt)
         terms["pose"] = (tr + rot).mean().float()
@@ -94,8 +103,9 @@ class Trainer:
         self.cfg, self.run, self.progress = cfg, Path(run), progress
         self.device = pick_device(cfg.device)
         self.source = FrameSource(data, "train", cfg.image_height, cfg.sparsity, cfg.labels, cfg.seed)
-        self.sampler = SequenceSampler(self.source.lengths, cfg.sequences_per_batch, cfg.frames_per_sequence,
-                                       cfg.frame_step, cfg.seed)
+        self.sampler = SequenceSampler(
+            self.source.lengths, cfg.sequences_per_batch, cfg.frames_per_sequence, cfg.frame_step, cfg.seed
+        )
         self.cache: dict = {}
         self.test_source = None
         self.pairs = L.pair_indices(cfg.sequences_per_batch, cfg.frames_per_sequence, self.device)
@@ -103,8 +113,10 @@ class Trainer:
         ck = load_checkpoint(self.ckpt_path) if self.ckpt_path.exists() else None
         if ck is not None:
             if ck.get("config_digest") != cfg.digest():
-                raise TrainingError(f"{self.ckpt_path} was trained with another config "
-                                    f"(digest {ck.get('config_digest')} != {cfg.digest()}); use another --out")
+                raise TrainingError(
+                    f"{self.ckpt_path} was trained with another config "
+                    f"(digest {ck.get('config_digest')} != {cfg.digest()}); use another --out"
+                )
             self.mean, self.step = np.asarray(ck["scene_mean"]), int(ck["step"])
             self.model = build_model(cfg, 1.0)
             self.model.load_state_dict(ck["model"])
@@ -117,11 +129,13 @@ class Trainer:
         self.ema = None
         if cfg.ema_decay > 0:  # weights (and BN statistics) averaged over ~1 / (1 - decay) steps
             self.ema = torch.optim.swa_utils.AveragedModel(
-                self.model, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=True)
+                self.model, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=True
+            )
             if ck is not None:
                 self.ema.load_state_dict(ck["ema"])
-        self.opt = torch.optim.Adam(self.model.parameters(), lr=cfg.lr, betas=cfg.betas, eps=cfg.eps,
-                                    weight_decay=cfg.weight_decay)
+        self.opt = torch.optim.Adam(
+            self.model.parameters(), lr=cfg.lr, betas=cfg.betas, eps=cfg.eps, weight_decay=cfg.weight_decay
+        )
         if ck is not None:
             self.opt.load_state_dict(ck["optim"])
         self.mean_t = torch.tensor(self.mean, dtype=torch.float32, device=self.device)
@@ -154,10 +168,20 @@ class Trainer:
         self.run.mkdir(parents=True, exist_ok=True)
         extra = {} if self.ema is None else {"ema": self.ema.state_dict(), "eval_model": self.ema.module.state_dict()}
         with files.atomic_path(self.ckpt_path) as tmp:
-            torch.save({"model": self.model.state_dict(), "optim": self.opt.state_dict(), "step": self.step, **extra,
-                        "config": self.cfg.model_dump(mode="json"), "config_digest": self.cfg.digest(),
-                        "scene_mean": self.mean.tolist(), "K": self.source.K.tolist(),
-                        "image_height": self.cfg.image_height}, tmp)
+            torch.save(
+                {
+                    "model": self.model.state_dict(),
+                    "optim": self.opt.state_dict(),
+                    "step": self.step,
+                    **extra,
+                    "config": self.cfg.model_dump(mode="json"),
+                    "config_digest": self.cfg.digest(),
+                    "scene_mean": self.mean.tolist(),
+                    "K": self.source.K.tolist(),
+                    "image_height": self.cfg.image_height,
+                },
+                tmp,
+            )
 
     def _open_log(self):
         path = self.run / "losses.csv"
@@ -183,11 +207,17 @@ class Trainer:
         errs = []
         with torch.no_grad():
             for k in range(0, len(self.test_samples), 16):
-                chunk = self.test_samples[k:k + 16]
+                chunk = self.test_samples[k : k + 16]
                 b = {n: v.to(self.device) for n, v in collate(chunk).items()}
                 c, d, w = model(b["image"])
-                R, t = L.predicted_pose(c + self.mean_t[None, :, None, None], d, w, b["uv"], b["K"],
-                                        uniform=self.cfg.weights_head == "uniform")
+                R, t = L.predicted_pose(
+                    c + self.mean_t[None, :, None, None],
+                    d,
+                    w,
+                    b["uv"],
+                    b["K"],
+                    uniform=self.cfg.weights_head == "uniform",
+                )
                 T = geo.make_pose(R.cpu().numpy(), t.cpu().numpy())
                 errs += [geo.pose_errors(Ti, s.T_wc) for Ti, s in zip(T, chunk)]
         self.model.train()
@@ -213,8 +243,9 @@ class Trainer:
                 batch = self.batch(self.step)
                 for g in self.opt.param_groups:
                     g["lr"] = self._lr(self.step)
-                total, terms = forward_losses(self.model, batch, self.cfg, self.mean_t, self.pairs,
-                                              self._weight_pose(self.step))
+                total, terms = forward_losses(
+                    self.model, batch, self.cfg, self.mean_t, self.pairs, self._weight_pose(self.step)
+                )
                 for k, v in [("total", total), *terms.items()]:
                     if not torch.isfinite(v):
                         raise TrainingError(f"step {self.step}: loss term {k!r} is {v.item()} (not finite)")
@@ -224,9 +255,14 @@ class Trainer:
                 if self.ema is not None:
                     self.ema.update_parameters(self.model)
                 self.step += 1
-                log.writerow({"step": self.step, "total": f"{total.item():.6g}",
-                              **{k: f"{v.item():.6g}" for k, v in terms.items()},
-                              "seconds": f"{time.perf_counter() - t0:.3f}"})
+                log.writerow(
+                    {
+                        "step": self.step,
+                        "total": f"{total.item():.6g}",
+                        **{k: f"{v.item():.6g}" for k, v in terms.items()},
+                        "seconds": f"{time.perf_counter() - t0:.3f}",
+                    }
+                )
                 if self.step % self.cfg.log_every == 0:
                     bar.set_postfix({k: f"{v.item():.3f}" for k, v in terms.items()})
                     f.flush()

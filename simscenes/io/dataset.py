@@ -5,6 +5,7 @@
 frame's raw arrays (``_read``). The readers (simscenes, 7Scenes, 12Scenes, Cambridge Landmarks,
 the DSAC*/ACE layout) and ``load_dataset`` live in ``simscenes.io.formats``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -15,8 +16,16 @@ import numpy as np
 from ..errors import ConfigError, DataError
 from ..scene import NO_SURFACE, STATIC_ID, occluder_mask
 from . import files
-from .labels import (TRACK_MAX_AXIS_DEG, TRACK_PARTNERS, check_policy, frame_rng, keypoints, parse_sparsity,
-                     sparsity_mask, track_views)
+from .labels import (
+    TRACK_MAX_AXIS_DEG,
+    TRACK_PARTNERS,
+    check_policy,
+    frame_rng,
+    keypoints,
+    parse_sparsity,
+    sparsity_mask,
+    track_views,
+)
 
 
 @dataclass
@@ -124,8 +133,9 @@ class Dataset:
         r = self._read(split, seq, index)
         for name, a in (("rgb", r.rgb), ("depth", r.depth), ("coords", r.coords), ("instance", r.instance)):
             if a.shape[:2] != self.image_size:
-                raise files.DatasetFileError(f"{self.root} {split}/{seq}/{index}: {name} size {a.shape[:2]} "
-                                             f"!= dataset {self.image_size}")
+                raise files.DatasetFileError(
+                    f"{self.root} {split}/{seq}/{index}: {name} size {a.shape[:2]} != dataset {self.image_size}"
+                )
         occ = occluder_mask(r.instance)
         lab_d, lab_c = r.depth, r.coords
         if self.labels == "static_map" and r.static_depth is not None:
@@ -134,12 +144,25 @@ class Dataset:
         if self.labels == "exclude":
             valid &= ~occ
         kp = self._track_keypoints(split, seq, index, r) if self.sparsity.mode == "tracks" else None
-        mask = sparsity_mask(valid, self.sparsity, self.label_stride,
-                             frame_rng(self.seed, split, seq, index), r.rgb, kp)
+        mask = sparsity_mask(
+            valid, self.sparsity, self.label_stride, frame_rng(self.seed, split, seq, index), r.rgb, kp
+        )
         out_d = np.where(mask, lab_d, 0.0).astype(np.float32)
         out_c = np.where(mask[..., None], lab_c, np.nan).astype(np.float32)
-        return Frame(r.rgb, out_d, out_c, r.instance, r.T_wc, r.K, mask, r.depth, r.coords,
-                     r.static_depth, r.static_coords, r.meta)
+        return Frame(
+            r.rgb,
+            out_d,
+            out_c,
+            r.instance,
+            r.T_wc,
+            r.K,
+            mask,
+            r.depth,
+            r.coords,
+            r.static_depth,
+            r.static_coords,
+            r.meta,
+        )
 
     def _track_keypoints(self, split: str, seq: str, index: int, r: RawFrame) -> np.ndarray:
         """The frame's keypoints (N, 2) whose observed 3D point is detected in at least the
@@ -179,6 +202,9 @@ class Dataset:
         """Mean and per-frame share of label-grid cells that carry a label under this loader."""
         s = self.label_stride
         cells = (self.image_size[0] // s) * (self.image_size[1] // s)
-        per = [float(self.frame(split, q, i).label_mask.sum()) / cells
-               for q in self.sequences(split) for i in range(self.num_frames(split, q))]
+        per = [
+            float(self.frame(split, q, i).label_mask.sum()) / cells
+            for q in self.sequences(split)
+            for i in range(self.num_frames(split, q))
+        ]
         return (float(np.mean(per)) if per else 0.0), per

@@ -7,6 +7,7 @@ files hold the 3x3 K; the 7Scenes layout has no calibration file, so K goes into
 ``simscenes.json`` sidecar, which the 7Scenes reader prefers over the Kinect defaults.
 The export is written to ``OUT.partial`` and renamed to ``OUT`` when complete.
 """
+
 from __future__ import annotations
 
 import shutil
@@ -15,17 +16,18 @@ from pathlib import Path
 import numpy as np
 
 from .. import geometry as geo
+from ..errors import ConfigError, ExportError
 from . import files
 from .formats import load_dataset
 from .formats.common import SIDECAR
-from ..errors import ConfigError, ExportError
 
 EXPORT_FORMATS = ("7scenes", "dsac")
 
 
 def _write_k(path: Path, K: np.ndarray) -> None:
-    files.atomic_write_text(path, "\n".join(" ".join(f"{v:.17g}" for v in row)
-                                            for row in geo.intrinsics_to_index_convention(K)) + "\n")
+    files.atomic_write_text(
+        path, "\n".join(" ".join(f"{v:.17g}" for v in row) for row in geo.intrinsics_to_index_convention(K)) + "\n"
+    )
 
 
 def export(src: str | Path, fmt: str, out: str | Path, overwrite: bool = False, progress: bool = False) -> Path:
@@ -47,11 +49,16 @@ def export(src: str | Path, fmt: str, out: str | Path, overwrite: bool = False, 
     part.mkdir(parents=True)
     try:
         _write_frames(ds, fmt, part, seq_names, jobs, progress)
-        side = {"name": ds.name, "scene_kind": ds.scene_kind, "exported_from": str(Path(src).resolve()),
-                "source_format": ds.format, "K": ds.K.tolist(),
-                "K_convention": "pixel centre at (j + 0.5, i + 0.5) (simscenes); calibration files use integer centres",
-                "depth": "uint16 millimetres, planar z-depth registered to the RGB image, 0 = none",
-                "sequences": {v: f"{s}/{q}" for (s, q), v in seq_names.items()}}
+        side = {
+            "name": ds.name,
+            "scene_kind": ds.scene_kind,
+            "exported_from": str(Path(src).resolve()),
+            "source_format": ds.format,
+            "K": ds.K.tolist(),
+            "K_convention": "pixel centre at (j + 0.5, i + 0.5) (simscenes); calibration files use integer centres",
+            "depth": "uint16 millimetres, planar z-depth registered to the RGB image, 0 = none",
+            "sequences": {v: f"{s}/{q}" for (s, q), v in seq_names.items()},
+        }
         if fmt == "7scenes":
             for s, fname in (("train", "TrainSplit.txt"), ("test", "TestSplit.txt")):
                 lines = [f"sequence{int(v[4:])}" for (sp, _), v in seq_names.items() if sp == s]
@@ -75,16 +82,24 @@ def _write_frames(ds, fmt: str, part: Path, seq_names: dict, jobs: list, progres
         f = ds.frame(s, q, i)
         if fmt == "7scenes":
             if not np.allclose(f.K, ds.K, rtol=0, atol=1e-9):
-                raise ExportError(f"the 7Scenes layout holds one K per dataset, but {s}/{q}/{i} has another "
-                                 "K than the first frame; export with --format dsac")
+                raise ExportError(
+                    f"the 7Scenes layout holds one K per dataset, but {s}/{q}/{i} has another "
+                    "K than the first frame; export with --format dsac"
+                )
             d = part / seq_names[(s, q)]
             d.mkdir(exist_ok=True)
             stem = {k: d / f"frame-{i:06d}.{k}" for k in ("color.png", "depth.png", "pose.txt")}
         else:
             name = f"{q}-frame-{i:06d}"
-            stem = {k: part / s / sub / f"{name}.{k}" for k, sub in
-                    (("color.png", "rgb"), ("depth.png", "depth"), ("pose.txt", "poses"),
-                     ("calibration.txt", "calibration"))}
+            stem = {
+                k: part / s / sub / f"{name}.{k}"
+                for k, sub in (
+                    ("color.png", "rgb"),
+                    ("depth.png", "depth"),
+                    ("pose.txt", "poses"),
+                    ("calibration.txt", "calibration"),
+                )
+            }
             for p in stem.values():
                 p.parent.mkdir(parents=True, exist_ok=True)
             _write_k(stem["calibration.txt"], f.K)

@@ -3,6 +3,7 @@
 Every writer puts data under a temporary name in the target folder, then renames it,
 so a killed process never leaves a half-written file under a final name.
 """
+
 from __future__ import annotations
 
 import csv
@@ -14,8 +15,8 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from ..errors import DatasetFileError, GeometryError
 
+from ..errors import DatasetFileError, GeometryError
 
 
 @contextmanager
@@ -79,7 +80,9 @@ def read_png(path: str | Path, channels: int, dtype) -> np.ndarray:
     if img is None:
         raise DatasetFileError(f"unreadable or corrupt PNG: {path}")
     if img.dtype != dtype or (img.ndim == 3) != (channels == 3):
-        raise DatasetFileError(f"{path}: expected {channels}-channel {np.dtype(dtype).name}, got {img.dtype} {img.shape}")
+        raise DatasetFileError(
+            f"{path}: expected {channels}-channel {np.dtype(dtype).name}, got {img.dtype} {img.shape}"
+        )
     return img[..., ::-1].copy() if channels == 3 else img
 
 
@@ -89,7 +92,9 @@ def write_exr(path: str | Path, channels: dict[str, np.ndarray]) -> None:
 
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     with atomic_path(path) as tmp:
-        OpenEXR.File(header, {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}).write(str(tmp))
+        OpenEXR.File(header, {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}).write(
+            str(tmp)
+        )
 
 
 def read_exr(path: str | Path, names: tuple[str, ...]) -> np.ndarray:

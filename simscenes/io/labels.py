@@ -7,6 +7,7 @@ policies ``observed``, ``exclude``, ``static_map``. A spec is applied on the gri
 stride-``label_stride`` cell-centre pixels (``geometry.label_grid_indices``); label values are
 never changed.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -55,7 +56,9 @@ def parse_sparsity(spec: str | Sparsity) -> Sparsity:
                 raise ValueError
             return Sparsity(mode, n)
     except ValueError:
-        raise ConfigError(f"sparsity {spec!r}: {mode} needs a {'fraction in (0, 1]' if mode == 'fraction' else 'positive integer'}") from None
+        raise ConfigError(
+            f"sparsity {spec!r}: {mode} needs a {'fraction in (0, 1]' if mode == 'fraction' else 'positive integer'}"
+        ) from None
     if mode == "keypoints":
         if arg not in KEYPOINT_DETECTORS:
             raise ConfigError(f"sparsity {spec!r}: keypoint detector must be one of {KEYPOINT_DETECTORS}")
@@ -66,11 +69,15 @@ def parse_sparsity(spec: str | Sparsity) -> Sparsity:
         if det not in KEYPOINT_DETECTORS:
             raise ConfigError(f"sparsity {spec!r}: keypoint detector must be one of {KEYPOINT_DETECTORS}")
         if not views.isdigit() or not 2 <= int(views) <= TRACK_PARTNERS:
-            raise ConfigError(f"sparsity {spec!r}: the minimum number of training views must be an integer "
-                             f"in [2, {TRACK_PARTNERS}] (the frames searched per keypoint)")
+            raise ConfigError(
+                f"sparsity {spec!r}: the minimum number of training views must be an integer "
+                f"in [2, {TRACK_PARTNERS}] (the frames searched per keypoint)"
+            )
         return Sparsity("tracks", f"{det}:{int(views)}")
-    raise ConfigError(f"unknown sparsity mode {spec!r}; use dense, fraction:F, count:N, stride:S, "
-                     f"keypoints:orb|fast or tracks:orb|fast[:MIN_VIEWS]")
+    raise ConfigError(
+        f"unknown sparsity mode {spec!r}; use dense, fraction:F, count:N, stride:S, "
+        f"keypoints:orb|fast or tracks:orb|fast[:MIN_VIEWS]"
+    )
 
 
 def check_policy(policy: str) -> str:
@@ -120,8 +127,14 @@ def track_views(pts_world_N3: np.ndarray, views) -> np.ndarray:
     return count
 
 
-def sparsity_mask(valid_HW: np.ndarray, spec: Sparsity, stride: int, rng: np.random.Generator,
-                  rgb: np.ndarray | None = None, keypoints_uv: np.ndarray | None = None) -> np.ndarray:
+def sparsity_mask(
+    valid_HW: np.ndarray,
+    spec: Sparsity,
+    stride: int,
+    rng: np.random.Generator,
+    rgb: np.ndarray | None = None,
+    keypoints_uv: np.ndarray | None = None,
+) -> np.ndarray:
     """Full-resolution bool mask of labelled pixels (only stride-cell centres can be True).
 
     ``keypoints_uv`` (N, 2) replaces the keypoints detected on ``rgb`` (``tracks`` mode: the

@@ -1,4 +1,5 @@
 """The simscenes dataset layout (format version 1); see docs/FORMAT.md."""
+
 from __future__ import annotations
 
 from pathlib import Path

@@ -8,6 +8,7 @@
 
 A new RGB backend is one module with a class implementing ``RGBBackend`` plus one registry entry.
 """
+
 from .base import RGBBackend
 from .frame import FrameRenderer
 from .gt import GroundTruth, GroundTruthCaster
@@ -15,5 +16,13 @@ from .path import PathRenderer
 from .raster import RasterRenderer
 from .registry import RGB_BACKENDS, make_rgb_backend
 
-__all__ = ["RGB_BACKENDS", "FrameRenderer", "GroundTruth", "GroundTruthCaster", "PathRenderer", "RGBBackend",
-           "RasterRenderer", "make_rgb_backend"]
+__all__ = [
+    "RGB_BACKENDS",
+    "FrameRenderer",
+    "GroundTruth",
+    "GroundTruthCaster",
+    "PathRenderer",
+    "RGBBackend",
+    "RasterRenderer",
+    "make_rgb_backend",
+]

@@ -1,4 +1,5 @@
 """The one interface every RGB backend implements (labels come from ``GroundTruthCaster``)."""
+
 from __future__ import annotations
 
 from typing import Protocol
@@ -21,7 +22,7 @@ class RGBBackend(Protocol):
     exposure_ev: float  # the backend's own exposure offset, added to the sequence's
 
     @classmethod
-    def from_config(cls, scene: Scene, K: np.ndarray, size_hw: tuple[int, int], cfg) -> "RGBBackend":
+    def from_config(cls, scene: Scene, K: np.ndarray, size_hw: tuple[int, int], cfg) -> RGBBackend:
         """Build the backend for a ``DatasetConfig`` at image size (H, W) and intrinsics K."""
 
     def set_dynamic(self, objects) -> None:

@@ -3,6 +3,7 @@
 ``FrameRenderer`` is built once per process (it holds the GL context / mitsuba scenes) and
 renders any frame of any sequence of a plan; generation, preview and the tests all call it.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -37,8 +38,7 @@ class FrameRenderer:
     """RGB backend ``renderer`` (default: the config's) plus the label caster, for camera K at
     image size ``size_hw`` (default: the config's camera)."""
 
-    def __init__(self, scene, K: np.ndarray, cfg, renderer: str | None = None,
-                 size_hw: tuple[int, int] | None = None):
+    def __init__(self, scene, K: np.ndarray, cfg, renderer: str | None = None, size_hw: tuple[int, int] | None = None):
         self.cfg, self.K = cfg, np.asarray(K, dtype=np.float64)
         self.size = tuple(size_hw) if size_hw else (cfg.camera.height, cfg.camera.width)
         self.rgb = make_rgb_backend(renderer or cfg.render.renderer, scene, self.K, self.size, cfg)
@@ -67,8 +67,9 @@ class FrameRenderer:
                 subs = [(T @ offset, t) for T, t in subs]
         ev = sp.lighting.exposure_ev + self.rgb.exposure_ev
         spp = max(1, self.rgb.spp // len(subs))
-        imgs = [self.rgb.render(T, t, spp, frame_seed(cfg.seed, sp.split, sp.name, i, k))
-                for k, (T, t) in enumerate(subs)]
+        imgs = [
+            self.rgb.render(T, t, spp, frame_seed(cfg.seed, sp.split, sp.name, i, k)) for k, (T, t) in enumerate(subs)
+        ]
         if not self.rgb.linear and len(subs) == 1 and ev == 0 and sens.noise_std == 0:
             return imgs[0]  # the plain 8-bit image, untouched
         lin = imgs if self.rgb.linear else [srgb_to_linear(x) for x in imgs]
@@ -88,7 +89,7 @@ class FrameRenderer:
     def close(self) -> None:
         self.rgb.close()
 
-    def __enter__(self) -> "FrameRenderer":
+    def __enter__(self) -> FrameRenderer:
         return self
 
     def __exit__(self, *exc) -> None:

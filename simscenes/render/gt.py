@@ -6,6 +6,7 @@ point (not ray length); coordinates are the hit points (float32, world frame).
 The static map and the dynamic occluders live in two mitsuba scenes, so one cast gives
 both the observed labels and the static-map labels (the frame without occluders).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -36,8 +37,14 @@ def flat_positions(mi, dr, vertices: np.ndarray):
 def mi_mesh(mi, dr, name: str, vertices: np.ndarray, faces: np.ndarray, props=None, uv=None):
     """A mitsuba triangle mesh from numpy arrays (``props``: e.g. a BSDF, in a mi.Properties;
     ``uv``: (V, 2) texture coordinates)."""
-    m = mi.Mesh(name, len(vertices), len(faces), has_vertex_normals=False, has_vertex_texcoords=uv is not None,
-                **({} if props is None else {"props": props}))
+    m = mi.Mesh(
+        name,
+        len(vertices),
+        len(faces),
+        has_vertex_normals=False,
+        has_vertex_texcoords=uv is not None,
+        **({} if props is None else {"props": props}),
+    )
     params = mi.traverse(m)
     params["vertex_positions"] = flat_positions(mi, dr, vertices)
     if uv is not None:
@@ -79,8 +86,10 @@ class GroundTruthCaster:
         self._objects, self._dyn = list(objects), None
         if not self._objects:
             return
-        shapes = {f"occ{o.instance_id}": mi_mesh(mi, dr, f"occ{o.instance_id}", o.mesh.vertices, o.mesh.faces)
-                  for o in self._objects}
+        shapes = {
+            f"occ{o.instance_id}": mi_mesh(mi, dr, f"occ{o.instance_id}", o.mesh.vertices, o.mesh.faces)
+            for o in self._objects
+        }
         self._dyn = mi.load_dict({"type": "scene", **shapes})
         self._dyn_params = mi.traverse(self._dyn)
         if self._scalar:  # the hit shape is the object itself: map by its id
@@ -125,8 +134,9 @@ class GroundTruthCaster:
                 ids[k] = self._ids.get(si.shape.id(), 0) if self._dyn is not None and scene is self._dyn else 0
         return valid, p, dist, ids
 
-    def cast(self, K: np.ndarray, T_wc: np.ndarray, height: int, width: int, t: float = 0.0,
-             with_dynamic: bool = True) -> GroundTruth:
+    def cast(
+        self, K: np.ndarray, T_wc: np.ndarray, height: int, width: int, t: float = 0.0, with_dynamic: bool = True
+    ) -> GroundTruth:
         """Labels at every pixel centre for camera (K, T_wc) at time ``t`` (seconds)."""
         T_wc = geo.check_pose(T_wc, tol=1e-4, name="T_wc")
         ray = self._rays(np.asarray(K, dtype=np.float64), T_wc, height, width)

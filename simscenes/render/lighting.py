@@ -3,6 +3,7 @@
 ``time_of_day`` in [0, 1) runs from early morning to evening; the sun never sets fully, so
 every sequence stays exposed. Colours are linear RGB.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

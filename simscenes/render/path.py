@@ -13,6 +13,7 @@ from K; it has one focal length, so K must have fx == fy. Each sample falls unif
 pixel (box filter), so pixel values integrate over the pixel footprint (anti-aliased), while
 labels stay the exact pixel-centre values of the ray caster.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -23,7 +24,6 @@ from ..scene import Scene
 from . import lighting
 from .gt import flat_positions, mi_mesh
 from .mitsuba_variant import use_variant
-
 
 
 def _rect_to_world(centre, normal, size) -> np.ndarray:
@@ -59,15 +59,17 @@ class PathRenderer:
             raise RenderError(f"the path tracer needs square pixels without skew (fx == fy), got K={K.tolist()}")
         self.K, self.size = K, (height, width)
         self._outdoor = scene.kind == "outdoor"
-        self._static = {f"static{k}": self._textured(m.name, m.vertices, m.faces, m.uv, m.texture)
-                        for k, m in enumerate(scene.static)}
+        self._static = {
+            f"static{k}": self._textured(m.name, m.vertices, m.faces, m.uv, m.texture)
+            for k, m in enumerate(scene.static)
+        }
         self._area = {f"{lt.kind}{k}": lt for k, lt in enumerate(scene.lights) if lt.kind in ("lamp", "window")}
         self._cache: dict = {}
         self._lighting = lighting.SequenceLighting(0.5)
         self.set_dynamic(scene.dynamic)
 
     @classmethod
-    def from_config(cls, scene: Scene, K: np.ndarray, size_hw: tuple[int, int], cfg) -> "PathRenderer":
+    def from_config(cls, scene: Scene, K: np.ndarray, size_hw: tuple[int, int], cfg) -> PathRenderer:
         """The backend for a DatasetConfig (``render.path``, ``render.mitsuba_variant``)."""
         return cls(scene, K, size_hw[1], size_hw[0], cfg.render.path, cfg.render.mitsuba_variant)
 
@@ -75,31 +77,51 @@ class PathRenderer:
         mi = self._mi
         H, W = self.size
         K, c = self.K, self.cfg
-        d = {"type": "scene",
-             "integrator": {"type": "path", "max_depth": int(c.max_depth)},
-             "sensor": {"type": "perspective", "fov_axis": "x",
-                        "fov": float(np.degrees(2 * np.arctan(W / (2 * K[0, 0])))),
-                        "principal_point_offset_x": float(-(K[0, 2] - W / 2) / W),
-                        "principal_point_offset_y": float(-(K[1, 2] - H / 2) / H),
-                        "near_clip": 1e-3, "far_clip": 1e5,
-                        "film": {"type": "hdrfilm", "width": W, "height": H,
-                                 "rfilter": {"type": "box"}, "pixel_format": "rgb"},
-                        "sampler": {"type": "independent", "sample_count": int(c.spp)}},
-             **self._static}
+        d = {
+            "type": "scene",
+            "integrator": {"type": "path", "max_depth": int(c.max_depth)},
+            "sensor": {
+                "type": "perspective",
+                "fov_axis": "x",
+                "fov": float(np.degrees(2 * np.arctan(W / (2 * K[0, 0])))),
+                "principal_point_offset_x": float(-(K[0, 2] - W / 2) / W),
+                "principal_point_offset_y": float(-(K[1, 2] - H / 2) / H),
+                "near_clip": 1e-3,
+                "far_clip": 1e5,
+                "film": {"type": "hdrfilm", "width": W, "height": H, "rfilter": {"type": "box"}, "pixel_format": "rgb"},
+                "sampler": {"type": "independent", "sample_count": int(c.spp)},
+            },
+            **self._static,
+        }
         for key, lt in self._area.items():
-            d[key] = {"type": "rectangle",
-                      "to_world": mi.ScalarTransform4f(_rect_to_world(lt.position, lt.direction, lt.size).tolist()),
-                      "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [1.0, 1.0, 1.0]}}}
+            d[key] = {
+                "type": "rectangle",
+                "to_world": mi.ScalarTransform4f(_rect_to_world(lt.position, lt.direction, lt.size).tolist()),
+                "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [1.0, 1.0, 1.0]}},
+            }
         if self._outdoor:
-            d["sun"] = {"type": "directional", "direction": [0.0, 0.0, -1.0], "irradiance": {"type": "rgb", "value": 1.0}}
+            d["sun"] = {
+                "type": "directional",
+                "direction": [0.0, 0.0, -1.0],
+                "irradiance": {"type": "rgb", "value": 1.0},
+            }
             d["sky"] = {"type": "constant", "radiance": {"type": "rgb", "value": 1.0}}
         return d
 
     def _textured(self, name, vertices, faces, uv, texture):
         mi, dr = self._mi, self._dr
-        bsdf = mi.load_dict({"type": "diffuse", "reflectance": {
-            "type": "bitmap", "bitmap": mi.Bitmap(np.ascontiguousarray(texture)), "raw": False,
-            "filter_type": "bilinear", "wrap_mode": "repeat"}})
+        bsdf = mi.load_dict(
+            {
+                "type": "diffuse",
+                "reflectance": {
+                    "type": "bitmap",
+                    "bitmap": mi.Bitmap(np.ascontiguousarray(texture)),
+                    "raw": False,
+                    "filter_type": "bilinear",
+                    "wrap_mode": "repeat",
+                },
+            }
+        )
         props = mi.Properties()
         props["bsdf"] = bsdf
         # pyrender (glTF) puts v = 0 at the texture's first row, mitsuba at its last: flip v
@@ -132,11 +154,16 @@ class PathRenderer:
             sun = lighting.daylight_colour(tod) * c.sun_intensity * (0.3 + 0.7 * lighting.sun_height(tod))
             p["sun.irradiance.value"] = sun.tolist()
             p["sun.to_world"] = self._mi.ScalarTransform4f(
-                geo.look_at(np.zeros(3), lighting.sun_direction(tod), up=(1.0, 0.0, 0.0)).tolist())
+                geo.look_at(np.zeros(3), lighting.sun_direction(tod), up=(1.0, 0.0, 0.0)).tolist()
+            )
             p["sky.radiance.value"] = (lighting.sky_colour(self.scene.sky_color, tod) * c.sky_intensity).tolist()
         window = lighting.sky_colour((0.8, 0.9, 1.0), tod) * c.window_intensity * lighting.sun_height(tod)
         for key, a in self._area.items():
-            val = [c.lamp_intensity * lt.lamp_factor * v for v in (1.0, 0.92, 0.8)] if a.kind == "lamp" else window.tolist()
+            val = (
+                [c.lamp_intensity * lt.lamp_factor * v for v in (1.0, 0.92, 0.8)]
+                if a.kind == "lamp"
+                else window.tolist()
+            )
             p[f"{key}.emitter.radiance.value"] = val
         p.update()
 

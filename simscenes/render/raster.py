@@ -2,6 +2,7 @@
 
 Lighting follows the sequence's time of day; the sky (no surface) is the scene's sky colour.
 """
+
 from __future__ import annotations
 
 import os
@@ -48,8 +49,16 @@ class RasterRenderer:
     spp = 1
     exposure_ev = 0.0
 
-    def __init__(self, scene: Scene, K: np.ndarray, width: int, height: int,
-                 znear: float = 0.05, zfar: float = 1000.0, ambient: float = 0.35):
+    def __init__(
+        self,
+        scene: Scene,
+        K: np.ndarray,
+        width: int,
+        height: int,
+        znear: float = 0.05,
+        zfar: float = 1000.0,
+        ambient: float = 0.35,
+    ):
         import pyrender
 
         _fix_pyrender_program_cache()
@@ -73,10 +82,10 @@ class RasterRenderer:
                 light = pyrender.DirectionalLight(color=lt.color, intensity=lt.intensity)
                 d = np.asarray(lt.direction, dtype=np.float64)
                 pose = geo.look_at(np.zeros(3), d, up=(0, 1, 0) if abs(d[2]) > 0.99 * np.linalg.norm(d) else (0, 0, 1))
-                node = self._pscene.add(light, pose=geo.opencv_to_opengl(pose))
+                self._pscene.add(light, pose=geo.opencv_to_opengl(pose))
             elif lt.kind == "point":
                 light = pyrender.PointLight(color=lt.color, intensity=lt.intensity)
-                node = self._pscene.add(light, pose=geo.make_pose(np.eye(3), lt.position))
+                self._pscene.add(light, pose=geo.make_pose(np.eye(3), lt.position))
             else:  # area lights (lamp, window) are for the path tracer
                 continue
             self._lights.append((lt, light))
@@ -103,12 +112,17 @@ class RasterRenderer:
             uv = uv * np.array([w / (w + pad), 1.0], dtype=np.float32)
         tex = pr.Texture(source=np.ascontiguousarray(img), source_channels="RGB")
         mat = pr.MetallicRoughnessMaterial(baseColorTexture=tex, metallicFactor=0.0, roughnessFactor=1.0)
-        prim = pr.Primitive(positions=m.vertices.astype(np.float32), normals=_vertex_normals(m),
-                            texcoord_0=uv, indices=m.faces, material=mat)
+        prim = pr.Primitive(
+            positions=m.vertices.astype(np.float32),
+            normals=_vertex_normals(m),
+            texcoord_0=uv,
+            indices=m.faces,
+            material=mat,
+        )
         return pr.Mesh([prim], name=m.name)
 
     @classmethod
-    def from_config(cls, scene: Scene, K: np.ndarray, size_hw: tuple[int, int], cfg) -> "RasterRenderer":
+    def from_config(cls, scene: Scene, K: np.ndarray, size_hw: tuple[int, int], cfg) -> RasterRenderer:
         """The backend for a DatasetConfig (``camera.znear/zfar``, ``render.ambient``)."""
         return cls(scene, K, size_hw[1], size_hw[0], cfg.camera.znear, cfg.camera.zfar, cfg.render.ambient)
 

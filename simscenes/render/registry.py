@@ -1,4 +1,5 @@
 """RGB backends by name: the only place that lists them."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -2,6 +2,7 @@
 
 Both act on linear radiance; labels are never touched.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -22,7 +23,7 @@ def linear_to_srgb8(lin: np.ndarray) -> np.ndarray:
 def expose(lin: np.ndarray, ev: float, noise_std: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
     """Scale by 2**ev, then add signal-dependent noise: sigma = noise_std * sqrt(signal + 0.01)
     (shot noise with a read-noise floor), drawn from ``rng`` (deterministic per frame)."""
-    out = np.asarray(lin, dtype=np.float32) * np.float32(2.0 ** ev)
+    out = np.asarray(lin, dtype=np.float32) * np.float32(2.0**ev)
     if noise_std > 0:
         if rng is None:
             raise ValueError("sensor noise needs a random generator")

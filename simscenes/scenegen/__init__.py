@@ -1,8 +1,9 @@
 """Procedural scene builders (seeded)."""
-from .indoor import build_indoor
-from .outdoor import build_outdoor
-from .occluders import make_occluders
+
 from .. import streams
+from .indoor import build_indoor
+from .occluders import make_occluders
+from .outdoor import build_outdoor
 
 
 def build_scene(cfg):

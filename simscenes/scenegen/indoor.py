@@ -1,11 +1,12 @@
 """Indoor scenes: rooms in a row along x, joined by doors, with furniture."""
+
 from __future__ import annotations
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..scene import Box2D, Light, Scene
 from .primitives import Quad, box_quads, mesh_from_quads, prism_quads, quad
-from ..errors import ConfigError
 
 WALL_GAP = 0.2  # thickness of the wall between adjacent rooms (the door reveal depth)
 # Surfaces meeting at a concave corner overlap by this much: a ray through an exact
@@ -18,8 +19,11 @@ FURNITURE = ("table", "shelf", "box", "column", "cabinet")
 def _wall_with_door(x: float, y0: float, y1: float, h: float, door, inward: int) -> list[Quad]:
     """Wall plane x = const spanning [y0, y1], optional door (d0, d1, dh); faces +x if inward>0."""
     e = OVERLAP
-    spans = [(y0 - e, y1 + e, -e, h + e)] if door is None else [
-        (y0 - e, door[0], -e, h + e), (door[1], y1 + e, -e, h + e), (door[0], door[1], door[2], h + e)]
+    spans = (
+        [(y0 - e, y1 + e, -e, h + e)]
+        if door is None
+        else [(y0 - e, door[0], -e, h + e), (door[1], y1 + e, -e, h + e), (door[0], door[1], door[2], h + e)]
+    )
     quads = []
     for a, b, z0, z1 in spans:
         if b - a < 1e-6 or z1 - z0 < 1e-6:
@@ -68,7 +72,9 @@ def _furniture(kind: str, rng, room: Box2D, h_room: float):
         leg = 0.06
         for ex in (-1, 1):
             for ey in (-1, 1):
-                quads += box_quads((cx + ex * (sx / 2 - leg), cy + ey * (sy / 2 - leg), (sz - top) / 2), (leg, leg, sz - top))
+                quads += box_quads(
+                    (cx + ex * (sx / 2 - leg), cy + ey * (sy / 2 - leg), (sz - top) / 2), (leg, leg, sz - top)
+                )
         return quads, foot, "wood"
     if kind == "column":
         return prism_quads((cx, cy, 0.0), sx / 2, sz), foot, "noise"
@@ -104,12 +110,28 @@ def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
             [quad((r.x0 - e, r.y1, -e), (r.x1 - r.x0 + 2 * e, 0, 0), (0, 0, h + 2 * e))],  # y = y1, faces -y
         ]
         for k, wq in enumerate(walls):
-            meshes.append(mesh_from_quads(f"room{i}_wall{k}", wq, WALL_KINDS[int(rng.integers(len(WALL_KINDS)))], rng, tex_cfg))
+            meshes.append(
+                mesh_from_quads(f"room{i}_wall{k}", wq, WALL_KINDS[int(rng.integers(len(WALL_KINDS)))], rng, tex_cfg)
+            )
         w, d = r.x1 - r.x0, r.y1 - r.y0
-        meshes.append(mesh_from_quads(f"room{i}_floor", [quad((r.x0 - e, r.y0 - e, 0), (w + 2 * e, 0, 0), (0, d + 2 * e, 0))],
-                                      str(rng.choice(["wood", "tiles"])), rng, tex_cfg))
-        meshes.append(mesh_from_quads(f"room{i}_ceiling", [quad((r.x0 - e, r.y1 + e, h), (w + 2 * e, 0, 0), (0, -d - 2 * e, 0))],
-                                      "plaster", rng, tex_cfg))
+        meshes.append(
+            mesh_from_quads(
+                f"room{i}_floor",
+                [quad((r.x0 - e, r.y0 - e, 0), (w + 2 * e, 0, 0), (0, d + 2 * e, 0))],
+                str(rng.choice(["wood", "tiles"])),
+                rng,
+                tex_cfg,
+            )
+        )
+        meshes.append(
+            mesh_from_quads(
+                f"room{i}_ceiling",
+                [quad((r.x0 - e, r.y1 + e, h), (w + 2 * e, 0, 0), (0, -d - 2 * e, 0))],
+                "plaster",
+                rng,
+                tex_cfg,
+            )
+        )
         placed: list[Box2D] = []
         keep_out = []  # 1 m in front of each doorway stays free
         if left:
@@ -131,19 +153,37 @@ def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
         obstacles += placed
         lights.append(Light("point", position=(r.x0 + w / 2, r.y0 + d / 2, h - 0.3), intensity=6.0 * w * d / 20.0))
         # path tracing: a ceiling lamp and a window (emitters 2 mm off their surfaces)
-        lights.append(Light("lamp", position=(r.x0 + w / 2, r.y0 + d / 2, h - 0.002), direction=(0, 0, -1),
-                            size=(0.8, 0.8)))
+        lights.append(
+            Light("lamp", position=(r.x0 + w / 2, r.y0 + d / 2, h - 0.002), direction=(0, 0, -1), size=(0.8, 0.8))
+        )
         win_w, win_h = min(1.6, 0.4 * w), min(1.2, h - 1.3)
-        lights.append(Light("window", position=(r.x0 + w / 2, r.y1 - 0.002, 1.0 + win_h / 2), direction=(0, -1, 0),
-                            size=(win_w, win_h)))
+        lights.append(
+            Light(
+                "window",
+                position=(r.x0 + w / 2, r.y1 - 0.002, 1.0 + win_h / 2),
+                direction=(0, -1, 0),
+                size=(win_w, win_h),
+            )
+        )
     for i, ((a, _), dd) in enumerate(zip(rooms[:-1], doors)):  # door reveals
         x0, x1 = a.x1 - e, a.x1 + WALL_GAP + e
-        q = [quad((x1, dd[0], 0), (x0 - x1, 0, 0), (0, 0, dd[2])), quad((x0, dd[1], 0), (x1 - x0, 0, 0), (0, 0, dd[2])),
-             quad((x0, dd[1], dd[2]), (x1 - x0, 0, 0), (0, dd[0] - dd[1], 0)), quad((x0, dd[0], 0), (x1 - x0, 0, 0), (0, dd[1] - dd[0], 0))]
+        q = [
+            quad((x1, dd[0], 0), (x0 - x1, 0, 0), (0, 0, dd[2])),
+            quad((x0, dd[1], 0), (x1 - x0, 0, 0), (0, 0, dd[2])),
+            quad((x0, dd[1], dd[2]), (x1 - x0, 0, 0), (0, dd[0] - dd[1], 0)),
+            quad((x0, dd[0], 0), (x1 - x0, 0, 0), (0, dd[1] - dd[0], 0)),
+        ]
         meshes.append(mesh_from_quads(f"door{i}", q, "wood", rng, tex_cfg))
     lights.append(Light("directional", direction=(0.3, 0.5, -1.0), intensity=1.5))
-    return Scene("indoor", meshes, lights, [r for r, _ in rooms], obstacles,
-                 ceiling=min(h for _, h in rooms), sky_color=(0.0, 0.0, 0.0))
+    return Scene(
+        "indoor",
+        meshes,
+        lights,
+        [r for r, _ in rooms],
+        obstacles,
+        ceiling=min(h for _, h in rooms),
+        sky_color=(0.0, 0.0, 0.0),
+    )
 
 
 def _overlap(a: Box2D, b: Box2D) -> bool:

@@ -7,13 +7,14 @@ Motion models: ``waypoints`` (walking between random free-space waypoints), ``li
 instead walk ahead of the camera at a distance chosen per frame (a log-spaced scan plus
 refinement on exact low-resolution casts) so that they cover the target share of pixels.
 """
+
 from __future__ import annotations
 
 import numpy as np
 
+from ..errors import OccluderError
 from ..scene import DynamicObject, KeyframePath, Scene, occluder_mask
 from .primitives import box_quads, mesh_from_quads, prism_quads
-from ..errors import OccluderError
 
 CAMERA_MARGIN = 0.4  # metres kept between an occluder's footprint and the camera
 BEARINGS = (0.0, 0.15, -0.15, 0.3, -0.3, 0.5, -0.5, 0.7, -0.7)  # radians tried around the preferred one
@@ -24,7 +25,6 @@ def occluder_coverage(instance) -> float:
     return float(occluder_mask(instance).mean())
 
 
-
 def _occluder_mesh(kind: str, size: float, rng, tex_cfg, name: str):
     """Mesh in the object frame (z up, footprint centred at the origin) and footprint radius."""
     if kind == "person":
@@ -33,10 +33,14 @@ def _occluder_mesh(kind: str, size: float, rng, tex_cfg, name: str):
         radius = r
     elif kind == "vehicle":
         L, W = 2.4 * size, 1.1 * size
-        quads = box_quads((0, 0, 0.35 * size), (L, W, 0.5 * size)) + box_quads((0, 0, 0.8 * size), (0.55 * L, W * 0.95, 0.4 * size))
+        quads = box_quads((0, 0, 0.35 * size), (L, W, 0.5 * size)) + box_quads(
+            (0, 0, 0.8 * size), (0.55 * L, W * 0.95, 0.4 * size)
+        )
         radius = 0.5 * np.hypot(L, W)
     elif kind == "sign":
-        quads = prism_quads((0, 0, 0), 0.03, 0.6 * size, 6) + box_quads((0, 0, 0.8 * size), (0.7 * size, 0.04, 0.4 * size))
+        quads = prism_quads((0, 0, 0), 0.03, 0.6 * size, 6) + box_quads(
+            (0, 0, 0.8 * size), (0.7 * size, 0.04, 0.4 * size)
+        )
         radius = 0.35 * size
     else:  # cart / box
         quads = box_quads((0, 0, 0.3 * size), (0.7 * size, 0.5 * size, 0.6 * size))
@@ -124,18 +128,52 @@ def make_occluders(scene: Scene, poses, times, K, image_hw, cfg, tex_cfg, rng, c
             pos, yaw = _wander(scene, rng, cfg, cam_xy, times, radius, speed)
         else:
             pos, yaw = np.zeros((len(times), 2)), np.zeros(len(times))
-        objects.append(DynamicObject(mesh, k + 1, KeyframePath(np.asarray(times, float), np.c_[pos, np.zeros(len(pos))], yaw),
-                                     kind=kind, radius=radius))
+        objects.append(
+            DynamicObject(
+                mesh,
+                k + 1,
+                KeyframePath(np.asarray(times, float), np.c_[pos, np.zeros(len(pos))], yaw),
+                kind=kind,
+                radius=radius,
+            )
+        )
     if cfg.coverage_target is not None:
         if caster is None:
             raise OccluderError("coverage_target needs a ground-truth caster for steering")
         _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster)
     for o in objects:
-        for i, t in enumerate(times):
+        for i in range(len(times)):
             if not _clear_of_cameras(o.path.positions[i, :2], i, cam_xy, o.radius):
-                raise OccluderError(f"occluder {o.instance_id} would touch the camera at frame {i}; "
-                                    "reduce occluders.size_range or count")
+                raise OccluderError(
+                    f"occluder {o.instance_id} would touch the camera at frame {i}; "
+                    "reduce occluders.size_range or count"
+                )
     return objects
+
+
+def _place_escorts(scene, objects, i: int, T_wc: np.ndarray, dist: float, factors, angles, prev) -> None:
+    """Put every escort of frame i at about ``dist`` ahead of the camera (its own distance
+    factor and bearing), on free floor; else keep its previous spot, else hide it behind."""
+    fwd = T_wc[:2, 2] / max(np.linalg.norm(T_wc[:2, 2]), 1e-9)
+    cam = T_wc[:2, 3]
+    for j, o in enumerate(objects):
+        d = max(dist * factors[j], o.radius + CAMERA_MARGIN + 0.05)
+        p = None
+        # preferred bearing first, then others inside the view, then nearer spots
+        for scale in (1.0, 0.75, 0.5):
+            dd = max(d * scale, o.radius + CAMERA_MARGIN + 0.05)
+            for da in BEARINGS:
+                a = np.arctan2(fwd[1], fwd[0]) + np.clip(angles[j] + da, -0.5, 0.5)
+                q = cam + dd * np.array([np.cos(a), np.sin(a)])
+                if scene.is_free(q, o.radius)[0]:
+                    p = q
+                    break
+            if p is not None:
+                break
+        if p is None and prev[j] is not None and np.linalg.norm(prev[j] - cam) > o.radius + CAMERA_MARGIN:
+            p = prev[j]
+        o.path.positions[i, :2] = p if p is not None else cam - 50.0 * fwd  # behind the camera: unseen
+        o.path.yaws[i] = np.arctan2(fwd[1], fwd[0]) + np.pi / 2
 
 
 def _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster):
@@ -148,33 +186,10 @@ def _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster)
     prev = [None] * len(objects)
     caster.set_dynamic(objects)  # once: each cast moves the objects to the frame's poses
     for i, (T, t) in enumerate(zip(poses, times)):
-        fwd = T[:2, 2] / max(np.linalg.norm(T[:2, 2]), 1e-9)
-        cam = T[:2, 3]
 
-        def place(dist):
-            for j, o in enumerate(objects):
-                d = max(dist * factors[j], o.radius + CAMERA_MARGIN + 0.05)
-                p = None
-                # preferred bearing first, then others inside the view, then nearer spots
-                for scale in (1.0, 0.75, 0.5):
-                    dd = max(d * scale, o.radius + CAMERA_MARGIN + 0.05)
-                    for da in BEARINGS:
-                        a = np.arctan2(fwd[1], fwd[0]) + np.clip(angles[j] + da, -0.5, 0.5)
-                        q = cam + dd * np.array([np.cos(a), np.sin(a)])
-                        if scene.is_free(q, o.radius)[0]:
-                            p = q
-                            break
-                    if p is not None:
-                        break
-                if p is None and prev[j] is not None and np.linalg.norm(prev[j] - cam) > o.radius + CAMERA_MARGIN:
-                    p = prev[j]
-                o.path.positions[i, :2] = p if p is not None else cam - 50.0 * fwd  # behind the camera: unseen
-                o.path.yaws[i] = np.arctan2(fwd[1], fwd[0]) + np.pi / 2
-
-        def coverage(dist):
-            place(dist)
-            g = caster.cast(K_low, T, h, w, t)
-            return occluder_coverage(g.instance)
+        def coverage(dist, i=i, T=T, t=t, prev=prev):
+            _place_escorts(scene, objects, i, T, dist, factors, angles, prev)
+            return occluder_coverage(caster.cast(K_low, T, h, w, t).instance)
 
         # coverage is not monotonic in distance (a short box right in front of the camera is
         # below the view), so scan a log grid, then refine between the best point's neighbours
@@ -187,7 +202,6 @@ def _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster)
             err = abs(coverage(d) - cfg.coverage_target)
             if err < best_err:
                 best, best_err = d, err
-        dist = best
-        place(dist)
+        _place_escorts(scene, objects, i, T, best, factors, angles, prev)
         prev = [o.path.positions[i, :2].copy() for o in objects]
     caster.set_dynamic(scene.dynamic)

@@ -1,4 +1,5 @@
 """Outdoor landmark-like scenes: a street between facades with windows, doors, ledges."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -15,8 +16,15 @@ def _building(rng, x0, x1, y_face, side, height, tex_cfg, name):
     depth = 10.0
     w = x1 - x0
     cy = y_face + side * depth / 2
-    meshes = [mesh_from_quads(f"{name}_body", box_quads(((x0 + x1) / 2, cy, height / 2), (w, depth, height)),
-                              str(rng.choice(["bricks", "plaster", "noise"])), rng, tex_cfg)]
+    meshes = [
+        mesh_from_quads(
+            f"{name}_body",
+            box_quads(((x0 + x1) / 2, cy, height / 2), (w, depth, height)),
+            str(rng.choice(["bricks", "plaster", "noise"])),
+            rng,
+            tex_cfg,
+        )
+    ]
     floor_h = rng.uniform(2.8, 3.6)
     n_floors = max(1, int(height // floor_h))
     win_w, win_h = rng.uniform(0.8, 1.6), rng.uniform(1.2, 1.8)
@@ -49,7 +57,9 @@ def build_outdoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
     for i, x in enumerate(gx):
         for j, y in enumerate(gy):
             ex, ey = min(GROUND_TILE, L + 10.0 - x), min(GROUND_TILE, half + 2.0 - y)
-            meshes.append(mesh_from_quads(f"ground_{i}_{j}", [quad((x, y, 0), (ex, 0, 0), (0, ey, 0))], "asphalt", rng, tex_cfg))
+            meshes.append(
+                mesh_from_quads(f"ground_{i}_{j}", [quad((x, y, 0), (ex, 0, 0), (0, ey, 0))], "asphalt", rng, tex_cfg)
+            )
     sides = (-1, 1) if cfg.both_sides else (1,)
     for side in sides:
         y_face = side * half
@@ -60,8 +70,15 @@ def build_outdoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
                 continue
             h = rng.uniform(*cfg.building_height_range)
             meshes += _building(rng, x0, x1, y_face, side, h, tex_cfg, f"bldg{side:+d}_{b}")
-        meshes.append(mesh_from_quads(f"pavement{side:+d}", box_quads((L / 2, y_face - side * PAVEMENT / 2, 0.075), (L, PAVEMENT, 0.15)),
-                                      "tiles", rng, tex_cfg))
+        meshes.append(
+            mesh_from_quads(
+                f"pavement{side:+d}",
+                box_quads((L / 2, y_face - side * PAVEMENT / 2, 0.075), (L, PAVEMENT, 0.15)),
+                "tiles",
+                rng,
+                tex_cfg,
+            )
+        )
     obstacles = []
     for k in range(cfg.street_furniture):
         side = sides[int(rng.integers(len(sides)))]

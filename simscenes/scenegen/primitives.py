@@ -1,9 +1,9 @@
 """Quads, boxes and prisms, packed into one textured Mesh per object via a texture atlas."""
+
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import zlib
+from dataclasses import dataclass
 
 import cv2
 import numpy as np

@@ -3,10 +3,12 @@
 Kinds: noise, bricks, wood, tiles, posters, asphalt, glass, skin (occluders use their own palettes).
 Every texture is a function of (kind, rng draws, size) only, so scenes are reproducible.
 """
+
 from __future__ import annotations
 
 import cv2
 import numpy as np
+
 from ..errors import ConfigError
 
 KINDS = ("noise", "bricks", "wood", "tiles", "posters", "asphalt", "glass", "plaster", "stripes")
@@ -81,7 +83,13 @@ def _posters(rng, h, w):
         x0, y0 = int(rng.integers(0, w)), int(rng.integers(0, h))
         shape = rng.integers(0, 3)
         if shape == 0:
-            cv2.rectangle(img, (x0, y0), (x0 + int(rng.integers(3, max(4, w // 3))), y0 + int(rng.integers(3, max(4, h // 3)))), c, -1)
+            cv2.rectangle(
+                img,
+                (x0, y0),
+                (x0 + int(rng.integers(3, max(4, w // 3))), y0 + int(rng.integers(3, max(4, h // 3)))),
+                c,
+                -1,
+            )
         elif shape == 1:
             cv2.circle(img, (x0, y0), int(rng.integers(2, max(3, min(h, w) // 4))), c, -1)
         else:

@@ -4,6 +4,7 @@
 this order. A new reader is one module with a ``Dataset`` subclass (``format``, ``signature``,
 ``detect``, ``_read``, ``_pose``) plus one entry here.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -38,8 +39,14 @@ def detect_format(root: str | Path) -> str:
     raise DatasetFileError(f"{root}: no known dataset format ({known})")
 
 
-def load_dataset(path: str | Path, format: str = "auto", sparsity: str = "dense", labels: str = "observed",
-                 label_stride: int = 1, seed: int = 0) -> Dataset:
+def load_dataset(
+    path: str | Path,
+    format: str = "auto",
+    sparsity: str = "dense",
+    labels: str = "observed",
+    label_stride: int = 1,
+    seed: int = 0,
+) -> Dataset:
     """Open a dataset folder in any supported format (``auto``: detected from its files; or one of
     ``READERS``). Sparsity and label policy apply on load."""
     if format not in FORMATS:

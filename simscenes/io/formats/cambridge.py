@@ -13,6 +13,7 @@ image's pose and K; each stride-``label_stride`` cell keeps its nearest point (z
 stored at the cell-centre pixel. Points behind the camera, outside the image or beyond
 1000 m (DSAC*'s outlier filter) are dropped.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -43,7 +44,9 @@ def read_list(path: Path) -> list[tuple[str, np.ndarray, int]]:
             continue
         parts = line.split()
         if len(parts) != 8:
-            raise files.DatasetFileError(f"{path} line {no}: expected 'image X Y Z W P Q R' (8 fields), got {len(parts)}")
+            raise files.DatasetFileError(
+                f"{path} line {no}: expected 'image X Y Z W P Q R' (8 fields), got {len(parts)}"
+            )
         try:
             vals = np.array([float(x) for x in parts[1:]])
         except ValueError:
@@ -95,8 +98,9 @@ def read_nvm(path: Path) -> tuple[dict[str, tuple[int, float]], np.ndarray, list
             raise files.DatasetFileError(f"{path} line {no}: malformed point line") from None
         for c in views:
             if not 0 <= c < n_cam:
-                raise files.DatasetFileError(f"{path} line {no}: point seen by camera {c}, but the file has "
-                                             f"{n_cam} cameras (unknown camera)")
+                raise files.DatasetFileError(
+                    f"{path} line {no}: point seen by camera {c}, but the file has {n_cam} cameras (unknown camera)"
+                )
             seen[c].append(p)
     return cams, pts, [np.array(s, dtype=np.int64) for s in seen]
 
@@ -106,8 +110,9 @@ def output_size(h0: int, w0: int) -> tuple[int, int]:
     return TARGET_HEIGHT, max(w, WIDTH_MULTIPLE)
 
 
-def sparse_labels(pts_world_N3: np.ndarray, K: np.ndarray, T_wc: np.ndarray, hw: tuple[int, int],
-                  stride: int) -> tuple[np.ndarray, np.ndarray]:
+def sparse_labels(
+    pts_world_N3: np.ndarray, K: np.ndarray, T_wc: np.ndarray, hw: tuple[int, int], stride: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Nearest projected point per stride cell, at the cell-centre pixel -> (depth, coords)."""
     H, W = hw
     depth = np.zeros(hw, np.float32)

@@ -1,4 +1,5 @@
 """Shared pieces of the real-dataset readers: depth registration, sequence grouping, images."""
+
 from __future__ import annotations
 
 import re
@@ -20,8 +21,9 @@ def read_sidecar(root: Path) -> dict:
     return files.read_json(p) if p.is_file() else {}
 
 
-def register_depth(depth_src_HW: np.ndarray, K_src: np.ndarray, T_dst_src: np.ndarray, K_dst: np.ndarray,
-                   out_hw: tuple[int, int]) -> np.ndarray:
+def register_depth(
+    depth_src_HW: np.ndarray, K_src: np.ndarray, T_dst_src: np.ndarray, K_dst: np.ndarray, out_hw: tuple[int, int]
+) -> np.ndarray:
     """Move a depth map into another camera: back-project every valid source pixel (centre),
     transform by ``T_dst_src`` (source camera -> destination camera), and keep at each
     destination pixel the nearest point that projects into it (z-buffer). Returns the

@@ -8,6 +8,7 @@ millimetres registered to the RGB image (0 = invalid), e.g. the rendered 7Scenes
 ACE's setup script downloads. Frames are grouped into sequences by their name
 (``seq-01-frame-000012`` -> ``seq-01``) and ordered by name.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -17,8 +18,7 @@ import numpy as np
 from ... import geometry as geo
 from .. import files
 from ..dataset import Dataset, RawFrame, static_instance
-from .common import (depth_labels, frame_key, no_labels, read_rgb, read_sidecar, scene_kind_from_centres,
-                     sequence_of)
+from .common import depth_labels, frame_key, no_labels, read_rgb, read_sidecar, scene_kind_from_centres, sequence_of
 
 SPLIT_DIRS = {"train": ("train", "training"), "test": ("test",)}
 
@@ -76,12 +76,15 @@ class DsacDataset(Dataset):
             for k in rgb:
                 for what, idx in (("pose", poses), ("calibration", calib)):
                     if k not in idx:
-                        raise files.DatasetFileError(f"{rgb[k]} has no {what} file {k}.* in {d / (what + 's' if what == 'pose' else what)}")
+                        raise files.DatasetFileError(
+                            f"{rgb[k]} has no {what} file {k}.* in {d / (what + 's' if what == 'pose' else what)}"
+                        )
             for what, idx in (("poses", poses), ("calibration", calib), ("depth", depth)):
                 extra = sorted(set(idx) - set(rgb))
                 if extra:
-                    raise files.DatasetFileError(f"{d / what}/{idx[extra[0]].name} has no image in {d / 'rgb'} "
-                                                 f"({len(extra)} unpaired)")
+                    raise files.DatasetFileError(
+                        f"{d / what}/{idx[extra[0]].name} has no image in {d / 'rgb'} ({len(extra)} unpaired)"
+                    )
             groups: dict[str, list] = {}
             for k in rgb:
                 groups.setdefault(sequence_of(k), []).append((rgb[k], poses[k], calib[k], depth.get(k)))
@@ -93,7 +96,9 @@ class DsacDataset(Dataset):
         first = next(iter(self._frames.values()))[0]
         self.image_size = read_rgb(first[0]).shape[:2]
         self.K = read_calibration(first[2], self.image_size)
-        centres = [files.read_pose(it[1], tol=1e-3)[:3, 3] for (s, _), v in self._frames.items() if s == "train" for it in v]
+        centres = [
+            files.read_pose(it[1], tol=1e-3)[:3, 3] for (s, _), v in self._frames.items() if s == "train" for it in v
+        ]
         self.scene_kind = side.get("scene_kind", scene_kind_from_centres(np.array(centres)))
         self.meta = {"format": self.format, "name": self.name, "sidecar": side}
 
@@ -110,7 +115,9 @@ class DsacDataset(Dataset):
         else:
             d = files.read_depth_png(dpath)
             if d.shape != rgb.shape[:2]:
-                raise files.DatasetFileError(f"{dpath}: depth size {d.shape} != image size {rgb.shape[:2]} "
-                                             f"(depth must be registered to the RGB image)")
+                raise files.DatasetFileError(
+                    f"{dpath}: depth size {d.shape} != image size {rgb.shape[:2]} "
+                    f"(depth must be registered to the RGB image)"
+                )
             depth, coords = depth_labels(d, K, T)
         return RawFrame(rgb, depth, coords, static_instance(depth), T, K, meta={"file": str(img)})

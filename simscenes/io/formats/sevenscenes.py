@@ -12,6 +12,7 @@ layout with the ``dsac`` reader instead. A folder written by ``simscenes export 
 7scenes`` has a ``simscenes.json`` sidecar: its depth is already registered, K is read from it
 and poses are used as written.
 """
+
 from __future__ import annotations
 
 import re
@@ -22,15 +23,18 @@ import numpy as np
 from ... import geometry as geo
 from .. import files
 from ..dataset import Dataset, RawFrame, static_instance
-from .common import no_labels, depth_labels, points_to_labels, read_rgb, read_sidecar, register_depth
+from .common import depth_labels, no_labels, points_to_labels, read_rgb, read_sidecar, register_depth
 
 RGB_F, DEPTH_F = 525.0, 585.0
 # depth sensor -> RGB sensor (points), as in ACE datasets/setup_7scenes.py
-D2RGB = np.array([
-    [9.9996518012567637e-01, 2.6765126468950343e-03, -7.9041012313000904e-03, -2.5558943178152542e-02],
-    [-2.7409311281316700e-03, 9.9996302803027592e-01, -8.1504520778013286e-03, 1.0109636268061706e-04],
-    [7.8819942130445332e-03, 8.1718328771890631e-03, 9.9993554558014031e-01, 2.0318321729487039e-03],
-    [0.0, 0.0, 0.0, 1.0]])
+D2RGB = np.array(
+    [
+        [9.9996518012567637e-01, 2.6765126468950343e-03, -7.9041012313000904e-03, -2.5558943178152542e-02],
+        [-2.7409311281316700e-03, 9.9996302803027592e-01, -8.1504520778013286e-03, 1.0109636268061706e-04],
+        [7.8819942130445332e-03, 8.1718328771890631e-03, 9.9993554558014031e-01, 2.0318321729487039e-03],
+        [0.0, 0.0, 0.0, 1.0],
+    ]
+)
 SPLIT_FILES = {"train": "TrainSplit.txt", "test": "TestSplit.txt"}
 _LINE = re.compile(r"^sequence(\d+)$")
 
@@ -112,5 +116,4 @@ class SevenScenesDataset(Dataset):
             h, w = raw.shape
             K_d = geo.intrinsics_from_index_convention(geo.intrinsics(DEPTH_F, DEPTH_F, w / 2, h / 2))
             depth, coords = points_to_labels(register_depth(raw, K_d, D2RGB, self.K, self.image_size), T)
-        return RawFrame(rgb, depth, coords, static_instance(depth), T, self.K.copy(),
-                        meta={"file": str(c)})
+        return RawFrame(rgb, depth, coords, static_instance(depth), T, self.K.copy(), meta={"file": str(c)})

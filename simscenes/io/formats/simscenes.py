@@ -1,4 +1,5 @@
 """The simscenes dataset folder (see docs/FORMAT.md for the layout)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -28,11 +29,15 @@ class SimscenesDataset(Dataset):
         if self.meta.get("format") != layout.FORMAT_NAME:
             raise files.DatasetFileError(f"{self.root}/dataset.json: not a simscenes dataset")
         if self.meta.get("format_version") != layout.FORMAT_VERSION:
-            raise files.DatasetFileError(f"{self.root}: format version {self.meta.get('format_version')} "
-                                         f"is not supported (expected {layout.FORMAT_VERSION})")
+            raise files.DatasetFileError(
+                f"{self.root}: format version {self.meta.get('format_version')} "
+                f"is not supported (expected {layout.FORMAT_VERSION})"
+            )
         if self.meta.get("status") != "complete":
-            raise files.DatasetFileError(f"{self.root}: generation did not finish (status "
-                                         f"{self.meta.get('status')!r}); re-run `simscenes generate` to resume")
+            raise files.DatasetFileError(
+                f"{self.root}: generation did not finish (status "
+                f"{self.meta.get('status')!r}); re-run `simscenes generate` to resume"
+            )
         self.name = self.meta["name"]
         self.scene_kind = self.meta["config"]["scene"]["kind"]
         self.K = np.array(self.meta["K"], dtype=np.float64)

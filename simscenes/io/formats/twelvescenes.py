@@ -8,6 +8,7 @@ K scaled per axis; the depth (``m_calibrationDepthIntrinsic``, ``m_depthShift``)
 into that colour camera through ``m_calibrationDepthExtrinsic`` (identity in the release) with
 a z-buffer, so labels are real depth samples within half a pixel of each pixel centre.
 """
+
 from __future__ import annotations
 
 import re
@@ -21,15 +22,22 @@ from ..dataset import Dataset, RawFrame, static_instance
 from .common import no_labels, points_to_labels, read_rgb, register_depth
 
 _SPLIT = re.compile(r"^(sequence\d+)\s*\[frames=(\d+)\]\s*\[start=(\d+)\s*;\s*end=(\d+)\]")
-INFO_KEYS = ("m_colorWidth", "m_colorHeight", "m_depthWidth", "m_depthHeight", "m_depthShift",
-             "m_calibrationColorIntrinsic", "m_calibrationDepthIntrinsic")
+INFO_KEYS = (
+    "m_colorWidth",
+    "m_colorHeight",
+    "m_depthWidth",
+    "m_depthHeight",
+    "m_depthShift",
+    "m_calibrationColorIntrinsic",
+    "m_calibrationDepthIntrinsic",
+)
 
 
 def read_info(path: Path) -> dict[str, list[float]]:
     if not path.is_file():
         raise files.DatasetFileError(f"missing file: {path}")
     info = {}
-    for no, line in enumerate(path.read_text().splitlines(), 1):
+    for line in path.read_text().splitlines():
         if "=" not in line:
             continue
         k, v = (s.strip() for s in line.split("=", 1))
@@ -59,8 +67,9 @@ def read_split(path: Path) -> list[tuple[str, int, int]]:
             continue
         m = _SPLIT.match(line.strip())
         if not m:
-            raise files.DatasetFileError(f"{path} line {no}: expected 'sequenceK [frames=N] [start=A ; end=B]', "
-                                         f"got {line.strip()!r}")
+            raise files.DatasetFileError(
+                f"{path} line {no}: expected 'sequenceK [frames=N] [start=A ; end=B]', got {line.strip()!r}"
+            )
         name, n, a, b = m.group(1), int(m.group(2)), int(m.group(3)), int(m.group(4))
         if b - a + 1 != n:
             raise files.DatasetFileError(f"{path} line {no}: frames={n} but start..end covers {b - a + 1}")
@@ -95,7 +104,9 @@ class TwelveScenesDataset(Dataset):
         self.image_size = (dh, dw)
         Kc = np.array(info["m_calibrationColorIntrinsic"]).reshape(4, 4)[:3, :3]
         self.K = geo.scale_intrinsics(geo.intrinsics_from_index_convention(Kc), dw / cw, dh / ch)
-        self.K_depth = geo.intrinsics_from_index_convention(np.array(info["m_calibrationDepthIntrinsic"]).reshape(4, 4)[:3, :3])
+        self.K_depth = geo.intrinsics_from_index_convention(
+            np.array(info["m_calibrationDepthIntrinsic"]).reshape(4, 4)[:3, :3]
+        )
         ext = info.get("m_calibrationDepthExtrinsic", np.eye(4).ravel().tolist())
         self.T_colour_depth = geo.check_pose(np.array(ext).reshape(4, 4), 1e-4, f"{self.root}/info.txt depth extrinsic")
         data = self.root / "data"
@@ -108,8 +119,9 @@ class TwelveScenesDataset(Dataset):
             for i in range(a, b + 1):
                 stem = data / f"frame-{i:06d}"
                 if not Path(f"{stem}.color.jpg").is_file():
-                    raise files.DatasetFileError(f"{self.root}/split.txt: {name} covers frame {i}, "
-                                                 f"but {stem}.color.jpg does not exist")
+                    raise files.DatasetFileError(
+                        f"{self.root}/split.txt: {name} covers frame {i}, but {stem}.color.jpg does not exist"
+                    )
                 if _pose_ok(Path(f"{stem}.pose.txt")):
                     keep.append(i)
                 else:
@@ -136,4 +148,6 @@ class TwelveScenesDataset(Dataset):
             depth, coords = points_to_labels(pts, T)
         else:
             depth, coords = no_labels(self.image_size)
-        return RawFrame(rgb, depth, coords, static_instance(depth), T, self.K.copy(), meta={"file": f"{stem}.color.jpg"})
+        return RawFrame(
+            rgb, depth, coords, static_instance(depth), T, self.K.copy(), meta={"file": f"{stem}.color.jpg"}
+        )
