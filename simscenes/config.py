@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any, Literal, Optional
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import ConfigError
 from .hashing import digest
@@ -191,11 +191,20 @@ class SensorConfig(_Strict):
 
 
 class RenderConfig(_Strict):
-    renderer: Literal["raster", "path"] = "raster"
+    renderer: str = "raster"  # an RGB backend of simscenes.render.registry.RGB_BACKENDS
     ambient: float = Field(0.35, ge=0.0, le=2.0)  # raster only
     mitsuba_variant: Literal["auto", "llvm_ad_rgb", "scalar_rgb", "cuda_ad_rgb"] = "auto"
     path: PathConfig = PathConfig()
     sensor: SensorConfig = SensorConfig()
+
+    @field_validator("renderer")
+    @classmethod
+    def _known_renderer(cls, name: str) -> str:
+        from .render.registry import RGB_BACKENDS
+
+        if name not in RGB_BACKENDS:
+            raise ValueError(f"unknown renderer {name!r}; use one of {sorted(RGB_BACKENDS)}")
+        return name
 
 
 class DatasetConfig(_Strict):

@@ -8,6 +8,7 @@ partly written folder renders only the missing frames.
 
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
 import shutil
 from pathlib import Path
@@ -25,6 +26,7 @@ from .scene import Scene
 from .scenegen.occluders import occluder_coverage
 
 CHUNK = 8  # frames per worker task
+log = logging.getLogger(__name__)
 
 
 # ------------------------------------------------------------------ workers
@@ -162,6 +164,15 @@ def generate(
         ]
         tasks += [(str(out), sp, todo[k : k + CHUNK]) for k in range(0, len(todo), CHUNK)]
     n_todo = sum(len(t[2]) for t in tasks)
+    n_all = sum(len(sp.poses) for sp in plans)
+    log.info(
+        "%s: %d sequences, %d frames; %d to render (%d already complete)",
+        out,
+        len(plans),
+        n_all,
+        n_todo,
+        n_all - n_todo,
+    )
     bar = tqdm(total=n_todo, desc="render", unit="frame", disable=not progress)
     init_args = (scene, K, cfg.model_dump(mode="json"))
     if workers == 1 or len(tasks) <= 1:
