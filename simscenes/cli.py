@@ -17,7 +17,7 @@ import typer
 from typer.core import TyperGroup
 
 from .errors import ConfigError, SimscenesError
-from .io.export import EXPORT_FORMATS
+from .io.export import CALIBRATIONS, EXPORT_FORMATS
 from .io.formats import FORMATS
 from .io.labels import LABEL_POLICIES
 
@@ -38,6 +38,7 @@ def _choices(name: str, values) -> type[Enum]:
 
 DatasetFormat = _choices("DatasetFormat", FORMATS)
 ExportFormat = _choices("ExportFormat", EXPORT_FORMATS)
+Calibration = _choices("Calibration", CALIBRATIONS)
 LabelPolicy = _choices("LabelPolicy", LABEL_POLICIES)
 Split = _choices("Split", ("train", "test"))
 Device = _choices("Device", ("auto", "cpu", "cuda"))
@@ -122,15 +123,46 @@ def info(
 @app.command()
 def export(
     path: Path = typer.Argument(..., help="Dataset folder to export (any readable format)."),
-    format: ExportFormat = typer.Option(..., "--format", help="Target layout: 7scenes or dsac (DSAC*/ACE/GLACE)."),
+    format: ExportFormat = typer.Option(
+        ..., "--format", help="Target layout: 7scenes (raw Kinect) or dsac (DSAC*/ACE)."
+    ),
     out: Path = typer.Option(..., "--out", help="Target folder (written as OUT.partial, then renamed)."),
+    resample: bool = typer.Option(
+        False,
+        help="Render the frames again at a camera the target tools describe exactly (640x480 f=525 for "
+        "7scenes; the same focal length with a centred principal point for dsac). Generated datasets only.",
+    ),
+    calibration: Calibration = typer.Option(
+        "focal", help="dsac: one focal length (DSAC*, ACE) or the 3x3 K (ACE's RGB-only loader, simscenes)."
+    ),
+    init: bool = typer.Option(False, help="dsac: also write init/ scene-coordinate targets at stride 8."),
+    depth_focal: float = typer.Option(585.0, help="7scenes: focal length of the simulated depth camera (640x480)."),
+    depth_extrinsic: Optional[Path] = typer.Option(
+        None,
+        help="7scenes: 4x4 text, depth-camera points -> RGB-camera points (default: the setup scripts' LIRIS one).",
+    ),
     overwrite: bool = typer.Option(False, help="Replace an existing --out."),
     quiet: bool = typer.Option(False, help="No progress bar."),
 ):
-    """Write a dataset in the 7Scenes or DSAC*/ACE layout (uint16 mm depth, 4x4 poses, calibration)."""
+    """Write a dataset in the 7Scenes or DSAC*/ACE layout, as those tools' own loaders read it."""
+    from .io import files
+    from .io.export import DepthCamera
     from .io.export import export as run
 
-    typer.echo(f"wrote {run(path, format.value, out, overwrite=overwrite, progress=not quiet)}")
+    T = None if depth_extrinsic is None else files.read_pose(depth_extrinsic, tol=1e-6)
+    rig = DepthCamera.kinect(depth_focal, T)
+    done = run(
+        path,
+        format.value,
+        out,
+        overwrite=overwrite,
+        progress=not quiet,
+        resample=resample,
+        calibration=calibration.value,
+        init=init,
+        depth_camera=rig,
+    )
+    typer.echo(f"wrote {done}")
 
 
 @app.command()

@@ -12,6 +12,7 @@ from typing import Any, Literal, Optional
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from . import geometry as geo
 from .errors import ConfigError
 from .hashing import digest
 
@@ -20,8 +21,44 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
 
+#: Cameras of the published datasets, as their tools (DSAC*, ACE, the setup scripts) describe
+#: them: one focal length, principal point at the image centre in the integer pixel-centre
+#: convention (so cx = W/2 + 0.5 here). Sources in docs/FORMAT.md ("Camera presets").
+CAMERA_PRESETS = {
+    "7scenes": {"width": 640, "height": 480, "focal": 525.0},  # setup_7scenes.py: focal_length = 525.0
+    "12scenes": {"width": 640, "height": 480, "focal": 572.0},  # info.txt m_calibrationDepthIntrinsic
+    "cambridge": {"width": 854, "height": 480, "focal": 740.0},  # DSAC*'s 480 px height; ~60 deg wide
+}
+
+
 class CameraConfig(_Strict):
-    """Pinhole camera. Either ``fov_y_deg`` or explicit ``fx, fy, cx, cy`` (pixels)."""
+    """Pinhole camera. Either ``fov_y_deg`` or explicit ``fx, fy, cx, cy`` (pixels), or a
+    ``preset`` (``7scenes``, ``12scenes``, ``cambridge``) that sets width, height and K (replacing
+    ``width``, ``height`` and ``fov_y_deg`` from the same file)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset(cls, data):
+        if not isinstance(data, dict) or data.get("preset") is None:
+            return data
+        data = dict(data)
+        name = data.pop("preset")
+        if name not in CAMERA_PRESETS:
+            raise ValueError(f"camera.preset: unknown preset {name!r}; use one of {sorted(CAMERA_PRESETS)}")
+        clash = sorted(k for k in ("fx", "fy", "cx", "cy") if data.get(k) is not None)
+        if clash:
+            raise ValueError(f"camera.preset {name!r} sets K; do not also give {clash}")
+        p = CAMERA_PRESETS[name]
+        K = geo.intrinsics_single_focal(p["focal"], p["width"], p["height"])
+        return {
+            **data,
+            "width": p["width"],
+            "height": p["height"],
+            "fx": K[0, 0],
+            "fy": K[1, 1],
+            "cx": K[0, 2],
+            "cy": K[1, 2],
+        }
 
     width: int = Field(160, ge=8, le=8192)
     height: int = Field(120, ge=8, le=8192)

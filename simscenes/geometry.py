@@ -247,6 +247,20 @@ def intrinsics_to_index_convention(K: np.ndarray) -> np.ndarray:
     return K
 
 
+def intrinsics_single_focal(f: float, width: int, height: int) -> np.ndarray:
+    """K of a camera described by one focal length, as DSAC*, ACE and the 7-Scenes / 12-Scenes
+    setup scripts describe theirs: square pixels, principal point at ``(W/2, H/2)`` in the
+    integer pixel-centre convention, i.e. ``(W/2 + 0.5, H/2 + 0.5)`` in this package's."""
+    return intrinsics_from_index_convention(intrinsics(f, f, width / 2.0, height / 2.0))
+
+
+def single_focal_mismatch(K: np.ndarray, width: int, height: int) -> tuple[float, float, float]:
+    """How far K is from what a one-focal-length calibration file can state: (fy - fx,
+    cx offset, cy offset) in pixels, all 0 for ``intrinsics_single_focal(K[0, 0], ...)``."""
+    ref = intrinsics_single_focal(K[0, 0], width, height)
+    return float(K[1, 1] - K[0, 0]), float(K[0, 2] - ref[0, 2]), float(K[1, 2] - ref[1, 2])
+
+
 # --------------------------------------------------------------------------- pixels
 def pixel_centres(height: int, width: int, stride: int = 1) -> np.ndarray:
     """Continuous (u, v) of the sampled pixel centres, shape (h, w, 2).

@@ -55,3 +55,18 @@ def assert_figure_png(path, size_in, dpi, min_colours=50):
     assert img is not None, f"{path} is not a readable PNG"
     assert img.shape[:2] == (round(size_in[1] * dpi), round(size_in[0] * dpi)), (img.shape, size_in, dpi)
     assert len(np.unique(img.reshape(-1, 3), axis=0)) >= min_colours, f"{path} looks blank"
+
+
+@pytest.fixture(scope="session")
+def seven_dataset(tmp_path_factory):
+    """The tiny room seen by the 7-Scenes camera (640x480, f = 525), few frames, with occluders."""
+    out = tmp_path_factory.mktemp("seven") / "ds"
+    cfg = tiny_config(
+        "camera.preset=7scenes",
+        "trajectory.train.frames=3",
+        "trajectory.test.frames=2",
+        "occluders.count=1",
+        "occluders.splits=both",
+    )
+    generate(cfg, out, progress=False)
+    return out

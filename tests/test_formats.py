@@ -6,11 +6,11 @@ import json
 import cv2
 import numpy as np
 import pytest
-from conftest import REPO
+from conftest import REPO, tiny_config
 
 import simscenes
 from simscenes import geometry as geo
-from simscenes.errors import ExportError
+from simscenes.errors import ConfigError, ExportError
 from simscenes.io import files
 from simscenes.io.export import export
 from simscenes.io.formats import detect_format
@@ -288,7 +288,7 @@ def test_poses_read_without_images_and_match_frames(tiny_dataset, tmp_path, fmt)
     elif fmt == "cambridge":
         write_cambridge(tmp_path / "d")
     else:
-        export(tiny_dataset, "dsac", tmp_path / "d")
+        export(tiny_dataset, "dsac", tmp_path / "d", calibration="matrix")
     ds = simscenes.load_dataset(tmp_path / "d")
     seqs = [(s, q) for s in ds.splits() for q in ds.sequences(s)]
     want = {sq: [ds.frame(*sq, i).T_wc for i in range(ds.num_frames(*sq))] for sq in seqs}
@@ -301,19 +301,19 @@ def test_poses_read_without_images_and_match_frames(tiny_dataset, tmp_path, fmt)
 
 
 # ----------------------------------------------------------------------------- export / DSAC*
-@pytest.mark.parametrize("fmt", ["dsac", "7scenes"])
-def test_export_then_read_returns_the_dataset(tiny_dataset, tmp_path, fmt):
-    out = export(tiny_dataset, fmt, tmp_path / fmt)
-    assert not (tmp_path / f"{fmt}.partial").exists()
-    assert detect_format(out) == fmt
+def test_dsac_export_then_read_returns_the_dataset(tiny_dataset, tmp_path):
+    out = export(tiny_dataset, "dsac", tmp_path / "dsac", calibration="matrix")
+    assert not (tmp_path / "dsac.partial").exists()
+    assert detect_format(out) == "dsac"
     a, b = simscenes.load_dataset(tiny_dataset), simscenes.load_dataset(out)
     side = json.loads((out / "simscenes.json").read_text())
+    # every split and sequence is in the sidecar (train/seq-00 and test/seq-00 both)
+    assert side["sequences"] == {f"{s}/{q}": f"{s}/{q}" for s in ("train", "test") for q in a.sequences(s)}
     for split in ("train", "test"):
         for q in a.sequences(split):
-            q2 = q if fmt == "dsac" else next(k for k, v in side["sequences"].items() if v == f"{split}/{q}")
-            assert b.num_frames(split, q2) == a.num_frames(split, q)
+            assert b.num_frames(split, q) == a.num_frames(split, q)
             for i in range(a.num_frames(split, q)):
-                fa, fb = a.frame(split, q, i), b.frame(split, q2, i)
+                fa, fb = a.frame(split, q, i), b.frame(split, q, i)
                 assert np.array_equal(fa.rgb, fb.rgb)
                 assert np.array_equal(fa.T_wc, fb.T_wc)  # 17 significant digits: bit for bit
                 np.testing.assert_allclose(fb.K, fa.K, atol=1e-12)
@@ -321,20 +321,75 @@ def test_export_then_read_returns_the_dataset(tiny_dataset, tmp_path, fmt):
                 assert np.array_equal(fb.depth > 0, v)
                 assert np.abs(fb.depth[v] - fa.depth[v]).max() <= 0.5e-3 + 1e-6  # mm quantisation
                 assert np.abs(fb.coords[v] - fa.coords[v]).max() < 2e-3
-    with pytest.raises(ExportError):
-        export(tiny_dataset, fmt, out)
+    with pytest.raises(ExportError, match="exists"):
+        export(tiny_dataset, "dsac", out)
+
+
+def test_dsac_export_refuses_a_camera_the_tools_cannot_describe_and_resamples_it(tiny_dataset, tmp_path):
+    """The tiny camera has its principal point at the true image centre (W/2, H/2), half a pixel
+    from where DSAC*/ACE put it: refused with the offset; --resample renders the frames again at
+    f with a centred principal point, and that depth, back-projected the way DSAC* does
+    (one focal length, centre W/2 in index units), lands on the surfaces of the original labels."""
+    with pytest.raises(ExportError, match=r"principal point -0\.5, -0\.5 px.*--resample.*--calibration matrix"):
+        export(tiny_dataset, "dsac", tmp_path / "d")
+    assert not (tmp_path / "d").exists() and not (tmp_path / "d.partial").exists()
+    out = export(tiny_dataset, "dsac", tmp_path / "d", resample=True)
+    a = simscenes.load_dataset(tiny_dataset)
+    H, W = a.image_size
+    cal = sorted((out / "train/calibration").iterdir())[0]
+    assert float(np.loadtxt(cal)) == a.K[0, 0]  # what DSAC*'s CamLocDataset reads: one number
+    checked = 0
+    for i in range(a.num_frames("train", "seq-01")):
+        fa = a.frame("train", "seq-01", i)
+        d = files.read_depth_png(out / f"train/depth/seq-01-frame-{i:06d}.depth.png")
+        jj, ii = np.meshgrid(np.arange(W), np.arange(H))
+        x = (jj - W / 2) / a.K[0, 0] * d  # DSAC*'s dataset.py: pixel index minus W/2, over f
+        y = (ii - H / 2) / a.K[0, 0] * d
+        pts = geo.transform_points(fa.T_wc, np.stack([x, y, d], -1).reshape(-1, 3)[d.ravel() > 0])
+        uv, z = geo.project(a.K, fa.T_wc, pts)
+        # inverse depth is affine in the image on a plane: interpolate it between the four label
+        # pixel centres around each point (exact on the room's planar faces)
+        g = uv - 0.5
+        j0, i0 = np.floor(g[:, 0]).astype(int), np.floor(g[:, 1]).astype(int)
+        ok = (j0 >= 0) & (j0 < W - 1) & (i0 >= 0) & (i0 < H - 1)
+        j0, i0, fu, fv, z = j0[ok], i0[ok], g[ok, 0] - j0[ok], g[ok, 1] - i0[ok], z[ok]
+        dd = fa.observed_depth
+        corners = np.stack([dd[i0, j0], dd[i0, j0 + 1], dd[i0 + 1, j0], dd[i0 + 1, j0 + 1]], 1)
+        valid = (corners > 0).all(1)
+        inv = np.where(corners > 0, 1.0 / np.maximum(corners, 1e-9), 0.0)
+        w4 = np.stack([(1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv], 1)
+        dz = np.abs(1.0 / (inv * w4).sum(1)[valid] - z[valid])
+        assert np.median(dz) < 2e-3 and np.mean(dz < 0.01) > 0.8  # mm rounding; edges and silhouettes aside
+        checked += valid.sum()
+    assert checked > 1000
+
+
+def test_dsac_init_targets_are_the_labels_at_stride_8_cell_centres(tiny_dataset, tmp_path):
+    import torch
+
+    out = export(tiny_dataset, "dsac", tmp_path / "d", calibration="matrix", init=True)
+    a = simscenes.load_dataset(tiny_dataset)
+    f = a.frame("test", "seq-00", 1)
+    t = torch.load(out / "test/init/seq-00-frame-000001.dat")  # how DSAC* and ACE load them
+    H, W = a.image_size
+    assert t.dtype == torch.float32 and tuple(t.shape) == (3, -(-H // 8), -(-W // 8))
+    for i in range(t.shape[1]):
+        for j in range(t.shape[2]):
+            c = f.observed_coords[8 * i + 4, 8 * j + 4]
+            want = np.zeros(3, np.float32) if np.isnan(c).any() else c
+            assert np.array_equal(t[:, i, j].numpy(), want)
 
 
 def test_dsac_reader_focal_calibration_and_pairing_errors(tiny_dataset, tmp_path):
-    out = export(tiny_dataset, "dsac", tmp_path / "d")
+    out = export(tiny_dataset, "dsac", tmp_path / "d", calibration="matrix")
     cal = sorted((out / "test/calibration").iterdir())[0]
     cal.write_text("30.5\n")
     ds = simscenes.load_dataset(out)
     f = ds.frame("test", "seq-00", 0)
     H, W = ds.image_size
     np.testing.assert_allclose(f.K, [[30.5, 0, W / 2 + 0.5], [0, 30.5, H / 2 + 0.5], [0, 0, 1]])
-    with pytest.raises(ValueError, match="one K per dataset"):  # per-frame K: 7Scenes cannot hold it
-        export(out, "7scenes", tmp_path / "seven")
+    with pytest.raises(ExportError, match="generated simscenes dataset"):  # no rig to render from
+        export(out, "7scenes", tmp_path / "seven", resample=True)
     assert not (tmp_path / "seven").exists() and not (tmp_path / "seven.partial").exists()
     cal.write_text("1 2\n")
     with pytest.raises(files.DatasetFileError, match="one focal length or 9 numbers"):
@@ -348,13 +403,75 @@ def test_dsac_reader_focal_calibration_and_pairing_errors(tiny_dataset, tmp_path
         simscenes.load_dataset(out, format="kitti")
 
 
+# ----------------------------------------------------------------------------- export / 7-Scenes rig
+def test_camera_presets_are_the_cameras_the_tools_assume():
+    from simscenes.planning import camera_K
+
+    cfg = tiny_config("camera.preset=7scenes")
+    K = camera_K(cfg)
+    assert (cfg.camera.width, cfg.camera.height) == (640, 480)
+    # ACE/DSAC* setup_7scenes.py: focal 525, principal point img_w / 2 in pixel-index units
+    np.testing.assert_array_equal(geo.intrinsics_to_index_convention(K), [[525, 0, 320], [0, 525, 240], [0, 0, 1]])
+    for name in ("12scenes", "cambridge"):
+        c = tiny_config(f"camera.preset={name}").camera
+        assert geo.single_focal_mismatch(camera_K(tiny_config(f"camera.preset={name}")), c.width, c.height) == (0, 0, 0)
+    with pytest.raises(ConfigError, match="unknown preset 'kinect'"):
+        tiny_config("camera.preset=kinect")
+    with pytest.raises(ConfigError, match="sets K"):
+        tiny_config("camera.preset=7scenes", "camera.fx=500", "camera.fy=500", "camera.cx=1", "camera.cy=1")
+
+
+def test_7scenes_export_simulates_the_kinect_rig(seven_dataset, tmp_path):
+    """Depth is the depth camera's image and pose.txt its pose (T_rgb @ D2RGB), as in 7-Scenes; our
+    reader (ACE's calibrated pipeline) registers it back onto the RGB labels to sensor rounding."""
+    out = export(seven_dataset, "7scenes", tmp_path / "seven")
+    a, b = simscenes.load_dataset(seven_dataset), simscenes.load_dataset(out)
+    side = json.loads((out / "simscenes.json").read_text())
+    assert detect_format(out) == "7scenes" and side["depth_camera"]["K"][0][0] == 585.0
+    dz_all = []
+    for split in ("train", "test"):
+        for q in a.sequences(split):
+            q2 = next(k.split("/")[1] for k, v in side["sequences"].items() if v == f"{split}/{q}")
+            for i in range(a.num_frames(split, q)):
+                fa, fb = a.frame(split, q, i), b.frame(split, q2, i)
+                raw = files.read_pose(out / q2 / f"frame-{i:06d}.pose.txt")
+                np.testing.assert_array_equal(raw, fa.T_wc @ D2RGB)  # the depth camera's pose
+                np.testing.assert_allclose(fb.T_wc, fa.T_wc, atol=1e-12)  # moved back to the RGB camera
+                assert np.array_equal(fb.rgb, fa.rgb)
+                v = (fb.depth > 0) & (fa.depth > 0)
+                assert v.mean() > 0.7  # the depth camera sees less: (525 / 585)^2 = 0.81 of the RGB image
+                dz_all.append(np.abs(fb.depth[v] - fa.depth[v]))
+                # registered samples lie on the labelled surface: back-projected through the RGB pose
+                assert np.nanmedian(np.linalg.norm(fb.coords[v] - fa.coords[v], axis=1)) < 0.01
+    dz = np.concatenate(dz_all)
+    assert np.median(dz) < 3e-3 and np.percentile(dz, 90) < 0.02  # mm rounding, half-pixel snap; silhouettes
+
+
+def test_7scenes_export_refuses_other_cameras_and_resamples_them(tiny_dataset, tmp_path):
+    with pytest.raises(ExportError, match="camera.preset: 7scenes.*--resample"):
+        export(tiny_dataset, "7scenes", tmp_path / "s")
+    out = export(tiny_dataset, "7scenes", tmp_path / "s", resample=True)
+    b = simscenes.load_dataset(out)
+    assert b.image_size == (480, 640)
+    np.testing.assert_array_equal(geo.intrinsics_to_index_convention(b.K), [[525, 0, 320], [0, 525, 240], [0, 0, 1]])
+    f = b.frame("train", "seq-01", 2)
+    assert (f.depth > 0).mean() > 0.7 and f.rgb.std() > 5  # seq-01 of the export is train/seq-00
+    # the labels registered from the depth camera agree with a direct cast at the RGB camera
+    from simscenes.rerender import Rerenderer
+
+    with Rerenderer(simscenes.load_dataset(tiny_dataset)) as rr:
+        gt = rr.labels("train", "seq-00", 2, b.K, (480, 640), f.T_wc)
+    v = (f.depth > 0) & (gt.depth > 0)
+    assert np.median(np.abs(f.depth[v] - gt.depth[v])) < 3e-3
+
+
 def test_train_and_evaluate_on_an_exported_dataset(tiny_dataset, tmp_path):
     from typer.testing import CliRunner
 
     from simscenes.cli import app
 
     r = CliRunner().invoke(
-        app, ["export", str(tiny_dataset), "--format", "dsac", "--out", str(tmp_path / "d"), "--quiet"]
+        app, ["export", str(tiny_dataset), "--format", "dsac", "--out", str(tmp_path / "d"), "--resample", "--quiet"]
     )
     assert r.exit_code == 0, r.output
     r = CliRunner().invoke(

@@ -120,6 +120,12 @@ class Dataset:
         """All camera-to-world poses (N, 4, 4) of a sequence."""
         return np.stack([self._pose(split, seq, i) for i in range(self.num_frames(split, seq))])
 
+    def frame_K(self, split: str, seq: str, index: int) -> np.ndarray:
+        """Intrinsics (3, 3) of one frame, without reading its images (readers whose frames
+        have their own K override this)."""
+        self._check_seq(split, seq)
+        return self.K.copy()
+
     def _read(self, split: str, seq: str, index: int) -> RawFrame:
         raise NotImplementedError
 

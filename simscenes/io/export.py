@@ -1,16 +1,32 @@
-"""Export a dataset (any readable format) to the 7Scenes or DSAC*/ACE layout.
+"""Export a dataset to the layouts the field's tools read: 7-Scenes (raw Kinect) and DSAC*/ACE.
 
-Depth is written as uint16 millimetres (rounded; 0 = none or beyond 65.534 m), poses as 4x4
-camera-to-world text with 17 significant digits, RGB as PNG. K is written in the pixel-index
-convention those tools use (``geometry.intrinsics_to_index_convention``): DSAC* calibration
-files hold the 3x3 K; the 7Scenes layout has no calibration file, so K goes into the
-``simscenes.json`` sidecar, which the 7Scenes reader prefers over the Kinect defaults.
+Both follow the published conventions exactly (docs/FORMAT.md, "Exported layouts", names the
+script and line of each): depth as uint16 millimetres (rounded; 0 = no measurement or beyond
+65.534 m), poses as 4x4 camera-to-world text with 17 significant digits, RGB as PNG.
+
+* ``7scenes``: the raw layout of the 7-Scenes release, so that the published setup scripts
+  (DSAC*'s and ACE's ``setup_7scenes.py``) turn it into what they turn real 7-Scenes into. The
+  Kinect rig is simulated: ``depth.png`` is rendered from a *depth camera* (f = 585 at 640x480,
+  beside the RGB camera by the depth-to-RGB extrinsic those scripts use) and ``pose.txt`` is the
+  depth camera's pose. The RGB camera must be the one those scripts hard-code (640x480,
+  f = 525, principal point at the centre): generate with ``camera.preset: 7scenes`` or pass
+  ``resample`` to render the frames again at that camera. Needs a generated simscenes dataset.
+* ``dsac``: ``<split>/{rgb,poses,calibration,depth[,init]}``. Calibration files hold one focal
+  length (what DSAC* reads; ACE reads it too, and only it in its depth mode); both tools put the
+  principal point at the image centre, so another camera is refused (with the offset it would
+  cause) unless ``resample`` renders the frames again at a camera with that principal point, or
+  ``calibration="matrix"`` writes the 3x3 K (read by ACE for RGB-only training and by our
+  reader; not by DSAC*). ``init`` adds DSAC*/ACE scene-coordinate targets at stride 8.
+
 The export is written to ``OUT.partial`` and renamed to ``OUT`` when complete.
 """
 
 from __future__ import annotations
 
+import logging
+import math
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -20,89 +36,261 @@ from ..errors import ConfigError, ExportError
 from . import files
 from .formats import load_dataset
 from .formats.common import SIDECAR
+from .formats.sevenscenes import D2RGB, DEPTH_F, RGB_F
 
 EXPORT_FORMATS = ("7scenes", "dsac")
+CALIBRATIONS = ("focal", "matrix")
+INIT_STRIDE = 8  # DSAC*/ACE network output stride: init targets at cell-centre pixels (8i + 4, 8j + 4)
+log = logging.getLogger(__name__)
 
 
-def _write_k(path: Path, K: np.ndarray) -> None:
-    files.atomic_write_text(
-        path, "\n".join(" ".join(f"{v:.17g}" for v in row) for row in geo.intrinsics_to_index_convention(K)) + "\n"
-    )
+@dataclass(frozen=True)
+class DepthCamera:
+    """The depth sensor of an RGB-D rig: intrinsics K (this package's convention), image size
+    (H, W) and ``T_rgb_depth``, which maps depth-camera points to RGB-camera points."""
+
+    K: np.ndarray
+    size_hw: tuple[int, int]
+    T_rgb_depth: np.ndarray
+
+    @classmethod
+    def kinect(cls, focal: float = DEPTH_F, T_rgb_depth: np.ndarray | None = None) -> DepthCamera:
+        """7-Scenes' Kinect as the setup scripts model it: 640x480, principal point at the
+        centre, the LIRIS depth-to-RGB calibration."""
+        T = D2RGB if T_rgb_depth is None else geo.check_pose(np.asarray(T_rgb_depth, float), 1e-6, "T_rgb_depth")
+        return cls(geo.intrinsics_single_focal(focal, 640, 480), (480, 640), T)
 
 
-def export(src: str | Path, fmt: str, out: str | Path, overwrite: bool = False, progress: bool = False) -> Path:
-    """Write dataset ``src`` to ``out`` in layout ``fmt``; return ``out``."""
+def _write_matrix(path: Path, M: np.ndarray) -> None:
+    files.atomic_write_text(path, "\n".join(" ".join(f"{v:.17g}" for v in row) for row in np.asarray(M)) + "\n")
+
+
+def export(
+    src: str | Path,
+    fmt: str,
+    out: str | Path,
+    overwrite: bool = False,
+    progress: bool = False,
+    resample: bool = False,
+    calibration: str = "focal",
+    init: bool = False,
+    depth_camera: DepthCamera | None = None,
+) -> Path:
+    """Write dataset ``src`` to ``out`` in layout ``fmt`` (see the module docstring); return ``out``."""
     if fmt not in EXPORT_FORMATS:
         raise ConfigError(f"unknown export format {fmt!r}; use one of {EXPORT_FORMATS}")
+    if calibration not in CALIBRATIONS:
+        raise ConfigError(f"unknown calibration form {calibration!r}; use one of {CALIBRATIONS}")
+    if fmt == "7scenes" and (init or calibration != "focal"):
+        raise ConfigError("--init and --calibration apply to --format dsac only")
     ds = load_dataset(src)
     out = Path(out)
     if out.exists() and not overwrite:
         raise ExportError(f"{out} exists; pass --overwrite to replace it")
-    seq_names = {}
+    names = {}
     for s in ("train", "test"):
         for q in ds.sequences(s) if s in ds.splits() else []:
-            seq_names[(s, q)] = f"seq-{len(seq_names) + 1:02d}" if fmt == "7scenes" else q
-    jobs = [(s, q, i) for (s, q) in seq_names for i in range(ds.num_frames(s, q))]
+            names[(s, q)] = f"seq-{len(names) + 1:02d}" if fmt == "7scenes" else q
+    writer = (SevenScenesWriter if fmt == "7scenes" else DsacWriter)(
+        ds, names, resample, calibration, init, depth_camera or DepthCamera.kinect()
+    )
     part = out.with_name(out.name + ".partial")
     if part.exists():
         shutil.rmtree(part)  # an interrupted export: start again (exports are cheap)
     part.mkdir(parents=True)
     try:
-        _write_frames(ds, fmt, part, seq_names, jobs, progress)
-        side = {
-            "name": ds.name,
-            "scene_kind": ds.scene_kind,
-            "exported_from": str(Path(src).resolve()),
-            "source_format": ds.format,
-            "K": ds.K.tolist(),
-            "K_convention": "pixel centre at (j + 0.5, i + 0.5) (simscenes); calibration files use integer centres",
-            "depth": "uint16 millimetres, planar z-depth registered to the RGB image, 0 = none",
-            "sequences": {v: f"{s}/{q}" for (s, q), v in seq_names.items()},
-        }
-        if fmt == "7scenes":
-            for s, fname in (("train", "TrainSplit.txt"), ("test", "TestSplit.txt")):
-                lines = [f"sequence{int(v[4:])}" for (sp, _), v in seq_names.items() if sp == s]
-                files.atomic_write_text(part / fname, "".join(x + "\n" for x in lines))
-        files.write_json(part / SIDECAR, side)
+        jobs = [(s, q, i) for (s, q) in names for i in range(ds.num_frames(s, q))]
+        if progress:
+            from tqdm import tqdm
+
+            jobs = tqdm(jobs, desc=f"export {fmt}", unit="frame")
+        for s, q, i in jobs:
+            writer.frame(part, s, q, i)
+        writer.finish(part, Path(src))
     except BaseException:
         shutil.rmtree(part, ignore_errors=True)  # nothing half-written stays behind
         raise
+    finally:
+        writer.close()
     if out.exists():  # --overwrite: the old export goes only once the new one is complete
         shutil.rmtree(out)
     part.rename(out)
+    log.info("exported %d frames of %s to %s (%s)", len(jobs), src, out, fmt)
     return out
 
 
-def _write_frames(ds, fmt: str, part: Path, seq_names: dict, jobs: list, progress: bool) -> None:
-    if progress:
-        from tqdm import tqdm
+class _Writer:
+    def __init__(self, ds, names, resample, calibration, init, depth_camera):
+        self.ds, self.names, self.resample = ds, names, resample
+        self.calibration, self.init, self.depth_camera = calibration, init, depth_camera
+        self.rerender = None
+        self.sidecar_extra: dict = {}
+        self._poses: dict = {}
 
-        jobs = tqdm(jobs, desc=f"export {fmt}", unit="frame")
-    for s, q, i in jobs:
-        f = ds.frame(s, q, i)
-        if fmt == "7scenes":
-            if not np.allclose(f.K, ds.K, rtol=0, atol=1e-9):
-                raise ExportError(
-                    f"the 7Scenes layout holds one K per dataset, but {s}/{q}/{i} has another "
-                    "K than the first frame; export with --format dsac"
-                )
-            d = part / seq_names[(s, q)]
-            d.mkdir(exist_ok=True)
-            stem = {k: d / f"frame-{i:06d}.{k}" for k in ("color.png", "depth.png", "pose.txt")}
+    def pose(self, s: str, q: str, i: int) -> np.ndarray:
+        """T_wc of a frame (a sequence's poses read once)."""
+        if (s, q) not in self._poses:
+            self._poses[(s, q)] = self.ds.poses(s, q)
+        return self._poses[(s, q)][i]
+
+    def _rerenderer(self):
+        from ..rerender import Rerenderer
+
+        if self.rerender is None:
+            self.rerender = Rerenderer(self.ds)
+        return self.rerender
+
+    def finish(self, part: Path, src: Path) -> None:
+        side = {
+            "name": self.ds.name,
+            "scene_kind": self.ds.scene_kind,
+            "exported_from": str(src.resolve()),
+            "source_format": self.ds.format,
+            "K": self.K0.tolist(),
+            "K_convention": "pixel centre at (j + 0.5, i + 0.5) (simscenes); calibration files use integer centres",
+            "sequences": {f"{s}/{v}": f"{s}/{q}" for (s, q), v in self.names.items()},
+            **self.sidecar_extra,
+        }
+        files.write_json(part / SIDECAR, side)
+
+    def close(self) -> None:
+        if self.rerender is not None:
+            self.rerender.close()
+
+
+class SevenScenesWriter(_Writer):
+    """``seq-XX/frame-NNNNNN.{color.png,depth.png,pose.txt}`` + ``TrainSplit.txt``/``TestSplit.txt``,
+    depth and pose from the simulated depth camera."""
+
+    def __init__(self, *a):
+        super().__init__(*a)
+        H, W = self.ds.image_size
+        self.K0 = geo.intrinsics_single_focal(RGB_F, 640, 480)
+        same = (H, W) == (480, 640) and all(
+            np.allclose(self.ds.frame_K(s, q, i), self.K0, rtol=0, atol=1e-9)
+            for (s, q) in self.names
+            for i in range(self.ds.num_frames(s, q))
+        )
+        if not same and not self.resample:
+            raise ExportError(
+                f"the 7-Scenes layout states no intrinsics: its tools assume a 640x480 RGB camera with f = {RGB_F:g} "
+                f"and the principal point at the centre, but this dataset's camera is {W}x{H} with "
+                f"K = {np.round(self.ds.K, 4).tolist()}; generate with camera.preset: 7scenes, or pass --resample "
+                "to render the frames again at that camera"
+            )
+        self.rgb_again = not same
+        self._rerenderer()  # the depth camera is always rendered
+        dc = self.depth_camera
+        self.sidecar_extra = {
+            "depth": "uint16 millimetres, planar z-depth of the depth camera (raw Kinect layout), 0 = none",
+            "pose": "pose.txt is the depth camera's camera-to-world pose (as in 7-Scenes)",
+            "depth_camera": {
+                "K": dc.K.tolist(),
+                "height": dc.size_hw[0],
+                "width": dc.size_hw[1],
+                "T_rgb_depth": dc.T_rgb_depth.tolist(),
+            },
+            "resampled": self.rgb_again,
+        }
+
+    def frame(self, part: Path, s: str, q: str, i: int) -> None:
+        T_wc = self.pose(s, q, i)
+        dc = self.depth_camera
+        T_w_depth = T_wc @ dc.T_rgb_depth
+        if self.rgb_again:
+            rgb = self.rerender.rgb(s, q, i, self.K0, (480, 640), T_wc)
         else:
-            name = f"{q}-frame-{i:06d}"
-            stem = {
-                k: part / s / sub / f"{name}.{k}"
-                for k, sub in (
-                    ("color.png", "rgb"),
-                    ("depth.png", "depth"),
-                    ("pose.txt", "poses"),
-                    ("calibration.txt", "calibration"),
-                )
-            }
-            for p in stem.values():
-                p.parent.mkdir(parents=True, exist_ok=True)
-            _write_k(stem["calibration.txt"], f.K)
-        files.write_png(stem["color.png"], f.rgb)
-        files.write_depth_png(stem["depth.png"], f.observed_depth)
-        files.write_pose(stem["pose.txt"], f.T_wc)
+            rgb = self.ds.frame(s, q, i).rgb
+        depth = self.rerender.labels(s, q, i, dc.K, dc.size_hw, T_w_depth).depth
+        d = part / self.names[(s, q)]
+        d.mkdir(exist_ok=True)
+        files.write_png(d / f"frame-{i:06d}.color.png", rgb)
+        files.write_depth_png(d / f"frame-{i:06d}.depth.png", depth)
+        files.write_pose(d / f"frame-{i:06d}.pose.txt", T_w_depth)
+
+    def finish(self, part: Path, src: Path) -> None:
+        for s, fname in (("train", "TrainSplit.txt"), ("test", "TestSplit.txt")):
+            lines = [f"sequence{int(v[4:])}" for (sp, _), v in self.names.items() if sp == s]
+            files.atomic_write_text(part / fname, "".join(x + "\n" for x in lines))
+        super().finish(part, src)
+
+
+class DsacWriter(_Writer):
+    """``<split>/{rgb,depth,poses,calibration[,init]}/<seq>-frame-NNNNNN.*``."""
+
+    def __init__(self, *a):
+        super().__init__(*a)
+        H, W = self.ds.image_size
+        self.K0 = self.ds.K
+        worst = None
+        for s, q in self.names:
+            for i in range(self.ds.num_frames(s, q)):
+                m = geo.single_focal_mismatch(self.ds.frame_K(s, q, i), W, H)
+                if max(abs(v) for v in m) > 1e-6 and worst is None:
+                    worst = (f"{s}/{q}/{i}", m)
+        self.rgb_again = worst is not None and self.calibration == "focal"
+        if self.rgb_again and not self.resample:
+            where, (dfy, dx, dy) = worst
+            raise ExportError(
+                f"DSAC* and ACE read one focal length and put the principal point at the image centre "
+                f"({W / 2:g}, {H / 2:g}) in their integer pixel convention; frame {where} has fy - fx = {dfy:.4g} px "
+                f"and its principal point {dx:+.4g}, {dy:+.4g} px from there, which their loaders would turn into "
+                "wrong scene coordinates without an error. Pass --resample to render the frames again at a "
+                "camera they describe exactly, or --calibration matrix to write the 3x3 K (ACE's RGB-only "
+                "loader and simscenes read it; DSAC* does not)"
+            )
+        if self.rgb_again:
+            self._rerenderer()
+            self.K0 = geo.intrinsics_single_focal(self.ds.K[0, 0], W, H)
+        if self.calibration == "matrix":
+            log.warning("writing 3x3 calibration files: DSAC* and ACE's depth mode read one focal length only")
+        self.sidecar_extra = {
+            "depth": "uint16 millimetres, planar z-depth registered to the RGB image, 0 = none",
+            "calibration": self.calibration,
+            "resampled": self.rgb_again,
+        }
+        if self.init:
+            self.sidecar_extra["init"] = (
+                f"torch float32 (3, ceil(H/{INIT_STRIDE}), ceil(W/{INIT_STRIDE})) scene coordinates at "
+                f"pixels ({INIT_STRIDE}i + {INIT_STRIDE // 2}, {INIT_STRIDE}j + {INIT_STRIDE // 2}), 0 = none"
+            )
+
+    def frame(self, part: Path, s: str, q: str, i: int) -> None:
+        H, W = self.ds.image_size
+        stem = f"{q}-frame-{i:06d}"
+        sub = {k: part / s / k for k in ("rgb", "depth", "poses", "calibration") + (("init",) if self.init else ())}
+        for d in sub.values():
+            d.mkdir(parents=True, exist_ok=True)
+        if self.rgb_again:
+            T_wc, K = self.pose(s, q, i), self.K0
+            rgb = self.rerender.rgb(s, q, i, K, (H, W), T_wc)
+            gt = self.rerender.labels(s, q, i, K, (H, W), T_wc)
+            depth, coords = gt.depth, gt.coords
+        else:
+            f = self.ds.frame(s, q, i)
+            T_wc, K, rgb, depth, coords = f.T_wc, f.K, f.rgb, f.observed_depth, f.observed_coords
+        files.write_png(sub["rgb"] / f"{stem}.color.png", rgb)
+        files.write_depth_png(sub["depth"] / f"{stem}.depth.png", depth)
+        files.write_pose(sub["poses"] / f"{stem}.pose.txt", T_wc)
+        if self.calibration == "focal":
+            files.atomic_write_text(sub["calibration"] / f"{stem}.calibration.txt", f"{float(K[0, 0])!r}\n")
+        else:
+            _write_matrix(sub["calibration"] / f"{stem}.calibration.txt", geo.intrinsics_to_index_convention(K))
+        if self.init:
+            write_init(sub["init"] / f"{stem}.dat", coords)
+
+
+def write_init(path: Path, coords_HW3: np.ndarray) -> None:
+    """DSAC*/ACE initialisation targets: a torch float32 tensor (3, ceil(H/8), ceil(W/8)) of the
+    scene coordinates at the cell-centre pixels (8i + 4, 8j + 4); 0 where there is no label
+    (their loaders treat all-zero coordinates as invalid)."""
+    import torch
+
+    H, W = coords_HW3.shape[:2]
+    s = INIT_STRIDE
+    h, w = math.ceil(H / s), math.ceil(W / s)
+    rows = np.minimum(np.arange(h) * s + s // 2, H - 1)
+    cols = np.minimum(np.arange(w) * s + s // 2, W - 1)
+    c = np.nan_to_num(coords_HW3[np.ix_(rows, cols)].astype(np.float32), nan=0.0)
+    with files.atomic_path(path) as tmp:
+        torch.save(torch.from_numpy(np.ascontiguousarray(c.transpose(2, 0, 1))), tmp)

@@ -35,13 +35,22 @@ def frame_seed(seed: int, split: str, seq: str, i: int, k: int = 0) -> int:
 
 
 class FrameRenderer:
-    """RGB backend ``renderer`` (default: the config's) plus the label caster, for camera K at
-    image size ``size_hw`` (default: the config's camera)."""
+    """RGB backend ``renderer`` (default: the config's; ``rgb=False``: none, labels only) plus
+    the label caster, for camera K at image size ``size_hw`` (default: the config's camera)."""
 
-    def __init__(self, scene, K: np.ndarray, cfg, renderer: str | None = None, size_hw: tuple[int, int] | None = None):
+    def __init__(
+        self,
+        scene,
+        K: np.ndarray,
+        cfg,
+        renderer: str | None = None,
+        size_hw: tuple[int, int] | None = None,
+        rgb: bool = True,
+    ):
         self.cfg, self.K = cfg, np.asarray(K, dtype=np.float64)
         self.size = tuple(size_hw) if size_hw else (cfg.camera.height, cfg.camera.width)
-        self.rgb = make_rgb_backend(renderer or cfg.render.renderer, scene, self.K, self.size, cfg)
+        name = renderer or cfg.render.renderer
+        self.rgb = make_rgb_backend(name, scene, self.K, self.size, cfg) if rgb else None
         self.caster = GroundTruthCaster(scene, cfg.render.mitsuba_variant)
         self._seq = None
 
@@ -50,8 +59,9 @@ class FrameRenderer:
         key = (sp.split, sp.name)
         if self._seq != key:
             self.caster.set_dynamic(sp.occluders)
-            self.rgb.set_dynamic(sp.occluders)
-            self.rgb.set_lighting(sp.lighting)
+            if self.rgb is not None:
+                self.rgb.set_dynamic(sp.occluders)
+                self.rgb.set_lighting(sp.lighting)
             self._seq = key
 
     def render_rgb(self, sp, i: int, T_wc: np.ndarray | None = None) -> np.ndarray:
@@ -87,7 +97,8 @@ class FrameRenderer:
         return self.render_rgb(sp, i), self.render_labels(sp, i)
 
     def close(self) -> None:
-        self.rgb.close()
+        if self.rgb is not None:
+            self.rgb.close()
 
     def __enter__(self) -> FrameRenderer:
         return self

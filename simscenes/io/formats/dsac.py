@@ -105,6 +105,10 @@ class DsacDataset(Dataset):
     def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
         return files.read_pose(self._frames[(split, seq)][index][1], tol=1e-3, repair=True)
 
+    def frame_K(self, split: str, seq: str, index: int) -> np.ndarray:
+        self._check_seq(split, seq)
+        return read_calibration(self._frames[(split, seq)][index][2], self.image_size)
+
     def _read(self, split: str, seq: str, index: int) -> RawFrame:
         img, _, calib, dpath = self._frames[(split, seq)][index]
         rgb = read_rgb(img)

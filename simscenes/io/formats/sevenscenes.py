@@ -2,15 +2,19 @@
 ``TrainSplit.txt`` / ``TestSplit.txt`` (lines ``sequence1``, ...).
 
 The raw Kinect depth is *not* registered to the RGB camera (depth f = 585, RGB f = 525, and a
-few cm apart). This reader registers it with the depth-to-RGB calibration that ACE's
-``setup_7scenes.py`` uses (LIRIS Kinect calibration, not the dataset authors') and, for a
-consistent geometry, also moves the poses to the RGB camera (``T_rgb = T_file @ inv(D2RGB)``,
-ACE's "calibrated" poses): labels are real depth samples within half a pixel of each pixel
-centre. For the pre-rendered depth that DSAC*/ACE use (and the original poses, for numbers
-comparable to the literature), read their prepared ``train/test/{rgb,poses,calibration,depth}``
-layout with the ``dsac`` reader instead. A folder written by ``simscenes export --format
-7scenes`` has a ``simscenes.json`` sidecar: its depth is already registered, K is read from it
-and poses are used as written.
+few cm apart), and ``pose.txt`` is the depth camera's pose. This reader registers the depth with
+the depth-to-RGB calibration that ACE's ``setup_7scenes.py`` uses (LIRIS Kinect calibration, not
+the dataset authors') and, for a consistent geometry, moves the poses to the RGB camera
+(``T_rgb = T_file @ inv(D2RGB)``, ACE's "calibrated" poses): labels are real depth samples
+within half a pixel of each pixel centre. For the pre-rendered depth that DSAC*/ACE use (and
+the original poses, for numbers comparable to the literature), read their prepared
+``train/test/{rgb,poses,calibration,depth}`` layout with the ``dsac`` reader instead.
+
+A folder written by ``simscenes export --format 7scenes`` is the same raw layout from a
+simulated rig; its ``simscenes.json`` sidecar states the RGB K and the depth camera (K, size,
+``T_rgb_depth``), which are used instead of the Kinect defaults. (Sidecars of exports made
+before the rig was simulated have no ``depth_camera``: their depth is already registered to
+the RGB image and their poses are the RGB camera's.)
 """
 
 from __future__ import annotations
@@ -67,7 +71,6 @@ class SevenScenesDataset(Dataset):
         super().__init__(**kw)
         self.root = Path(root)
         side = read_sidecar(self.root)
-        self.exported = bool(side)
         self.name = side.get("name", self.root.name)
         self.scene_kind = side.get("scene_kind", "indoor")
         self._frames: dict[tuple[str, str], list[Path]] = {}
@@ -90,17 +93,21 @@ class SevenScenesDataset(Dataset):
         first = next(iter(self._frames.values()))[0]
         H, W = read_rgb(first).shape[:2]
         self.image_size = (H, W)
-        if self.exported:
-            self.K = np.array(side["K"], dtype=np.float64)
+        self.K = np.array(side["K"], dtype=np.float64) if side else geo.intrinsics_single_focal(RGB_F, W, H)
+        rig = side.get("depth_camera")
+        self.registered = bool(side) and rig is None  # an export from before the rig was simulated
+        if rig is not None:
+            self.K_depth = np.array(rig["K"], dtype=np.float64)
+            self.T_rgb_depth = np.array(rig["T_rgb_depth"], dtype=np.float64)
         else:
-            self.K = geo.intrinsics_from_index_convention(geo.intrinsics(RGB_F, RGB_F, W / 2, H / 2))
+            self.K_depth, self.T_rgb_depth = None, D2RGB  # raw 7-Scenes: K_depth from the depth image size
         self.meta = {"format": self.format, "name": self.name, "sidecar": side}
 
     def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
-        """The RGB camera's pose (raw 7Scenes poses are the depth camera's)."""
+        """The RGB camera's pose (the files hold the depth camera's)."""
         c = self._frames[(split, seq)][index]
         T = files.read_pose(c.with_name(c.name.replace(".color.png", ".pose.txt")), tol=1e-3, repair=True)
-        return T if self.exported else T @ geo.invert_pose(D2RGB)
+        return T if self.registered else T @ geo.invert_pose(self.T_rgb_depth)
 
     def _read(self, split: str, seq: str, index: int) -> RawFrame:
         c = self._frames[(split, seq)][index]
@@ -109,11 +116,11 @@ class SevenScenesDataset(Dataset):
         dpath = c.with_name(c.name.replace(".color.png", ".depth.png"))
         if not dpath.is_file():
             depth, coords = no_labels(self.image_size)
-        elif self.exported:
+        elif self.registered:
             depth, coords = depth_labels(files.read_depth_png(dpath), self.K, T)
         else:
             raw = files.read_depth_png(dpath)
-            h, w = raw.shape
-            K_d = geo.intrinsics_from_index_convention(geo.intrinsics(DEPTH_F, DEPTH_F, w / 2, h / 2))
-            depth, coords = points_to_labels(register_depth(raw, K_d, D2RGB, self.K, self.image_size), T)
+            K_d = self.K_depth if self.K_depth is not None else geo.intrinsics_single_focal(DEPTH_F, *raw.shape[::-1])
+            pts = register_depth(raw, K_d, self.T_rgb_depth, self.K, self.image_size)
+            depth, coords = points_to_labels(pts, T)
         return RawFrame(rgb, depth, coords, static_instance(depth), T, self.K.copy(), meta={"file": str(c)})
