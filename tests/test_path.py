@@ -254,25 +254,19 @@ print("variant", GroundTruthCaster(scene).variant, "rgb", float(img.mean()) > 0)
     script.write_text(code)
     env = dict(os.environ, DRJIT_LIBLLVM_PATH="/nonexistent/libLLVM.so")
     env.pop("SIMSCENES_MITSUBA_VARIANT", None)
-    r = subprocess.run(
-        [sys.executable, str(script), "auto", str(tmp_path / "s.npy")],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+
+    def run(variant, out):
+        return subprocess.run(
+            [sys.executable, str(script), variant, str(out)], env=env, capture_output=True, text=True, timeout=300
+        )
+
+    r = run("auto", tmp_path / "s.npy")
     assert r.returncode == 0, r.stderr
     assert "warnings 1" in r.stdout and "variant scalar_rgb rgb True" in r.stdout
     scene, K, plans = plan(tiny_config())
     ref = GroundTruthCaster(scene).cast(K, plans[0].poses[1], 32, 40).depth
     np.testing.assert_allclose(np.load(tmp_path / "s.npy"), ref, atol=1e-5)
-    r = subprocess.run(
-        [sys.executable, str(script), "llvm_ad_rgb", str(tmp_path / "x.npy")],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    r = run("llvm_ad_rgb", tmp_path / "x.npy")
     assert r.returncode != 0 and "libllvm19" in r.stderr
 
 

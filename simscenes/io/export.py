@@ -61,10 +61,6 @@ class DepthCamera:
         return cls(geo.intrinsics_single_focal(focal, 640, 480), (480, 640), T)
 
 
-def _write_matrix(path: Path, M: np.ndarray) -> None:
-    files.atomic_write_text(path, "\n".join(" ".join(f"{v:.17g}" for v in row) for row in np.asarray(M)) + "\n")
-
-
 def export(
     src: str | Path,
     fmt: str,
@@ -275,7 +271,7 @@ class DsacWriter(_Writer):
         if self.calibration == "focal":
             files.atomic_write_text(sub["calibration"] / f"{stem}.calibration.txt", f"{float(K[0, 0])!r}\n")
         else:
-            _write_matrix(sub["calibration"] / f"{stem}.calibration.txt", geo.intrinsics_to_index_convention(K))
+            files.write_matrix(sub["calibration"] / f"{stem}.calibration.txt", geo.intrinsics_to_index_convention(K))
         if self.init:
             write_init(sub["init"] / f"{stem}.dat", coords)
 

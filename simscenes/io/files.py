@@ -120,9 +120,14 @@ def read_exr(path: str | Path, names: tuple[str, ...]) -> np.ndarray:
     return arrs[0] if len(arrs) == 1 else np.stack(arrs, axis=-1)
 
 
+def write_matrix(path: str | Path, M: np.ndarray) -> None:
+    """A matrix as text, one row a line, 17 significant digits (float64 round-trips exactly)."""
+    atomic_write_text(path, "\n".join(" ".join(f"{v:.17g}" for v in row) for row in np.asarray(M)) + "\n")
+
+
 def write_pose(path: str | Path, T: np.ndarray) -> None:
-    """4x4 matrix as text, 17 significant digits (float64 round-trips exactly)."""
-    atomic_write_text(path, "\n".join(" ".join(f"{v:.17g}" for v in row) for row in np.asarray(T)) + "\n")
+    """A 4x4 pose as text (``write_matrix``)."""
+    write_matrix(path, T)
 
 
 def read_numbers(path: str | Path, rows: int | None = None, cols: int | None = None) -> np.ndarray:
