@@ -1,7 +1,9 @@
-"""Render throughput: whole frame (RGB + depth + coords + instances, written to disk) vs the
-raw backend calls (pyrender render + mitsuba ray_intersect) for the same frames, in one run.
+"""Render throughput: whole frame (RGB + labels, written to disk as `generate` writes them) vs
+the raw backend calls (pyrender render + mitsuba ray_intersect) for the same frames, in one run,
+and the bytes per frame on disk.
 
-Usage: python benchmarks/render.py [--frames 40] [--sizes 160x120 640x480] [--workers 2]
+Usage: python benchmarks/render.py [--frames 200] [--sizes 160x120 640x480] [--workers 2]
+       [--exr none|rle|zips|zip|piz] [--occluders N] [--renderer path --spp 16]
 Writes benchmarks/results/render.json.
 
 Path tracing: python benchmarks/render.py --path [--spp 4 16 64] [--variant llvm_ad_rgb|scalar_rgb]
@@ -22,46 +24,75 @@ from pathlib import Path
 
 import numpy as np
 
-from simscenes import generate as gen
 from simscenes import geometry as geo
 from simscenes.config import load_config
+from simscenes.generate import generate
+from simscenes.planning import plan
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def raw_calls(cfg, n):
-    """Seconds per frame for the bare backend calls (no label post-processing, no I/O)."""
-    scene, K, plans = gen.plan(cfg)
-    gen._init_worker(scene, K, cfg.model_dump(mode="json"))
+    """Seconds per frame for the bare backend calls on the same frames: one pyrender colour +
+    depth render and one mitsuba ``ray_intersect`` over all pixel centres (evaluated), with the
+    mitsuba scene and rays built here from the public scene, not by our caster."""
+    import drjit as dr
+    import mitsuba as mi
+
+    from simscenes.render import PathRenderer, RasterRenderer
+    from simscenes.render.gt import mi_mesh
+    from simscenes.render.mitsuba_variant import use_variant
+
+    scene, K, plans = plan(cfg)
+    use_variant(cfg.render.mitsuba_variant)
+    verts, faces = scene.static_merged()
+    mscene = mi.load_dict({"type": "scene", "static": mi_mesh(mi, dr, "static", verts, faces)})
+    H, W = cfg.camera.height, cfg.camera.width
+    if cfg.render.renderer == "path":  # its render() measured 0.9-1.1x bare mi.render (--path)
+        rr = PathRenderer.from_config(scene, K, (H, W), cfg)
+        rgb = lambda T: rr.render(T, 0.0, cfg.render.path.spp, 0)  # noqa: E731
+    else:
+        rr = RasterRenderer(scene, K, W, H, cfg.camera.znear, cfg.camera.zfar, cfg.render.ambient)
+        rgb = rr.render_rgbd
+    poses = np.concatenate([p.poses for p in plans])[:n]
+
+    def cast(T):
+        o, d = geo.camera_rays(K, T, H, W)
+        ray = mi.Ray3f(
+            mi.Point3f(np.repeat(o[:, None].astype(np.float32), len(d), 1)),
+            mi.Vector3f(np.ascontiguousarray(d.T, dtype=np.float32)),
+        )
+        si = mscene.ray_intersect(ray)
+        dr.eval(si.t, si.is_valid())
+        return np.array(si.t)
+
     try:
-        gt, rr = gen._W["gt"], gen._W["rgb"]
-        poses = np.concatenate([p.poses for p in plans])[:n]
-        H, W = cfg.camera.height, cfg.camera.width
-        ray = gt._rays(K, poses[0], H, W)
-        gt._hit(gt._static, ray)  # warm-up (kernel compile)
-        rr.render(poses[0])
+        cast(poses[0])  # warm-up (kernel compile)
+        rgb(poses[0])
         t0 = time.perf_counter()
         for T in poses:
-            rr.render(T)
-            gt._hit(gt._static, gt._rays(K, T, H, W))
+            rgb(T)
+            cast(T)
         return (time.perf_counter() - t0) / len(poses), len(poses)
     finally:
-        gen._W.pop("rgb").close()
+        rr.close()
 
 
 def whole(cfg, workers):
-    """Seconds per frame for `generate` rendering + writing (planning excluded), and frames."""
+    """Seconds per frame for `generate` rendering + writing (planning excluded, worker start-up
+    included), frames, and bytes per frame on disk (every file of the dataset folder)."""
     with tempfile.TemporaryDirectory() as d:
-        scene, K, plans = gen.plan(cfg)
+        scene, K, plans = plan(cfg)
         t0 = time.perf_counter()
-        gen.generate(cfg, Path(d) / "ds", workers=workers, progress=False)
+        out = generate(cfg, Path(d) / "ds", workers=workers, progress=False)
         total = time.perf_counter() - t0
         n = sum(len(p.poses) for p in plans)
+        size = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
         # generate() plans again internally; subtract one planning pass measured here
         t1 = time.perf_counter()
-        gen.plan(cfg)
+        plan(cfg)
         plan_s = time.perf_counter() - t1
-    return (total - plan_s) / n, n
+    return (total - plan_s) / n, n, size / n
 
 
 def indoor_config(size: str, train: tuple[int, int], test: tuple[int, int], *extra: str):
@@ -92,7 +123,7 @@ def path_rows(args) -> list[dict]:
     for size in args.sizes:
         w, h = map(int, size.split("x"))
         cfg = indoor_config(size, (1, args.frames), (1, 2), f"render.mitsuba_variant={args.variant}")
-        scene, K, plans = gen.plan(cfg)
+        scene, K, plans = plan(cfg)
         poses = plans[0].poses[: args.frames]
         pr = PathRenderer(scene, K, w, h, cfg.render.path, args.variant)
         pr.set_lighting(plans[0].lighting)
@@ -126,10 +157,13 @@ def path_rows(args) -> list[dict]:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--frames", type=int, default=40, help="frames per size (train split)")
+    ap.add_argument("--frames", type=int, default=200, help="frames per size (train split; as many again in test)")
+    ap.add_argument("--exr", default=None, help="output.exr_compression (default: the config default)")
+    ap.add_argument("--occluders", type=int, default=0, help="occluders per sequence (static-map labels written)")
     ap.add_argument("--sizes", nargs="+", default=["160x120", "640x480"], help="WxH image sizes")
     ap.add_argument("--workers", type=int, default=2, help="worker processes for the whole-frame run")
     ap.add_argument("--path", action="store_true", help="benchmark the path-traced backend instead")
+    ap.add_argument("--renderer", default="raster", help="whole-frame rows: raster, or path at the first --spp")
     ap.add_argument("--spp", nargs="+", type=int, default=[4, 16, 64], help="samples per pixel (--path)")
     ap.add_argument("--variant", default="llvm_ad_rgb", help="mitsuba variant (--path)")
     ap.add_argument("--out", default=None, help="result JSON (default under benchmarks/results/)")
@@ -159,17 +193,28 @@ def raster_rows(args) -> list[dict]:
     """Raster + label cast: whole frames (1 and N workers) vs the raw backend calls, per size."""
     rows = []
     for size in args.sizes:
-        cfg = indoor_config(size, (2, args.frames // 2), (1, args.frames // 2))
+        extra = [f"output.exr_compression={args.exr}"] if args.exr else []
+        if args.renderer == "path":
+            extra += ["render.renderer=path", f"render.path.spp={args.spp[0]}"]
+        if args.occluders:
+            extra += [f"occluders.count={args.occluders}", "occluders.splits=both"]
+        cfg = indoor_config(size, (2, args.frames // 2), (1, args.frames // 2), *extra)
         raw_s, n_raw = raw_calls(cfg, args.frames)
-        one_s, n = whole(cfg, 1)
-        par_s, _ = whole(cfg, args.workers)
+        one_s, n, _ = whole(cfg, 1)
+        par_s, _, bytes_per_frame = whole(cfg, args.workers)
         row = {
             "size": size,
             "frames": n,
+            "renderer": cfg.render.renderer,
+            "spp": cfg.render.path.spp if cfg.render.renderer == "path" else None,
+            "occluders": args.occluders,
+            "exr_compression": cfg.output.exr_compression,
+            "png_compression": cfg.output.png_compression,
             "raw_s_per_frame": raw_s,
             "whole_s_per_frame_1worker": one_s,
             "overhead_ratio_1worker": one_s / raw_s,
             f"whole_fps_{args.workers}workers": 1.0 / par_s,
+            "bytes_per_frame": bytes_per_frame,
         }
         rows.append(row)
         print(json.dumps(row))

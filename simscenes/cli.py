@@ -54,9 +54,9 @@ SPARSITY_HELP = "Sparsity spec: dense, fraction:F, count:N, stride:S, keypoints:
 
 
 @app.callback()
-def _main(verbose: bool = typer.Option(False, "--verbose", "-v", help="Log progress details (DEBUG level).")):
+def _main(verbose: bool = typer.Option(False, "--verbose", "-v", help="Log what each step does (INFO level).")):
     logging.basicConfig(
-        level=logging.DEBUG if verbose else logging.INFO, format="%(levelname)s %(name)s: %(message)s", force=True
+        level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s", force=True
     )
     for noisy in ("matplotlib", "PIL", "OpenGL", "trimesh"):
         logging.getLogger(noisy).setLevel(logging.WARNING)

@@ -244,6 +244,14 @@ class RenderConfig(_Strict):
         return name
 
 
+class OutputConfig(_Strict):
+    """How frames are encoded on disk; every choice is lossless (float32 and 8/16-bit exact),
+    so it is not part of the dataset's digest. Defaults measured in docs/RESULTS.md."""
+
+    exr_compression: Literal["none", "rle", "zips", "zip", "piz"] = "rle"  # depth EXRs
+    png_compression: int = Field(1, ge=0, le=9)  # zlib level of colour and instance PNGs (RLE strategy)
+
+
 class DatasetConfig(_Strict):
     """Top-level generation config."""
 
@@ -254,10 +262,12 @@ class DatasetConfig(_Strict):
     trajectory: TrajectoryConfig = TrajectoryConfig()
     occluders: OccluderConfig = OccluderConfig()
     render: RenderConfig = RenderConfig()
+    output: OutputConfig = OutputConfig()
 
     def digest(self) -> str:
-        """Stable hash of the resolved config (identifies a dataset for resume)."""
-        return digest(self.model_dump(mode="json"))
+        """Stable hash of the resolved config (identifies a dataset's content for resume and
+        sweeps); ``output`` (the lossless encoding) is left out."""
+        return digest(self.model_dump(mode="json", exclude={"output"}))
 
 
 def _format_validation(err: ValidationError, source: str) -> str:

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import logging
 import multiprocessing as mp
+import os
 import shutil
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +24,7 @@ from .errors import GenerationError
 from .io import files, layout
 from .planning import SequencePlan, plan
 from .render import FrameRenderer
-from .scene import Scene
+from .scene import Scene, occluder_mask
 from .scenegen.occluders import occluder_coverage
 
 CHUNK = 8  # frames per worker task
@@ -33,9 +35,33 @@ log = logging.getLogger(__name__)
 _R: FrameRenderer | None = None  # this process's renderer (the pool initializer builds it)
 
 
-def _init_worker(scene: Scene, K: np.ndarray, cfg_json: dict) -> None:
+def _init_worker(scene: Scene, K: np.ndarray, cfg_json: dict, threads: int | None = None) -> None:
+    """Build this process's renderer; ``threads``: the ray caster's thread count (the other
+    pools are sized by ``_thread_env`` when the worker starts). Results do not depend on it."""
     global _R
     _R = FrameRenderer(scene, K, DatasetConfig.model_validate(cfg_json))
+    if threads:
+        import drjit as dr
+
+        dr.set_thread_count(threads)
+
+
+@contextmanager
+def _thread_env(threads: int):
+    """Environment for worker processes started inside the block: every thread pool (llvmpipe,
+    OpenBLAS, OpenMP) sized to ``threads``. Measured: with N workers on N cores, idle BLAS
+    threads spinning after numpy calls doubled each worker's CPU time (docs/RESULTS.md)."""
+    names = ("LP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
+    old = {k: os.environ.get(k) for k in names}
+    os.environ.update({k: str(threads) for k in names})
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _close_worker() -> None:
@@ -45,19 +71,16 @@ def _close_worker() -> None:
         _R = None
 
 
-def _write_frame(root: Path, sp: SequencePlan, i: int, rgb, gt) -> None:
-    """All files of one frame, each atomic; meta.json (the completion marker) last."""
+def _write_frame(root: Path, sp: SequencePlan, i: int, rgb, gt, enc) -> None:
+    """All files of one frame (format version 2), each atomic; meta.json (the completion
+    marker) last. ``enc``: the config's ``output`` (lossless encoding choices)."""
     p = lambda kind: layout.frame_path(root, sp.split, sp.name, i, kind)  # noqa: E731
-    files.write_png(p("color.png"), rgb)
-    files.write_exr(p("depth.exr"), {"Z": gt.depth})
-    files.write_exr(p("coords.exr"), {"X": gt.coords[..., 0], "Y": gt.coords[..., 1], "Z": gt.coords[..., 2]})
-    files.write_png(p("instance.png"), gt.instance)
-    if sp.occluders:
-        files.write_exr(p("static_depth.exr"), {"Z": gt.static_depth})
-        files.write_exr(
-            p("static_coords.exr"),
-            {"X": gt.static_coords[..., 0], "Y": gt.static_coords[..., 1], "Z": gt.static_coords[..., 2]},
-        )
+    files.write_png(p("color.png"), rgb, enc.png_compression)
+    files.write_exr(p("depth.exr"), {"Z": gt.depth}, enc.exr_compression)
+    files.write_png(p("instance.png"), gt.instance, enc.png_compression)
+    if sp.occluders:  # the static map behind the occluders; elsewhere it is the depth itself
+        behind = np.where(occluder_mask(gt.instance), gt.static_depth, np.float32(0.0))
+        files.write_exr(p("static_depth.exr"), {"Z": behind}, enc.exr_compression)
     files.write_pose(p("pose.txt"), sp.poses[i])
     valid = gt.depth > 0
     files.write_json(
@@ -75,12 +98,12 @@ def _write_frame(root: Path, sp: SequencePlan, i: int, rgb, gt) -> None:
 def _render_chunk(root: str, sp: SequencePlan, indices: list[int]) -> list[int]:
     for i in indices:
         rgb, gt = _R.render(sp, i)
-        _write_frame(Path(root), sp, i, rgb, gt)
+        _write_frame(Path(root), sp, i, rgb, gt, _R.cfg.output)
     return indices
 
 
 # ------------------------------------------------------------------ driver
-def _check_target(out: Path, digest: str, overwrite: bool) -> None:
+def _check_target(out: Path, cfg: DatasetConfig, overwrite: bool) -> None:
     meta = out / "dataset.json"
     if overwrite and out.exists():
         if meta.is_file() or not any(out.iterdir()):
@@ -91,10 +114,17 @@ def _check_target(out: Path, digest: str, overwrite: bool) -> None:
         return
     if meta.is_file():
         info = files.read_json(meta)
-        if info.get("config_digest") != digest:
+        if info.get("config_digest") != cfg.digest():
             raise GenerationError(
-                f"{out} holds another dataset (config digest {info.get('config_digest')} != {digest}); "
+                f"{out} holds another dataset (config digest {info.get('config_digest')} != {cfg.digest()}); "
                 "choose another --out or pass --overwrite"
+            )
+        have = (info.get("format_version"), info.get("config", {}).get("output", {}))
+        want = (layout.FORMAT_VERSION, cfg.output.model_dump(mode="json"))
+        if have != want:
+            raise GenerationError(
+                f"{out} holds this dataset in format version {have[0]} with encoding {have[1]}, but this run "
+                f"writes version {want[0]} with {want[1]}; resume with the same settings or pass --overwrite"
             )
     elif any(p for p in out.iterdir() if not p.name.startswith(".")):
         raise GenerationError(f"{out} exists, is not empty and holds no dataset.json; choose an empty folder")
@@ -140,7 +170,7 @@ def generate(
     if workers < 1:
         raise GenerationError(f"--workers must be >= 1, got {workers}")
     out = Path(out)
-    _check_target(out, cfg.digest(), overwrite)
+    _check_target(out, cfg, overwrite)
     scene, K, plans = plan(cfg)
     out.mkdir(parents=True, exist_ok=True)
     files.write_json(out / "dataset.json", _dataset_json(cfg, K, plans, "in_progress"))
@@ -184,7 +214,11 @@ def generate(
             _close_worker()
     else:
         ctx = mp.get_context("spawn")
-        with ctx.Pool(min(workers, len(tasks)), initializer=_init_worker, initargs=init_args) as pool:
+        n = min(workers, len(tasks))
+        threads = max(1, (os.cpu_count() or 1) // n)
+        with _thread_env(threads):
+            pool = ctx.Pool(n, initializer=_init_worker, initargs=(*init_args, threads))
+        with pool:
             for done in pool.imap_unordered(_star_render, tasks):
                 bar.update(len(done))
     bar.close()

@@ -312,6 +312,12 @@ def depth_to_world(depth_HW: np.ndarray, K: np.ndarray, T_wc: np.ndarray) -> np.
     return transform_points(T_wc, backproject_depth(depth_HW, K))
 
 
+def coords_from_depth(depth_HW: np.ndarray, K: np.ndarray, T_wc: np.ndarray) -> np.ndarray:
+    """Scene coordinates as labels hold them: float32 world XYZ of the z-depth at each pixel
+    centre (computed in float64), NaN where the depth is 0. The one definition of the label."""
+    return depth_to_world(depth_HW, K, T_wc).astype(np.float32)
+
+
 def camera_rays(K: np.ndarray, T_wc: np.ndarray, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     """World-frame ray origin (3,) and unit directions (H*W, 3, row-major) through every pixel centre."""
     uv = pixel_centres(height, width).reshape(-1, 2)

@@ -6,7 +6,7 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import TINY, assert_figure_png, tiny_config
+from conftest import REPO, TINY, assert_figure_png, tiny_config
 
 import simscenes
 from simscenes import geometry as geo
@@ -14,6 +14,9 @@ from simscenes.generate import GenerationError, generate
 from simscenes.io.files import DatasetFileError
 from simscenes.io.layout import frame_path
 from simscenes.trajectory import TrajectoryError
+
+
+FIXTURES = REPO / "tests/fixtures"
 
 
 def _frame_files(root):
@@ -81,7 +84,7 @@ def test_resume_finishes_without_redoing(tiny_dataset, tmp_path):
     # simulate a kill: frame 2 lost its marker and one file; a stray temp file remains
     os.remove(frame_path(part, "train", "seq-01", 2, "meta.json"))
     os.remove(frame_path(part, "train", "seq-01", 2, "depth.exr"))
-    (part / "train" / "seq-01" / ".frame-000002.coords.exr.tmp123").write_bytes(b"partial")
+    (part / "train" / "seq-01" / ".frame-000002.depth.exr.tmp123").write_bytes(b"partial")
     generate(tiny_config(), part, progress=False)
     assert done.stat().st_mtime_ns == mtime  # finished frames untouched
     for n in ["train/seq-01/frame-000002.depth.exr", "train/seq-01/frame-000002.meta.json"]:
@@ -142,3 +145,61 @@ def test_cli_info_and_preview(tiny_dataset, tmp_path):
     assert_figure_png(tmp_path / "p.png", (12, 2.4 * 4), 110)  # 4 frames: 2 per sequence
     r = CliRunner().invoke(app, ["generate", str(TINY), "--out", str(tmp_path / "y"), "--set", "camera.fov_y_deg=200"])
     assert r.exit_code == 2 and "camera.fov_y_deg" in r.output
+
+
+def test_version_1_datasets_read_and_match_version_2(tmp_path):
+    """The v1 fixture (coords and whole static labels stored) reads, and a v2 dataset of the same
+    config (coords derived from depth, static depth stored behind occluders) holds the same labels:
+    RGB, instances and poses exactly, depth and coordinates to float32 rounding."""
+    v1 = simscenes.load_dataset(FIXTURES / "v1-tiny-occ", labels="static_map")
+    assert v1.version == 1 and (FIXTURES / "v1-tiny-occ/train/seq-00/frame-000000.coords.exr").is_file()
+    out = generate(tiny_config("occluders.count=2", "occluders.splits=both"), tmp_path / "v2", progress=False)
+    v2 = simscenes.load_dataset(out, labels="static_map")
+    assert v2.version == 2 and not list(out.rglob("*coords.exr"))
+    behind = 0
+    for s in v1.splits():
+        for q in v1.sequences(s):
+            assert np.array_equal(v1.poses(s, q), v2.poses(s, q))
+            for i in range(v1.num_frames(s, q)):
+                a, b = v1.frame(s, q, i), v2.frame(s, q, i)
+                assert np.array_equal(a.rgb, b.rgb) and np.array_equal(a.instance, b.instance)
+                v = a.observed_depth > 0
+                assert np.array_equal(v, b.observed_depth > 0)
+                np.testing.assert_allclose(b.observed_depth[v], a.observed_depth[v], rtol=2e-6)
+                assert np.abs(b.observed_coords[v] - a.observed_coords[v]).max() <= 2e-6  # ~2 ulp at 4-8 m
+                if v1.has_occluders(s, q):
+                    vs = a.static_depth > 0
+                    np.testing.assert_allclose(b.static_depth[vs], a.static_depth[vs], rtol=2e-6)
+                    assert np.abs(b.static_coords[vs] - a.static_coords[vs]).max() <= 2e-6
+                    np.testing.assert_array_equal(b.depth > 0, a.depth > 0)  # static_map labels
+                    behind += int(a.occluder_mask.sum())
+    assert behind > 0  # occluders were in view, so labels behind them were compared
+
+
+def test_resume_refuses_another_format_or_encoding(tiny_dataset, tmp_path):
+    shutil.copytree(FIXTURES / "v1-tiny-occ", tmp_path / "v1")
+    with pytest.raises(GenerationError, match="format version 1"):
+        generate(tiny_config("occluders.count=2", "occluders.splits=both"), tmp_path / "v1", progress=False)
+    with pytest.raises(GenerationError, match="encoding"):
+        generate(tiny_config("output.exr_compression=zip"), tiny_dataset, progress=False)
+
+
+def test_every_encoding_is_lossless_and_keeps_the_digest(tiny_dataset, tmp_path):
+    """`output.*` changes bytes on disk, never the decoded frames (float32 / 8- and 16-bit exact)."""
+    ref = simscenes.load_dataset(tiny_dataset, labels="static_map")
+    cfgs = [tiny_config("output.exr_compression=none", "output.png_compression=0"),
+            tiny_config("output.exr_compression=piz", "output.png_compression=9")]
+    sizes = []
+    for k, cfg in enumerate(cfgs):
+        assert cfg.digest() == tiny_config().digest()
+        out = generate(cfg, tmp_path / f"e{k}", progress=False)
+        sizes.append(sum(p.stat().st_size for p in out.rglob("frame-*")))
+        ds = simscenes.load_dataset(out, labels="static_map")
+        for s in ref.splits():
+            for q in ref.sequences(s):
+                for i in range(ref.num_frames(s, q)):
+                    a, b = ref.frame(s, q, i), ds.frame(s, q, i)
+                    for name in ("rgb", "depth", "instance", "T_wc"):
+                        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+                    np.testing.assert_array_equal(a.coords, b.coords)
+    assert sizes[0] > 1.5 * sizes[1]  # the encodings really differ on disk

@@ -130,7 +130,7 @@ def test_time_of_day_changes_rgb_not_labels(outdoor, path_dataset, tiny_dataset)
     assert np.abs(imgs[0] - imgs[1]).mean() > 5 and np.abs(imgs[2] - imgs[1]).mean() > 5
     assert np.abs(imgs[0] - imgs[2]).mean() > 2  # morning and evening sun from opposite sides
     # a path-traced dataset has byte-identical labels to the raster one; only RGB differs
-    for name in ("depth.exr", "coords.exr", "instance.png", "pose.txt"):
+    for name in ("depth.exr", "instance.png", "pose.txt"):
         for q, n in (("seq-00", 6), ("seq-01", 6)):
             for i in range(n):
                 a, b = (frame_path(r, "train", q, i, name).read_bytes() for r in (tiny_dataset, path_dataset))

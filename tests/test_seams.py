@@ -51,7 +51,7 @@ def test_a_registered_backend_is_used_by_generate_and_labels_do_not_change(tiny_
         tod = ds.meta["splits"]["train"][seq]["time_of_day"]
         rgb = files.read_png(frame_path(out, "train", seq, 1, "color.png"), 3, np.uint8)
         assert (rgb == int(255 * tod)).all()
-    for kind in ("depth.exr", "coords.exr", "instance.png", "pose.txt"):
+    for kind in ("depth.exr", "instance.png", "pose.txt"):
         a = frame_path(tiny_dataset, "test", "seq-00", 2, kind).read_bytes()
         assert a == frame_path(out, "test", "seq-00", 2, kind).read_bytes(), kind
 

@@ -63,10 +63,12 @@ def read_json(path: str | Path):
         raise DatasetFileError(f"corrupt JSON in {path}: {err}") from None
 
 
-def write_png(path: str | Path, img: np.ndarray) -> None:
-    """uint8 RGB (H,W,3) or uint16 / uint8 single-channel (H,W) PNG (lossless, deterministic)."""
+def write_png(path: str | Path, img: np.ndarray, level: int = 3) -> None:
+    """uint8 RGB (H,W,3) or uint16 / uint8 single-channel (H,W) PNG (lossless, deterministic;
+    zlib ``level`` with the RLE strategy, which measured smaller and faster than the default)."""
     arr = img[..., ::-1] if img.ndim == 3 else img  # OpenCV wants BGR
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(arr), [cv2.IMWRITE_PNG_COMPRESSION, 3])
+    params = [cv2.IMWRITE_PNG_COMPRESSION, int(level), cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE]
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(arr), params)
     if not ok:
         raise DatasetFileError(f"PNG encoding failed for {path}")
     atomic_write_bytes(path, buf.tobytes())
@@ -86,15 +88,23 @@ def read_png(path: str | Path, channels: int, dtype) -> np.ndarray:
     return img[..., ::-1].copy() if channels == 3 else img
 
 
-def write_exr(path: str | Path, channels: dict[str, np.ndarray]) -> None:
-    """Float32 EXR (ZIP) with named 2-D channels, written atomically."""
+EXR_COMPRESSION = {
+    "none": "NO_COMPRESSION",
+    "rle": "RLE_COMPRESSION",
+    "zips": "ZIPS_COMPRESSION",
+    "zip": "ZIP_COMPRESSION",
+    "piz": "PIZ_COMPRESSION",
+}  # all lossless for float32
+
+
+def write_exr(path: str | Path, channels: dict[str, np.ndarray], compression: str = "zip") -> None:
+    """Float32 EXR with named 2-D channels, written atomically."""
     import OpenEXR
 
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    header = {"compression": getattr(OpenEXR, EXR_COMPRESSION[compression]), "type": OpenEXR.scanlineimage}
+    arrays = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}
     with atomic_path(path) as tmp:
-        OpenEXR.File(header, {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}).write(
-            str(tmp)
-        )
+        OpenEXR.File(header, arrays).write(str(tmp))
 
 
 def read_exr(path: str | Path, names: tuple[str, ...]) -> np.ndarray:

@@ -1,8 +1,10 @@
 """Exact ground truth by ray casting pixel-centre rays with mitsuba (no sampler, no filter).
 
 Rays are built by ``geometry.camera_rays`` through the exact pixel centres of a full K, so
-any fx != fy or principal point is honoured. Depth is planar z computed from the hit
-point (not ray length); coordinates are the hit points (float32, world frame).
+any fx != fy or principal point is honoured. Depth is planar z, from the hit distance along
+each ray (not the ray length itself); scene coordinates are that depth back-projected through
+the pixel centre and the pose (``geometry.coords_from_depth``), the same function a dataset reader
+uses, so labels in memory and labels loaded from a dataset are identical.
 The static map and the dynamic occluders live in two mitsuba scenes, so one cast gives
 both the observed labels and the static-map labels (the frame without occluders).
 """
@@ -10,6 +12,7 @@ both the observed labels and the static-map labels (the frame without occluders)
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -20,11 +23,22 @@ from .mitsuba_variant import is_scalar, use_variant
 
 @dataclass
 class GroundTruth:
+    """Exact labels of one frame; ``coords`` / ``static_coords`` derive from the depths."""
+
     depth: np.ndarray  # (H, W) float32 z-depth, 0 = no surface
-    coords: np.ndarray  # (H, W, 3) float32 world XYZ, NaN = no surface
     instance: np.ndarray  # (H, W) uint16
-    static_depth: np.ndarray  # static-map labels (frame rendered without occluders)
-    static_coords: np.ndarray
+    static_depth: np.ndarray  # (H, W) static-map depth (the frame without occluders)
+    K: np.ndarray  # (3, 3)
+    T_wc: np.ndarray  # (4, 4)
+
+    @cached_property
+    def coords(self) -> np.ndarray:
+        """(H, W, 3) float32 world XYZ at pixel centres, NaN = no surface."""
+        return geo.coords_from_depth(self.depth, self.K, self.T_wc)
+
+    @cached_property
+    def static_coords(self) -> np.ndarray:
+        return geo.coords_from_depth(self.static_depth, self.K, self.T_wc)
 
 
 def flat_positions(mi, dr, vertices: np.ndarray):
@@ -108,7 +122,7 @@ class GroundTruthCaster:
         return T_wc[:3, 3].astype(np.float32), (self._dirs_cam[key] @ T_wc[:3, :3].T).astype(np.float32)
 
     def _hit(self, scene, ray):
-        """(valid (N,), hit points (N, 3) float32, distance (N,), shape ids (N,)) for rays (o, d)."""
+        """(valid (N,), hit distance along each ray (N,), shape ids (N,)) for rays (o, d)."""
         mi, dr = self._mi, self._dr
         o, d = ray
         if self._scalar:
@@ -117,47 +131,43 @@ class GroundTruthCaster:
         r = mi.Ray3f(mi.Point3f(np.repeat(o[:, None], n, axis=1)), mi.Vector3f(np.ascontiguousarray(d.T)))
         si = scene.ray_intersect(r)
         valid, ids = si.is_valid(), dr.reinterpret_array(mi.UInt32, si.shape)
-        dr.eval(si.p, si.t, valid, ids)  # one kernel launch for all outputs
-        return np.array(valid), np.array(si.p).T.astype(np.float32), np.array(si.t), np.array(ids)
+        dr.eval(si.t, valid, ids)  # one kernel launch for all outputs
+        return np.array(valid), np.array(si.t), np.array(ids)
 
     def _hit_scalar(self, scene, o, d):
         mi = self._mi
         n = len(d)
-        valid, p = np.zeros(n, bool), np.zeros((n, 3), np.float32)
-        dist, ids = np.full(n, np.inf), np.zeros(n, np.int64)
+        valid, dist, ids = np.zeros(n, bool), np.full(n, np.inf), np.zeros(n, np.int64)
         origin = mi.Point3f(*o.tolist())
         for k, dk in enumerate(d.tolist()):
             si = scene.ray_intersect(mi.Ray3f(origin, mi.Vector3f(*dk)))
             if si.is_valid():
                 valid[k], dist[k] = True, si.t
-                p[k] = (si.p[0], si.p[1], si.p[2])
                 ids[k] = self._ids.get(si.shape.id(), 0) if self._dyn is not None and scene is self._dyn else 0
-        return valid, p, dist, ids
+        return valid, dist, ids
 
     def cast(
         self, K: np.ndarray, T_wc: np.ndarray, height: int, width: int, t: float = 0.0, with_dynamic: bool = True
     ) -> GroundTruth:
         """Labels at every pixel centre for camera (K, T_wc) at time ``t`` (seconds)."""
         T_wc = geo.check_pose(T_wc, tol=1e-4, name="T_wc")
-        ray = self._rays(np.asarray(K, dtype=np.float64), T_wc, height, width)
-        valid, p, dist, _ = self._hit(self._static, ray)
-        p[~valid] = np.nan
-        z = np.where(valid, geo.world_to_zdepth(T_wc, p), 0.0).astype(np.float32)
-        static_coords, static_depth = p.reshape(height, width, 3), z.reshape(height, width)
+        K = np.asarray(K, dtype=np.float64)
+        ray = self._rays(K, T_wc, height, width)
+        dz = ray[1] @ T_wc[:3, 2]  # z-depth per unit of hit distance along each (float32) ray
+        valid, dist, _ = self._hit(self._static, ray)
+        static_depth = np.where(valid, dist * dz, 0.0).astype(np.float32)
         instance = np.where(valid, STATIC_ID, NO_SURFACE).astype(np.uint16)
-        coords, depth = static_coords, static_depth
+        depth = static_depth
         if with_dynamic and self._dyn is not None:
             self._place_dynamic(t)
-            dvalid, dp, ddist, dids = self._hit(self._dyn, ray)
+            dvalid, ddist, dids = self._hit(self._dyn, ray)
             nearer = dvalid & (~valid | (ddist < dist))
             if nearer.any():
-                coords = static_coords.reshape(-1, 3).copy()
-                coords[nearer] = dp[nearer]
-                depth = static_depth.reshape(-1).copy()
-                depth[nearer] = geo.world_to_zdepth(T_wc, dp[nearer]).astype(np.float32)
+                depth = static_depth.copy()
+                depth[nearer] = (ddist[nearer] * dz[nearer]).astype(np.float32)
                 instance[nearer] = dids[nearer] if self._scalar else self._lut[dids[nearer]]
-                coords, depth = coords.reshape(height, width, 3), depth.reshape(height, width)
-        return GroundTruth(depth, coords, instance.reshape(height, width), static_depth, static_coords)
+        hw = (height, width)
+        return GroundTruth(depth.reshape(hw), instance.reshape(hw), static_depth.reshape(hw), K, T_wc)
 
     def _place_dynamic(self, t: float) -> None:
         mi, dr = self._mi, self._dr

@@ -1,4 +1,4 @@
-"""The simscenes dataset folder (see docs/FORMAT.md for the layout)."""
+"""The simscenes dataset folder, format versions 1 and 2 (see docs/FORMAT.md for the layout)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ... import geometry as geo
+from ...scene import occluder_mask
 from .. import files, layout
 from ..dataset import Dataset, RawFrame
 
@@ -28,10 +30,11 @@ class SimscenesDataset(Dataset):
         self.meta = files.read_json(self.root / "dataset.json")
         if self.meta.get("format") != layout.FORMAT_NAME:
             raise files.DatasetFileError(f"{self.root}/dataset.json: not a simscenes dataset")
-        if self.meta.get("format_version") != layout.FORMAT_VERSION:
+        self.version = self.meta.get("format_version")
+        if self.version not in layout.READABLE_VERSIONS:
             raise files.DatasetFileError(
-                f"{self.root}: format version {self.meta.get('format_version')} "
-                f"is not supported (expected {layout.FORMAT_VERSION})"
+                f"{self.root}: format version {self.version} is not supported (this simscenes reads "
+                f"{layout.READABLE_VERSIONS})"
             )
         if self.meta.get("status") != "complete":
             raise files.DatasetFileError(
@@ -59,11 +62,18 @@ class SimscenesDataset(Dataset):
         p = lambda kind: layout.frame_path(self.root, split, seq, index, kind)  # noqa: E731
         rgb = files.read_png(p("color.png"), 3, np.uint8)
         depth = files.read_exr(p("depth.exr"), ("Z",))
-        coords = files.read_exr(p("coords.exr"), ("X", "Y", "Z"))
         instance = files.read_png(p("instance.png"), 1, np.uint16)
         T = self._pose(split, seq, index)
+        occluded = self.has_occluders(split, seq)
         sd = sc = None
-        if self.has_occluders(split, seq):
-            sd = files.read_exr(p("static_depth.exr"), ("Z",))
-            sc = files.read_exr(p("static_coords.exr"), ("X", "Y", "Z"))
+        if self.version == 1:  # coordinates stored; static-map labels stored whole
+            coords = files.read_exr(p("coords.exr"), ("X", "Y", "Z"))
+            if occluded:
+                sd = files.read_exr(p("static_depth.exr"), ("Z",))
+                sc = files.read_exr(p("static_coords.exr"), ("X", "Y", "Z"))
+        else:  # coordinates are the depth back-projected; the static depth is stored behind occluders
+            coords = geo.coords_from_depth(depth, self.K, T)
+            if occluded:
+                sd = np.where(occluder_mask(instance), files.read_exr(p("static_depth.exr"), ("Z",)), depth)
+                sc = geo.coords_from_depth(sd, self.K, T)
         return RawFrame(rgb, depth, coords, instance, T, self.K.copy(), sd, sc, files.read_json(p(layout.META_FILE)))
