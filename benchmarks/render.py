@@ -39,9 +39,9 @@ def raw_calls(cfg, n):
     import drjit as dr
     import mitsuba as mi
 
-    from simscenes.render import PathRenderer, RasterRenderer
-    from simscenes.render.gt import mi_mesh
-    from simscenes.render.mitsuba_variant import use_variant
+    from simscenes.renderers import PathRenderer, RasterRenderer
+    from simscenes.renderers.gt import mi_mesh
+    from simscenes.renderers.mitsuba_variant import use_variant
 
     scene, K, plans = plan(cfg)
     use_variant(cfg.render.mitsuba_variant)
@@ -116,8 +116,8 @@ def path_rows(args) -> list[dict]:
     """PathRenderer frames vs raw mi.render on the same scene and frames, per size and spp."""
     import mitsuba as mi
 
-    from simscenes.render import PathRenderer
-    from simscenes.render.sensor import linear_to_srgb8
+    from simscenes.renderers import PathRenderer
+    from simscenes.renderers.sensor import linear_to_srgb8
 
     rows = []
     for size in args.sizes:

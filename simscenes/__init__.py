@@ -4,8 +4,9 @@ import os
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")  # before anything imports OpenGL
 
-from .io.dataset import Dataset, Frame
-from .io.formats import load_dataset
+from .io.dataset import Dataset, Frame  # noqa: E402
+from .io.formats import load_dataset  # noqa: E402
+from .memory import KnownScene, build_scene, render  # noqa: E402
 
-__all__ = ["Dataset", "Frame", "load_dataset"]
+__all__ = ["Dataset", "Frame", "KnownScene", "build_scene", "load_dataset", "render"]
 __version__ = "0.1.0"

@@ -228,7 +228,7 @@ class SensorConfig(_Strict):
 
 
 class RenderConfig(_Strict):
-    renderer: str = "raster"  # an RGB backend of simscenes.render.registry.RGB_BACKENDS
+    renderer: str = "raster"  # an RGB backend of simscenes.renderers.registry.RGB_BACKENDS
     ambient: float = Field(0.35, ge=0.0, le=2.0)  # raster only
     mitsuba_variant: Literal["auto", "llvm_ad_rgb", "scalar_rgb", "cuda_ad_rgb"] = "auto"
     path: PathConfig = PathConfig()
@@ -237,7 +237,7 @@ class RenderConfig(_Strict):
     @field_validator("renderer")
     @classmethod
     def _known_renderer(cls, name: str) -> str:
-        from .render.registry import RGB_BACKENDS
+        from .renderers.registry import RGB_BACKENDS
 
         if name not in RGB_BACKENDS:
             raise ValueError(f"unknown renderer {name!r}; use one of {sorted(RGB_BACKENDS)}")

@@ -23,7 +23,7 @@ from .config import DatasetConfig
 from .errors import GenerationError
 from .io import files, layout
 from .planning import SequencePlan, plan
-from .render import FrameRenderer
+from .renderers import FrameRenderer
 from .scene import Scene, occluder_mask
 from .scenegen.occluders import occluder_coverage
 

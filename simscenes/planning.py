@@ -13,7 +13,7 @@ import numpy as np
 from . import geometry as geo
 from . import streams
 from .config import DatasetConfig
-from .render.lighting import SequenceLighting, draw_lighting
+from .renderers.lighting import SequenceLighting, draw_lighting
 from .scene import Scene
 from .scenegen import build_scene, make_occluders
 from .trajectory import make_sequences
@@ -43,7 +43,7 @@ class SequencePlan:
 
 def plan(cfg: DatasetConfig) -> tuple[Scene, np.ndarray, list[SequencePlan]]:
     """Scene, K and every sequence (with its occluders), deterministic in cfg.seed."""
-    from .render import GroundTruthCaster
+    from .renderers import GroundTruthCaster
 
     scene = build_scene(cfg)
     K = camera_K(cfg)

@@ -91,7 +91,7 @@ def backend_comparison(ds: Dataset, out: str | Path, split: str, seq: str, index
 
     from .config import DatasetConfig
     from .planning import plan
-    from .render import RGB_BACKENDS, FrameRenderer
+    from .renderers import RGB_BACKENDS, FrameRenderer
 
     if ds.format != "simscenes":
         raise DataError(f"backend comparison needs a generated simscenes dataset, not {ds.format}")

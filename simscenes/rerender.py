@@ -13,8 +13,8 @@ import numpy as np
 from .config import DatasetConfig
 from .errors import ExportError
 from .planning import plan
-from .render import FrameRenderer
-from .render.gt import GroundTruth
+from .renderers import FrameRenderer
+from .renderers.gt import GroundTruth
 
 
 class Rerenderer:

@@ -6,7 +6,7 @@ from conftest import tiny_config
 
 from simscenes import geometry as geo
 from simscenes.config import TextureConfig
-from simscenes.render import GroundTruthCaster
+from simscenes.renderers import GroundTruthCaster
 from simscenes.scene import NO_SURFACE
 from simscenes.scenegen import build_scene
 from simscenes.scenegen.indoor import WALL_GAP

@@ -15,7 +15,6 @@ from simscenes.io.files import DatasetFileError
 from simscenes.io.layout import frame_path
 from simscenes.trajectory import TrajectoryError
 
-
 FIXTURES = REPO / "tests/fixtures"
 
 
@@ -26,7 +25,7 @@ def _frame_files(root):
 def test_api_and_round_trip_bit_exact(tiny_dataset):
     """What the reader returns equals what the renderers produce for that pose, bit for bit."""
     from simscenes.planning import plan
-    from simscenes.render import FrameRenderer
+    from simscenes.renderers import FrameRenderer
 
     ds = simscenes.load_dataset(tiny_dataset)
     assert ds.image_size == (32, 40) and ds.K.shape == (3, 3)
@@ -187,8 +186,10 @@ def test_resume_refuses_another_format_or_encoding(tiny_dataset, tmp_path):
 def test_every_encoding_is_lossless_and_keeps_the_digest(tiny_dataset, tmp_path):
     """`output.*` changes bytes on disk, never the decoded frames (float32 / 8- and 16-bit exact)."""
     ref = simscenes.load_dataset(tiny_dataset, labels="static_map")
-    cfgs = [tiny_config("output.exr_compression=none", "output.png_compression=0"),
-            tiny_config("output.exr_compression=piz", "output.png_compression=9")]
+    cfgs = [
+        tiny_config("output.exr_compression=none", "output.png_compression=0"),
+        tiny_config("output.exr_compression=piz", "output.png_compression=9"),
+    ]
     sizes = []
     for k, cfg in enumerate(cfgs):
         assert cfg.digest() == tiny_config().digest()

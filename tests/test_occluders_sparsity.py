@@ -8,7 +8,7 @@ import simscenes
 from simscenes import geometry as geo
 from simscenes.io.labels import TRACK_RADIUS_PX, keypoints, parse_sparsity, track_views
 from simscenes.planning import plan
-from simscenes.render import GroundTruthCaster
+from simscenes.renderers import GroundTruthCaster
 from simscenes.scene import NO_SURFACE, Scene
 from simscenes.scenegen.occluders import OccluderError
 

@@ -15,10 +15,10 @@ from simscenes.generate import generate
 from simscenes.io import files
 from simscenes.io.layout import frame_path
 from simscenes.planning import SequencePlan, plan
-from simscenes.render import FrameRenderer, GroundTruthCaster, PathRenderer
-from simscenes.render.frame import shutter_samples
-from simscenes.render.lighting import SequenceLighting, sky_colour
-from simscenes.render.sensor import linear_to_srgb8, srgb_to_linear
+from simscenes.renderers import FrameRenderer, GroundTruthCaster, PathRenderer
+from simscenes.renderers.frame import shutter_samples
+from simscenes.renderers.lighting import SequenceLighting, sky_colour
+from simscenes.renderers.sensor import linear_to_srgb8, srgb_to_linear
 
 PATH = ("render.renderer=path", "render.path.spp=4")
 
@@ -220,7 +220,7 @@ def test_bad_render_config_named():
     ):
         with pytest.raises(ConfigError, match=field):
             tiny_config(bad)
-    from simscenes.render.mitsuba_variant import use_variant
+    from simscenes.renderers.mitsuba_variant import use_variant
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("SIMSCENES_MITSUBA_VARIANT", "llvm_rgb")
@@ -239,7 +239,7 @@ import sys, warnings, numpy as np
 sys.path.insert(0, {str(REPO / "tests")!r})
 from conftest import tiny_config
 from simscenes.planning import plan
-from simscenes.render import GroundTruthCaster, PathRenderer
+from simscenes.renderers import GroundTruthCaster, PathRenderer
 with warnings.catch_warnings(record=True) as w:
     warnings.simplefilter("always")
     cfg = tiny_config("render.mitsuba_variant=" + sys.argv[1])

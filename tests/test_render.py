@@ -5,7 +5,7 @@ import pytest
 
 from simscenes import geometry as geo
 from simscenes.config import TextureConfig
-from simscenes.render import GroundTruthCaster, RasterRenderer
+from simscenes.renderers import GroundTruthCaster, RasterRenderer
 from simscenes.scene import NO_SURFACE, Box2D, Light, Scene
 from simscenes.scenegen.primitives import mesh_from_quads, quad
 

@@ -15,7 +15,7 @@ from simscenes.generate import generate
 from simscenes.io import files
 from simscenes.io.formats import READERS, detect_format
 from simscenes.io.layout import frame_path
-from simscenes.render import registry
+from simscenes.renderers import registry
 
 
 class FlatBackend:

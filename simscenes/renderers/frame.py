@@ -54,10 +54,11 @@ class FrameRenderer:
         self.caster = GroundTruthCaster(scene, cfg.render.mitsuba_variant)
         self._seq = None
 
-    def use_sequence(self, sp) -> None:
-        """Load a sequence's occluders and lighting (cheap when it is already loaded)."""
+    def use_sequence(self, sp, reload: bool = False) -> None:
+        """Load a sequence's occluders and lighting (nothing to do when it is already loaded,
+        unless ``reload``: the same name with other objects or lighting)."""
         key = (sp.split, sp.name)
-        if self._seq != key:
+        if self._seq != key or reload:
             self.caster.set_dynamic(sp.occluders)
             if self.rgb is not None:
                 self.rgb.set_dynamic(sp.occluders)
