@@ -32,6 +32,7 @@ lint: setup
 bench: setup
 	$(PY) benchmarks/render.py
 	$(PY) benchmarks/render.py --path
+	$(PY) benchmarks/memory.py
 	$(PY) benchmarks/train.py
 
 clean:

@@ -17,6 +17,7 @@ import torch
 import simscenes
 from simscenes import geometry as geo
 from simscenes.errors import DataError
+from simscenes.torch import FrameDataset
 
 from .network import OUTPUT_STRIDE
 
@@ -48,7 +49,9 @@ class FrameSource:
         if W % self.factor or (W // self.factor) % OUTPUT_STRIDE or image_height % OUTPUT_STRIDE:
             raise DataError(f"input size {W // self.factor}x{image_height} must be a multiple of {OUTPUT_STRIDE}")
         self.stride = OUTPUT_STRIDE * self.factor  # label grid stride in dataset pixels
-        self.ds = simscenes.load_dataset(root, sparsity=sparsity, labels=labels, label_stride=self.stride, seed=seed)
+        # the frames and their labels come through the public torch Dataset's reader
+        self.frame_ds = FrameDataset(root, split, label_stride=self.stride, sparsity=sparsity, labels=labels, seed=seed)
+        self.ds = self.frame_ds.dataset
         self.split = split
         self.seqs = self.ds.sequences(split)
         if not self.seqs:
@@ -62,7 +65,7 @@ class FrameSource:
         self.uv = (geo.pixel_centres(H, W, self.stride) * s).transpose(2, 0, 1).astype(np.float32)
 
     def frames(self):
-        return [(q, i) for q in self.seqs for i in range(self.lengths[q])]
+        return list(self.frame_ds.index)
 
     def load(self, seq: str, index: int) -> Sample:
         f = self.ds.frame(self.split, seq, index)
