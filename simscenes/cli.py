@@ -121,6 +121,25 @@ def info(
 
 
 @app.command()
+def verify(
+    path: Path = typer.Argument(..., help="A simscenes dataset folder."),
+    deep: bool = typer.Option(False, help="Also decode every file and check the label invariants."),
+    repair: bool = typer.Option(False, help="Re-render exactly the damaged frames (byte-identical result)."),
+    workers: int = typer.Option(1, help="Worker processes for checking and repairing."),
+):
+    """Check every file against its recorded size and sha256 (exit code 1 when anything is wrong)."""
+    from . import integrity
+
+    rep = integrity.verify(path, deep=deep, workers=workers)
+    typer.echo(rep.summary())
+    if not rep.ok and repair:
+        rep = integrity.repair(path, rep, workers=workers)
+        typer.echo(f"after repair: {rep.summary()}")
+    if not rep.ok:
+        raise typer.Exit(1)
+
+
+@app.command()
 def export(
     path: Path = typer.Argument(..., help="Dataset folder to export (any readable format)."),
     format: ExportFormat = typer.Option(

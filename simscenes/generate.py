@@ -8,6 +8,7 @@ partly written folder renders only the missing frames.
 
 from __future__ import annotations
 
+import errno
 import logging
 import multiprocessing as mp
 import os
@@ -21,6 +22,7 @@ from tqdm import tqdm
 from . import geometry as geo
 from .config import DatasetConfig
 from .errors import GenerationError
+from .integrity import check_frame, manifest_digest
 from .io import files, layout
 from .planning import SequencePlan, plan
 from .renderers import FrameRenderer
@@ -75,13 +77,15 @@ def _write_frame(root: Path, sp: SequencePlan, i: int, rgb, gt, enc) -> None:
     """All files of one frame (format version 2), each atomic; meta.json (the completion
     marker) last. ``enc``: the config's ``output`` (lossless encoding choices)."""
     p = lambda kind: layout.frame_path(root, sp.split, sp.name, i, kind)  # noqa: E731
-    files.write_png(p("color.png"), rgb, enc.png_compression)
-    files.write_exr(p("depth.exr"), {"Z": gt.depth}, enc.exr_compression)
-    files.write_png(p("instance.png"), gt.instance, enc.png_compression)
+    rec = {
+        "color.png": files.write_png(p("color.png"), rgb, enc.png_compression),
+        "depth.exr": files.write_exr(p("depth.exr"), {"Z": gt.depth}, enc.exr_compression),
+        "instance.png": files.write_png(p("instance.png"), gt.instance, enc.png_compression),
+    }
     if sp.occluders:  # the static map behind the occluders; elsewhere it is the depth itself
         behind = np.where(occluder_mask(gt.instance), gt.static_depth, np.float32(0.0))
-        files.write_exr(p("static_depth.exr"), {"Z": behind}, enc.exr_compression)
-    files.write_pose(p("pose.txt"), sp.poses[i])
+        rec["static_depth.exr"] = files.write_exr(p("static_depth.exr"), {"Z": behind}, enc.exr_compression)
+    rec["pose.txt"] = files.write_pose(p("pose.txt"), sp.poses[i])
     valid = gt.depth > 0
     files.write_json(
         p(layout.META_FILE),
@@ -91,6 +95,7 @@ def _write_frame(root: Path, sp: SequencePlan, i: int, rgb, gt, enc) -> None:
             "valid_fraction": float(valid.mean()),
             "depth_min": float(gt.depth[valid].min()) if valid.any() else 0.0,
             "depth_max": float(gt.depth[valid].max()) if valid.any() else 0.0,
+            "files": rec,  # size and sha256 of each file: verify, resume and the reader check them
         },
     )
 
@@ -173,6 +178,8 @@ def generate(
     _check_target(out, cfg, overwrite)
     scene, K, plans = plan(cfg)
     out.mkdir(parents=True, exist_ok=True)
+    if files.remove_stale_temporaries(out):
+        log.info("%s: removed temporary files of an interrupted run", out)
     files.write_json(out / "dataset.json", _dataset_json(cfg, K, plans, "in_progress"))
     (out / "scene").mkdir(exist_ok=True)
     verts, faces = scene.static_merged()
@@ -187,10 +194,11 @@ def generate(
             seq_dir / "sequence.json",
             {"poses": sp.poses.tolist(), "timestamps": sp.timestamps.tolist(), "time_of_day": sp.time_of_day},
         )
+        occ = [o.instance_id for o in sp.occluders]
+        size = (cfg.camera.height, cfg.camera.width)
+        # a frame counts as done only if all its files are there and match meta.json's records
         todo = [
-            i
-            for i in range(len(sp.poses))
-            if not layout.frame_path(out, sp.split, sp.name, i, layout.META_FILE).is_file()
+            i for i in range(len(sp.poses)) if check_frame(out, sp.split, sp.name, i, layout.FORMAT_VERSION, occ, size)
         ]
         tasks += [(str(out), sp, todo[k : k + CHUNK]) for k in range(0, len(todo), CHUNK)]
     n_todo = sum(len(t[2]) for t in tasks)
@@ -204,7 +212,26 @@ def generate(
         n_all - n_todo,
     )
     bar = tqdm(total=n_todo, desc="render", unit="frame", disable=not progress)
-    init_args = (scene, K, cfg.model_dump(mode="json"))
+    try:
+        _render_tasks(tasks, (scene, K, cfg.model_dump(mode="json")), workers, bar)
+    except OSError as err:
+        if err.errno != errno.ENOSPC:
+            raise
+        raise GenerationError(
+            f"no space left on the device of {out} (writing {err.filename}); the frames written so far are "
+            "complete and kept: free space and run the same command again to resume"
+        ) from None
+    finally:
+        bar.close()
+    stats = _stats(out, plans)
+    info = _dataset_json(cfg, K, plans, "complete", stats)
+    info["manifest_digest"] = manifest_digest(out, info)
+    files.write_json(out / "dataset.json", info)
+    return out
+
+
+def _render_tasks(tasks: list, init_args: tuple, workers: int, bar) -> None:
+    """Render and write every chunk, in this process or in a pool of workers."""
     if workers == 1 or len(tasks) <= 1:
         _init_worker(*init_args)
         try:
@@ -221,9 +248,6 @@ def generate(
         with pool:
             for done in pool.imap_unordered(_star_render, tasks):
                 bar.update(len(done))
-    bar.close()
-    files.write_json(out / "dataset.json", _dataset_json(cfg, K, plans, "complete", _stats(out, plans)))
-    return out
 
 
 def _star_render(args):

@@ -180,7 +180,10 @@ def test_sensor_knobs_touch_rgb_only_and_are_deterministic(tiny_dataset, tmp_pat
     generate(tiny_config(*knobs), b, workers=2, progress=False)
     for p in sorted(a.rglob("frame-*")):
         assert p.read_bytes() == (b / p.relative_to(a)).read_bytes(), p
-        if not p.name.endswith("color.png"):
+        if p.name.endswith("meta.json"):  # the same, but for the RGB file's record
+            ma, mt = files.read_json(p), files.read_json(tiny_dataset / p.relative_to(a))
+            assert ma["files"].pop("color.png") != mt["files"].pop("color.png") and ma == mt, p
+        elif not p.name.endswith("color.png"):
             assert p.read_bytes() == (tiny_dataset / p.relative_to(a)).read_bytes(), p
     x = files.read_png(frame_path(a, "train", "seq-00", 2, "color.png"), 3, np.uint8).astype(int)
     y = files.read_png(frame_path(tiny_dataset, "train", "seq-00", 2, "color.png"), 3, np.uint8).astype(int)

@@ -38,12 +38,18 @@ def pick_device(name: str) -> torch.device:
 
 
 def load_checkpoint(path: Path) -> dict:
+    """A training checkpoint, read with ``weights_only=True``: tensors, numbers, strings, lists
+    and dicts only, so a crafted file cannot run code when a shared run folder is opened."""
     if not path.is_file():
         raise TrainingError(f"no checkpoint at {path}")
     try:
-        ck = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:  # truncated / not a torch file
-        raise TrainingError(f"corrupt checkpoint {path}: {err}") from None
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # truncated, not a torch file, or objects beyond tensors (refused, not run)
+        why = str(err).strip().splitlines()[-1] if str(err).strip() else type(err).__name__
+        raise TrainingError(
+            f"corrupt checkpoint {path}, or one that holds objects beyond tensors, numbers, strings, lists and "
+            f"dicts (refused; nothing in it was run): {why}"
+        ) from None
     for key in ("model", "config", "scene_mean", "step"):
         if not isinstance(ck, dict) or key not in ck:
             raise TrainingError(f"checkpoint {path} lacks {key!r}; not a simscenes training checkpoint")

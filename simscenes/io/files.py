@@ -7,6 +7,7 @@ so a killed process never leaves a half-written file under a final name.
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import os
 from collections.abc import Iterator
@@ -16,6 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .. import faults
 from ..errors import DatasetFileError, GeometryError
 
 
@@ -27,22 +29,55 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
     try:
         yield tmp
+        faults.at_write(path)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
 
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+def record(data: bytes) -> dict:
+    """What a frame's ``meta.json`` records of one of its files: size and sha256."""
+    return {"size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+
+
+def check_record(path: Path, rec: dict | None) -> None:
+    """Raise ``DatasetFileError`` when ``path`` does not hold what its record says (size, sha256)."""
+    if rec is None:
+        return
+    if not path.is_file():
+        raise DatasetFileError(f"missing file: {path}")
+    data = path.read_bytes()
+    if len(data) != rec["size"] or hashlib.sha256(data).hexdigest() != rec["sha256"]:
+        raise DatasetFileError(
+            f"{path}: damaged (size or sha256 differs from the frame's meta.json); `simscenes verify --repair` "
+            "re-renders it"
+        )
+
+
+def remove_stale_temporaries(root: Path) -> int:
+    """Delete the temporary files of writers that were killed before renaming (``.NAME.tmpPID.EXT``
+    under ``root``); returns how many."""
+    n = 0
+    for p in Path(root).rglob(".*.tmp*"):
+        if p.is_file():
+            p.unlink()
+            n += 1
+    return n
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> dict:
+    """Write ``data`` atomically; returns its ``record``."""
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
+    return record(data)
 
 
-def atomic_write_text(path: str | Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode())
+def atomic_write_text(path: str | Path, text: str) -> dict:
+    return atomic_write_bytes(path, text.encode())
 
 
-def write_json(path: str | Path, obj, sort_keys: bool = True) -> None:
-    atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=sort_keys, default=float) + "\n")
+def write_json(path: str | Path, obj, sort_keys: bool = True) -> dict:
+    return atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=sort_keys, default=float) + "\n")
 
 
 def write_csv(path: str | Path, rows: list[dict], fieldnames: list[str]) -> None:
@@ -53,17 +88,28 @@ def write_csv(path: str | Path, rows: list[dict], fieldnames: list[str]) -> None
         w.writerows(rows)
 
 
+def read_text(path: str | Path) -> str:
+    """A text file's content; ``DatasetFileError`` naming it when missing or not UTF-8 text."""
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetFileError(f"missing file: {path}")
+    try:
+        return path.read_text()
+    except UnicodeDecodeError as err:
+        raise DatasetFileError(f"{path}: not a text file ({err.reason} at byte {err.start})") from None
+
+
 def read_json(path: str | Path):
     path = Path(path)
     if not path.is_file():
         raise DatasetFileError(f"missing file: {path}")
     try:
-        return json.loads(path.read_text())
+        return json.loads(read_text(path))
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise DatasetFileError(f"corrupt JSON in {path}: {err}") from None
 
 
-def write_png(path: str | Path, img: np.ndarray, level: int = 3) -> None:
+def write_png(path: str | Path, img: np.ndarray, level: int = 3) -> dict:
     """uint8 RGB (H,W,3) or uint16 / uint8 single-channel (H,W) PNG (lossless, deterministic;
     zlib ``level`` with the RLE strategy, which measured smaller and faster than the default)."""
     arr = img[..., ::-1] if img.ndim == 3 else img  # OpenCV wants BGR
@@ -71,7 +117,7 @@ def write_png(path: str | Path, img: np.ndarray, level: int = 3) -> None:
     ok, buf = cv2.imencode(".png", np.ascontiguousarray(arr), params)
     if not ok:
         raise DatasetFileError(f"PNG encoding failed for {path}")
-    atomic_write_bytes(path, buf.tobytes())
+    return atomic_write_bytes(path, buf.tobytes())
 
 
 def read_png(path: str | Path, channels: int, dtype) -> np.ndarray:
@@ -97,14 +143,16 @@ EXR_COMPRESSION = {
 }  # all lossless for float32
 
 
-def write_exr(path: str | Path, channels: dict[str, np.ndarray], compression: str = "zip") -> None:
-    """Float32 EXR with named 2-D channels, written atomically."""
+def write_exr(path: str | Path, channels: dict[str, np.ndarray], compression: str = "zip") -> dict:
+    """Float32 EXR with named 2-D channels, written atomically; returns its ``record``."""
     import OpenEXR
 
     header = {"compression": getattr(OpenEXR, EXR_COMPRESSION[compression]), "type": OpenEXR.scanlineimage}
     arrays = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}
     with atomic_path(path) as tmp:
         OpenEXR.File(header, arrays).write(str(tmp))
+        rec = record(tmp.read_bytes())
+    return rec
 
 
 def read_exr(path: str | Path, names: tuple[str, ...]) -> np.ndarray:
@@ -130,14 +178,14 @@ def read_exr(path: str | Path, names: tuple[str, ...]) -> np.ndarray:
     return arrs[0] if len(arrs) == 1 else np.stack(arrs, axis=-1)
 
 
-def write_matrix(path: str | Path, M: np.ndarray) -> None:
+def write_matrix(path: str | Path, M: np.ndarray) -> dict:
     """A matrix as text, one row a line, 17 significant digits (float64 round-trips exactly)."""
-    atomic_write_text(path, "\n".join(" ".join(f"{v:.17g}" for v in row) for row in np.asarray(M)) + "\n")
+    return atomic_write_text(path, "\n".join(" ".join(f"{v:.17g}" for v in row) for row in np.asarray(M)) + "\n")
 
 
-def write_pose(path: str | Path, T: np.ndarray) -> None:
+def write_pose(path: str | Path, T: np.ndarray) -> dict:
     """A 4x4 pose as text (``write_matrix``)."""
-    write_matrix(path, T)
+    return write_matrix(path, T)
 
 
 def read_numbers(path: str | Path, rows: int | None = None, cols: int | None = None) -> np.ndarray:
@@ -147,7 +195,7 @@ def read_numbers(path: str | Path, rows: int | None = None, cols: int | None = N
     if not path.is_file():
         raise DatasetFileError(f"missing file: {path}")
     out = []
-    for no, line in enumerate(path.read_text().splitlines(), 1):
+    for no, line in enumerate(read_text(path).splitlines(), 1):
         if not line.strip():
             continue
         try:

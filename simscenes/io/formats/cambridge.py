@@ -39,7 +39,7 @@ def read_list(path: Path) -> list[tuple[str, np.ndarray, int]]:
     if not path.is_file():
         raise files.DatasetFileError(f"missing list file: {path}")
     out = []
-    for no, line in enumerate(path.read_text().splitlines(), 1):
+    for no, line in enumerate(files.read_text(path).splitlines(), 1):
         if no <= 3 or not line.strip():
             continue
         parts = line.split()
@@ -65,7 +65,7 @@ def read_nvm(path: Path) -> tuple[dict[str, tuple[int, float]], np.ndarray, list
     points it observes. Errors name the file and line."""
     if not path.is_file():
         raise files.DatasetFileError(f"missing reconstruction: {path}")
-    lines = [(no, ln.split()) for no, ln in enumerate(path.read_text().splitlines(), 1) if ln.strip()]
+    lines = [(no, ln.split()) for no, ln in enumerate(files.read_text(path).splitlines(), 1) if ln.strip()]
     if not lines or lines[0][1][0] != "NVM_V3":
         raise files.DatasetFileError(f"{path} line 1: not an NVM_V3 file")
 

@@ -48,7 +48,7 @@ def read_split_file(path: Path) -> list[str]:
     if not path.is_file():
         raise files.DatasetFileError(f"missing split file: {path}")
     out = []
-    for no, line in enumerate(path.read_text().splitlines(), 1):
+    for no, line in enumerate(files.read_text(path).splitlines(), 1):
         s = line.strip()
         if not s:
             continue

@@ -60,6 +60,9 @@ class SimscenesDataset(Dataset):
 
     def _read(self, split: str, seq: str, index: int) -> RawFrame:
         p = lambda kind: layout.frame_path(self.root, split, seq, index, kind)  # noqa: E731
+        meta = files.read_json(p(layout.META_FILE))
+        for kind, rec in meta.get("files", {}).items():  # version 2 records every file: no silent damage
+            files.check_record(p(kind), rec)
         rgb = files.read_png(p("color.png"), 3, np.uint8)
         depth = files.read_exr(p("depth.exr"), ("Z",))
         instance = files.read_png(p("instance.png"), 1, np.uint16)
@@ -76,4 +79,4 @@ class SimscenesDataset(Dataset):
             if occluded:
                 sd = np.where(occluder_mask(instance), files.read_exr(p("static_depth.exr"), ("Z",)), depth)
                 sc = geo.coords_from_depth(sd, self.K, T)
-        return RawFrame(rgb, depth, coords, instance, T, self.K.copy(), sd, sc, files.read_json(p(layout.META_FILE)))
+        return RawFrame(rgb, depth, coords, instance, T, self.K.copy(), sd, sc, meta)

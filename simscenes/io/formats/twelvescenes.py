@@ -37,7 +37,7 @@ def read_info(path: Path) -> dict[str, list[float]]:
     if not path.is_file():
         raise files.DatasetFileError(f"missing file: {path}")
     info = {}
-    for line in path.read_text().splitlines():
+    for line in files.read_text(path).splitlines():
         if "=" not in line:
             continue
         k, v = (s.strip() for s in line.split("=", 1))
@@ -62,7 +62,7 @@ def read_split(path: Path) -> list[tuple[str, int, int]]:
     if not path.is_file():
         raise files.DatasetFileError(f"missing split file: {path}")
     out = []
-    for no, line in enumerate(path.read_text().splitlines(), 1):
+    for no, line in enumerate(files.read_text(path).splitlines(), 1):
         if not line.strip():
             continue
         m = _SPLIT.match(line.strip())
@@ -82,7 +82,7 @@ def read_split(path: Path) -> list[tuple[str, int, int]]:
 def _pose_ok(path: Path) -> bool:
     if not path.is_file():
         raise files.DatasetFileError(f"missing file: {path}")
-    return "inf" not in path.read_text().lower()
+    return "inf" not in files.read_text(path).lower()
 
 
 class TwelveScenesDataset(Dataset):

@@ -1,0 +1,177 @@
+"""Data integrity: checksums, `verify --repair`, real kills and full disks, untrusted files."""
+
+from __future__ import annotations
+
+import filecmp
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import REPO, TINY
+from typer.testing import CliRunner
+
+import simscenes
+from simscenes import integrity
+from simscenes.cli import app
+from simscenes.errors import DatasetFileError, TrainingError
+from simscenes.io import files
+from simscenes.io.layout import frame_path
+
+SIM = [sys.executable, "-m", "simscenes.cli"]
+TRAIN_TINY = REPO / "configs/train/tiny.yaml"
+
+
+def _same_tree(a: Path, b: Path) -> None:
+    """Every file of ``a`` is in ``b`` with the same bytes, and ``b`` holds nothing else."""
+    fa = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
+    fb = sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
+    assert fa == fb, set(fa) ^ set(fb)
+    _, mismatch, errors = filecmp.cmpfiles(a, b, [str(p) for p in fa], shallow=False)
+    assert not mismatch and not errors, (mismatch, errors)
+
+
+def _damage(root: Path) -> dict:
+    """The issue's three damages plus a silent one and a lost file; returns frame -> file."""
+    p = lambda s, q, i, k: frame_path(root, s, q, i, k)  # noqa: E731
+    d = p("train", "seq-00", 1, "depth.exr")
+    d.write_bytes(d.read_bytes()[: d.stat().st_size // 2])  # truncated EXR
+    p("train", "seq-01", 2, "color.png").write_text("not a png")  # colour replaced with text
+    pose = p("test", "seq-00", 0, "pose.txt")
+    pose.write_text(pose.read_text().replace(pose.read_text().split()[3], "nan", 1))  # a NaN in the pose
+    inst = p("test", "seq-00", 3, "instance.png")
+    raw = bytearray(inst.read_bytes())
+    raw[-20] ^= 0x01  # one flipped bit: a PNG decoder may still read it
+    inst.write_bytes(bytes(raw))
+    p("train", "seq-01", 5, "depth.exr").unlink()  # a lost file
+    return {
+        ("train", "seq-00", 1): "depth.exr",
+        ("train", "seq-01", 2): "color.png",
+        ("test", "seq-00", 0): "pose.txt",
+        ("test", "seq-00", 3): "instance.png",
+        ("train", "seq-01", 5): "depth.exr",
+    }
+
+
+def test_a_sound_dataset_verifies_and_records_every_file(tiny_dataset):
+    rep = integrity.verify(tiny_dataset, deep=True)
+    assert rep.ok and rep.frames == 16, rep.summary()
+    meta = files.read_json(frame_path(tiny_dataset, "train", "seq-00", 0, "meta.json"))
+    assert set(meta["files"]) == {"color.png", "depth.exr", "instance.png", "pose.txt"}
+    rec = meta["files"]["depth.exr"]
+    assert rec["size"] == frame_path(tiny_dataset, "train", "seq-00", 0, "depth.exr").stat().st_size
+    assert len(files.read_json(tiny_dataset / "dataset.json")["manifest_digest"]) == 32
+
+
+def test_damage_is_found_named_and_repaired_to_the_exact_bytes(tiny_dataset, tmp_path):
+    work = tmp_path / "d"
+    shutil.copytree(tiny_dataset, work)
+    damaged = _damage(work)
+    r = CliRunner().invoke(app, ["verify", str(work), "--workers", "2"])
+    assert r.exit_code == 1
+    for (s, q, i), name in damaged.items():
+        assert f"{s}/{q}/{i:06d}: frame-{i:06d}.{name}" in r.output, r.output
+    assert f"{len(damaged)} damaged" in r.output
+    with pytest.raises(DatasetFileError, match=r"instance.png: damaged"):  # the reader refuses it too
+        simscenes.load_dataset(work).frame("test", "seq-00", 3)
+    r = CliRunner().invoke(app, ["verify", str(work), "--repair"])
+    assert r.exit_code == 0 and "after repair" in r.output, r.output
+    _same_tree(tiny_dataset, work)
+
+
+def test_generate_resume_re_renders_frames_that_do_not_match_their_records(tiny_dataset, tmp_path):
+    from conftest import tiny_config
+
+    from simscenes.generate import generate
+
+    work = tmp_path / "d"
+    shutil.copytree(tiny_dataset, work)
+    _damage(work)
+    generate(tiny_config(), work, progress=False)
+    _same_tree(tiny_dataset, work)
+
+
+def _generate_cmd(out: Path) -> list[str]:
+    return [*SIM, "generate", str(TINY), "--out", str(out), "--quiet"]
+
+
+def test_kill_9_at_any_write_then_resume_gives_the_same_bytes(tiny_dataset, tmp_path):
+    """A real SIGKILL at chosen writes (after the data, before the rename): the first file, random
+    ones and the last one, the final dataset.json update; the resumed folder is byte-identical."""
+    n_frames = sum(
+        simscenes.load_dataset(tiny_dataset).num_frames(s, q)
+        for s in ("train", "test")
+        for q in simscenes.load_dataset(tiny_dataset).sequences(s)
+    )
+    writes = 1 + 1 + 3 + n_frames * 5 + 1  # dataset.json, static.ply, sequence.json x3, 5 per frame, dataset.json
+    rng = np.random.default_rng(17)
+    points = sorted({1, writes, *rng.integers(2, writes, 3).tolist()})
+    for n in points:
+        out = tmp_path / f"k{n}"
+        r = subprocess.run(
+            _generate_cmd(out),
+            env={**os.environ, "SIMSCENES_FAULT": f"write:{n}:kill"},
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert r.returncode == -9, (n, r.stderr[-2000:])
+        assert list(out.rglob(".*.tmp*")), n  # killed between writing and renaming
+        if n == writes:
+            assert files.read_json(out / "dataset.json")["status"] == "in_progress"
+            assert not integrity.verify(out).ok
+        r = subprocess.run(_generate_cmd(out), capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr[-2000:]
+        _same_tree(tiny_dataset, out)
+
+
+def test_a_full_disk_is_a_clear_error_and_the_run_finishes_once_there_is_space(tiny_dataset, tmp_path):
+    out = tmp_path / "full"
+    r = subprocess.run(
+        _generate_cmd(out),
+        env={**os.environ, "SIMSCENES_FAULT": "write:40:enospc"},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 2 and "no space left" in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert not list(out.rglob(".*.tmp*"))  # the failed write left nothing behind
+    rep = integrity.verify(out)
+    assert not rep.ok and "not 'complete'" in rep.summary() and rep.damaged
+    r = subprocess.run(_generate_cmd(out), capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    _same_tree(tiny_dataset, out)
+
+
+def test_kill_9_during_training_resumes_with_identical_losses(tiny_dataset, tmp_path):
+    cmd = lambda run: [*SIM, "train", str(TRAIN_TINY), "--data", str(tiny_dataset), "--out", str(run), "--quiet"]  # noqa: E731
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    assert subprocess.run(cmd(ref), capture_output=True, timeout=600).returncode == 0
+    # the 2nd checkpoint write (step 100 of 150) is killed between writing and renaming it
+    r = subprocess.run(
+        cmd(cut), env={**os.environ, "SIMSCENES_FAULT": "write:2:kill"}, capture_output=True, timeout=600
+    )
+    assert r.returncode == -9
+    assert subprocess.run(cmd(cut), capture_output=True, timeout=600).returncode == 0
+    strip = lambda p: [line.rsplit(",", 1)[0] for line in (p / "losses.csv").read_text().splitlines()]  # noqa: E731
+    assert strip(ref) == strip(cut) and len(strip(ref)) == 151  # header + 150 steps, seconds column aside
+
+
+def test_a_crafted_checkpoint_cannot_run_code(tmp_path):
+    import torch
+
+    from simscenes_train.trainer import load_checkpoint
+
+    target = tmp_path / "pwned"
+
+    class Evil:
+        def __reduce__(self):
+            return (Path.touch, (target,))
+
+    torch.save({"model": Evil(), "config": {}, "scene_mean": [0, 0, 0], "step": 0}, tmp_path / "checkpoint.pt")
+    with pytest.raises(TrainingError, match="refused; nothing in it was run"):
+        load_checkpoint(tmp_path / "checkpoint.pt")
+    assert not target.exists()
