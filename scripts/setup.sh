@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Install everything simscenes needs on a fresh Debian machine (idempotent).
-#  - Debian: libllvm19 (mitsuba llvm variant), libosmesa6 (pyrender offscreen)
+#  - Debian: libllvm19 (mitsuba llvm variant), libosmesa6 (pyrender offscreen), iproute2 (the Ray
+#    tests' loopback-only network namespaces)
 #  - Python venv in .venv: torch 2.13.0 (CPU wheel where offered), the package, pytest,
 #    then PyOpenGL 3.1.10 --no-deps (pyrender pins 3.1.0, which breaks OSMesa).
 set -euo pipefail
@@ -8,7 +9,7 @@ cd "$(dirname "$0")/.."
 VENV=${VENV:-.venv}
 
 need=()
-for pkg in libllvm19 libosmesa6; do
+for pkg in libllvm19 libosmesa6 iproute2; do
   dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
 done
 if [ ${#need[@]} -gt 0 ]; then

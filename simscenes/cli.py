@@ -16,6 +16,7 @@ import numpy as np
 import typer
 from typer.core import TyperGroup
 
+from .engines import ENGINES
 from .errors import ConfigError, SimscenesError
 from .io.export import CALIBRATIONS, EXPORT_FORMATS
 from .io.formats import FORMATS
@@ -42,6 +43,7 @@ Calibration = _choices("Calibration", CALIBRATIONS)
 LabelPolicy = _choices("LabelPolicy", LABEL_POLICIES)
 Split = _choices("Split", ("train", "test"))
 Device = _choices("Device", ("auto", "cpu", "cuda"))
+Engine = _choices("Engine", ENGINES)
 
 app = typer.Typer(
     cls=_Commands,
@@ -67,16 +69,30 @@ def generate(
     config: Path = typer.Argument(..., help="Dataset YAML (see configs/scenes/)."),
     out: Path = typer.Option(..., "--out", help="Target folder (created; resumed if it holds this dataset)."),
     seed: Optional[int] = typer.Option(None, help="Override the config's seed."),
-    workers: int = typer.Option(1, help="Render worker processes (parallel across frame chunks)."),
+    workers: Optional[int] = typer.Option(
+        None, help="Render workers: processes (local, default 1) or actors (ray, default one per cluster CPU)."
+    ),
+    engine: Engine = typer.Option("local", help="local: this machine's processes; ray: a Ray cluster."),
+    address: Optional[str] = typer.Option(
+        None, help="ray: the cluster to join (auto or HOST:PORT); default: start Ray on this machine."
+    ),
     overwrite: bool = typer.Option(False, help="Delete an existing dataset in --out first."),
     set_: List[str] = typer.Option([], "--set", help="Override a config field: key.path=value (YAML value)."),
     quiet: bool = typer.Option(False, help="No progress bar."),
 ):
-    """Render a dataset from CONFIG into --out."""
+    """Render a dataset from CONFIG into --out (same bytes on every engine and worker count)."""
     from .config import load_config
     from .generate import generate as run
 
-    path = run(load_config(config, set_, seed), out, workers=workers, overwrite=overwrite, progress=not quiet)
+    path = run(
+        load_config(config, set_, seed),
+        out,
+        workers=workers,
+        overwrite=overwrite,
+        progress=not quiet,
+        engine=engine.value,
+        address=address,
+    )
     typer.echo(f"wrote {path}")
 
 

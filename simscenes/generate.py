@@ -10,10 +10,7 @@ from __future__ import annotations
 
 import errno
 import logging
-import multiprocessing as mp
-import os
 import shutil
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -21,90 +18,14 @@ from tqdm import tqdm
 
 from . import geometry as geo
 from .config import DatasetConfig
+from .engines import make_engine
 from .errors import GenerationError
 from .integrity import check_frame, manifest_digest
 from .io import files, layout
-from .planning import SequencePlan, plan
-from .renderers import FrameRenderer
-from .scene import Scene, occluder_mask
-from .scenegen.occluders import occluder_coverage
+from .planning import plan
 
 CHUNK = 8  # frames per worker task
 log = logging.getLogger(__name__)
-
-
-# ------------------------------------------------------------------ workers
-_R: FrameRenderer | None = None  # this process's renderer (the pool initializer builds it)
-
-
-def _init_worker(scene: Scene, K: np.ndarray, cfg_json: dict, threads: int | None = None) -> None:
-    """Build this process's renderer; ``threads``: the ray caster's thread count (the other
-    pools are sized by ``_thread_env`` when the worker starts). Results do not depend on it."""
-    global _R
-    _R = FrameRenderer(scene, K, DatasetConfig.model_validate(cfg_json))
-    if threads:
-        import drjit as dr
-
-        dr.set_thread_count(threads)
-
-
-@contextmanager
-def _thread_env(threads: int):
-    """Environment for worker processes started inside the block: every thread pool (llvmpipe,
-    OpenBLAS, OpenMP) sized to ``threads``. Measured: with N workers on N cores, idle BLAS
-    threads spinning after numpy calls doubled each worker's CPU time (docs/RESULTS.md)."""
-    names = ("LP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
-    old = {k: os.environ.get(k) for k in names}
-    os.environ.update({k: str(threads) for k in names})
-    try:
-        yield
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
-def _close_worker() -> None:
-    global _R
-    if _R is not None:
-        _R.close()
-        _R = None
-
-
-def _write_frame(root: Path, sp: SequencePlan, i: int, rgb, gt, enc) -> None:
-    """All files of one frame (format version 2), each atomic; meta.json (the completion
-    marker) last. ``enc``: the config's ``output`` (lossless encoding choices)."""
-    p = lambda kind: layout.frame_path(root, sp.split, sp.name, i, kind)  # noqa: E731
-    rec = {
-        "color.png": files.write_png(p("color.png"), rgb, enc.png_compression),
-        "depth.exr": files.write_exr(p("depth.exr"), {"Z": gt.depth}, enc.exr_compression),
-        "instance.png": files.write_png(p("instance.png"), gt.instance, enc.png_compression),
-    }
-    if sp.occluders:  # the static map behind the occluders; elsewhere it is the depth itself
-        behind = np.where(occluder_mask(gt.instance), gt.static_depth, np.float32(0.0))
-        rec["static_depth.exr"] = files.write_exr(p("static_depth.exr"), {"Z": behind}, enc.exr_compression)
-    rec["pose.txt"] = files.write_pose(p("pose.txt"), sp.poses[i])
-    valid = gt.depth > 0
-    files.write_json(
-        p(layout.META_FILE),
-        {
-            "timestamp": float(sp.timestamps[i]),
-            "occluder_coverage": occluder_coverage(gt.instance),
-            "valid_fraction": float(valid.mean()),
-            "depth_min": float(gt.depth[valid].min()) if valid.any() else 0.0,
-            "depth_max": float(gt.depth[valid].max()) if valid.any() else 0.0,
-            "files": rec,  # size and sha256 of each file: verify, resume and the reader check them
-        },
-    )
-
-
-def _render_chunk(root: str, sp: SequencePlan, indices: list[int]) -> list[int]:
-    for i in indices:
-        rgb, gt = _R.render(sp, i)
-        _write_frame(Path(root), sp, i, rgb, gt, _R.cfg.output)
-    return indices
 
 
 # ------------------------------------------------------------------ driver
@@ -167,13 +88,24 @@ def _dataset_json(cfg, K, plans, status, stats=None) -> dict:
 
 
 def generate(
-    cfg: DatasetConfig, out: str | Path, workers: int = 1, overwrite: bool = False, progress: bool = True
+    cfg: DatasetConfig,
+    out: str | Path,
+    workers: int | None = None,
+    overwrite: bool = False,
+    progress: bool = True,
+    engine: str = "local",
+    address: str | None = None,
 ) -> Path:
-    """Generate (or resume) the dataset for ``cfg`` in ``out``; returns the folder."""
+    """Generate (or resume) the dataset for ``cfg`` in ``out``; returns the folder. ``engine``:
+    ``local`` (``workers`` processes, default 1) or ``ray`` (``workers`` actors, default one
+    per cluster CPU; ``address``: the cluster to join, default a Ray instance on this machine)."""
     import trimesh
 
-    if workers < 1:
+    if workers is not None and workers < 1:
         raise GenerationError(f"--workers must be >= 1, got {workers}")
+    runner = make_engine(engine, address)
+    if engine == "local":
+        workers = workers or 1
     out = Path(out)
     _check_target(out, cfg, overwrite)
     scene, K, plans = plan(cfg)
@@ -213,7 +145,7 @@ def generate(
     )
     bar = tqdm(total=n_todo, desc="render", unit="frame", disable=not progress)
     try:
-        _render_tasks(tasks, (scene, K, cfg.model_dump(mode="json")), workers, bar)
+        runner.run(tasks, (scene, K, cfg.model_dump(mode="json")), workers, bar.update)
     except OSError as err:
         if err.errno != errno.ENOSPC:
             raise
@@ -228,30 +160,6 @@ def generate(
     info["manifest_digest"] = manifest_digest(out, info)
     files.write_json(out / "dataset.json", info)
     return out
-
-
-def _render_tasks(tasks: list, init_args: tuple, workers: int, bar) -> None:
-    """Render and write every chunk, in this process or in a pool of workers."""
-    if workers == 1 or len(tasks) <= 1:
-        _init_worker(*init_args)
-        try:
-            for t in tasks:
-                bar.update(len(_render_chunk(*t)))
-        finally:
-            _close_worker()
-    else:
-        ctx = mp.get_context("spawn")
-        n = min(workers, len(tasks))
-        threads = max(1, (os.cpu_count() or 1) // n)
-        with _thread_env(threads):
-            pool = ctx.Pool(n, initializer=_init_worker, initargs=(*init_args, threads))
-        with pool:
-            for done in pool.imap_unordered(_star_render, tasks):
-                bar.update(len(done))
-
-
-def _star_render(args):
-    return _render_chunk(*args)
 
 
 def _stats(out: Path, plans) -> dict:

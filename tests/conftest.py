@@ -70,3 +70,14 @@ def seven_dataset(tmp_path_factory):
     )
     generate(cfg, out, progress=False)
     return out
+
+
+def same_tree(a: Path, b: Path) -> None:
+    """Every file of ``a`` is in ``b`` with the same bytes, and ``b`` holds nothing else."""
+    fa = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
+    fb = sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
+    assert fa == fb, set(fa) ^ set(fb)
+    import filecmp
+
+    _, mismatch, errors = filecmp.cmpfiles(a, b, [str(p) for p in fa], shallow=False)
+    assert not mismatch and not errors, (mismatch, errors)

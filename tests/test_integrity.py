@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import filecmp
 import os
 import shutil
 import subprocess
@@ -11,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import REPO, TINY
+from conftest import REPO, TINY, same_tree
 from typer.testing import CliRunner
 
 import simscenes
@@ -23,15 +22,6 @@ from simscenes.io.layout import frame_path
 
 SIM = [sys.executable, "-m", "simscenes.cli"]
 TRAIN_TINY = REPO / "configs/train/tiny.yaml"
-
-
-def _same_tree(a: Path, b: Path) -> None:
-    """Every file of ``a`` is in ``b`` with the same bytes, and ``b`` holds nothing else."""
-    fa = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
-    fb = sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
-    assert fa == fb, set(fa) ^ set(fb)
-    _, mismatch, errors = filecmp.cmpfiles(a, b, [str(p) for p in fa], shallow=False)
-    assert not mismatch and not errors, (mismatch, errors)
 
 
 def _damage(root: Path) -> dict:
@@ -79,7 +69,7 @@ def test_damage_is_found_named_and_repaired_to_the_exact_bytes(tiny_dataset, tmp
         simscenes.load_dataset(work).frame("test", "seq-00", 3)
     r = CliRunner().invoke(app, ["verify", str(work), "--repair"])
     assert r.exit_code == 0 and "after repair" in r.output, r.output
-    _same_tree(tiny_dataset, work)
+    same_tree(tiny_dataset, work)
 
 
 def test_generate_resume_re_renders_frames_that_do_not_match_their_records(tiny_dataset, tmp_path):
@@ -91,7 +81,7 @@ def test_generate_resume_re_renders_frames_that_do_not_match_their_records(tiny_
     shutil.copytree(tiny_dataset, work)
     _damage(work)
     generate(tiny_config(), work, progress=False)
-    _same_tree(tiny_dataset, work)
+    same_tree(tiny_dataset, work)
 
 
 def _generate_cmd(out: Path) -> list[str]:
@@ -125,7 +115,7 @@ def test_kill_9_at_any_write_then_resume_gives_the_same_bytes(tiny_dataset, tmp_
             assert not integrity.verify(out).ok
         r = subprocess.run(_generate_cmd(out), capture_output=True, text=True, timeout=300)
         assert r.returncode == 0, r.stderr[-2000:]
-        _same_tree(tiny_dataset, out)
+        same_tree(tiny_dataset, out)
 
 
 def test_a_full_disk_is_a_clear_error_and_the_run_finishes_once_there_is_space(tiny_dataset, tmp_path):
@@ -143,7 +133,7 @@ def test_a_full_disk_is_a_clear_error_and_the_run_finishes_once_there_is_space(t
     assert not rep.ok and "not 'complete'" in rep.summary() and rep.damaged
     r = subprocess.run(_generate_cmd(out), capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
-    _same_tree(tiny_dataset, out)
+    same_tree(tiny_dataset, out)
 
 
 def test_kill_9_during_training_resumes_with_identical_losses(tiny_dataset, tmp_path):

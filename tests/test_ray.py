@@ -1,0 +1,120 @@
+"""The Ray engine on a real two-node cluster, on loopback only.
+
+Each test runs one shell script inside new network and PID namespaces (``unshare --net --pid
+--fork --mount-proc``): the only interface is loopback, so every socket of the cluster is on
+127.0.0.1 (checked), and when the script ends the kernel ends every process it started (the
+head, the second node, the workers), so nothing outlives the test.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+from conftest import TINY, same_tree, tiny_config
+
+from simscenes.errors import GenerationError
+from simscenes.generate import generate
+
+BIN = Path(sys.executable).parent
+CAN_UNSHARE = (
+    shutil.which("unshare")
+    and subprocess.run(["unshare", "--net", "--pid", "--fork", "--mount-proc", "true"], capture_output=True).returncode
+    == 0
+)
+pytestmark = pytest.mark.skipif(not CAN_UNSHARE, reason="needs root for network and PID namespaces (unshare)")
+
+CLUSTER = """
+set -e
+ip link set lo up
+export RAY_USAGE_STATS_ENABLED=0
+{bin}/ray start --head --node-ip-address=127.0.0.1 --port=6380 --num-cpus=1 \
+  --include-dashboard=false > {log}/head.log 2>&1
+{bin}/ray start --address=127.0.0.1:6380 --node-ip-address=127.0.0.1 --num-cpus=1 > {log}/node2.log 2>&1
+{bin}/python -c "import ray; ray.init(address='127.0.0.1:6380', logging_level='ERROR'); \
+print('NODES', sum(n['Alive'] for n in ray.nodes()))"
+"""
+
+
+def _in_loopback_namespace(script: str, tmp_path: Path, timeout: int = 600) -> subprocess.CompletedProcess:
+    body = CLUSTER.format(bin=BIN, log=tmp_path) + textwrap.dedent(script) + f"\nss -ltnH > {tmp_path}/sockets.txt\n"
+    path = tmp_path / "run.sh"
+    path.write_text(body)
+    return subprocess.run(
+        ["unshare", "--net", "--pid", "--fork", "--mount-proc", "bash", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def _assert_loopback_only(tmp_path: Path) -> None:
+    sockets = (tmp_path / "sockets.txt").read_text().split("\n")
+    local = [line.split()[3] for line in sockets if line.strip()]
+    assert local, "the cluster listened on nothing?"
+    outside = [a for a in local if not (a.startswith("127.") or a.startswith("[::ffff:127.") or a.startswith("[::1]"))]
+    assert not outside, f"cluster sockets outside 127.0.0.0/8: {outside}"
+
+
+def test_a_two_node_cluster_writes_the_same_bytes_as_local(tiny_dataset, tmp_path):
+    out = tmp_path / "ray"
+    r = _in_loopback_namespace(
+        f"{BIN}/simscenes generate {TINY} --out {out} --engine ray --address 127.0.0.1:6380 --quiet\n", tmp_path
+    )
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "NODES 2" in r.stdout
+    _assert_loopback_only(tmp_path)
+    same_tree(tiny_dataset, out)
+
+
+def test_a_killed_ray_worker_is_retried_and_the_dataset_is_complete_and_identical(tmp_path):
+    sets = "--set trajectory.train.frames=40 --set trajectory.test.frames=16"
+    ref = generate_ref(tmp_path, sets)
+    out = tmp_path / "ray"
+    script = f"""
+    {BIN}/simscenes generate {TINY} --out {out} --engine ray --address 127.0.0.1:6380 --quiet {sets} &
+    gen=$!
+    for k in $(seq 600); do [ $(ls {out}/train/*/*.meta.json 2>/dev/null | wc -l) -ge 4 ] && break; sleep 0.1; done
+    victim=$(pgrep -f 'ray::ChunkWorker' | head -n 1)
+    [ -n "$victim" ] && kill -9 $victim && echo KILLED $victim
+    wait $gen
+    """
+    r = _in_loopback_namespace(script, tmp_path)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "KILLED" in r.stdout, r.stdout
+    same_tree(ref, out)
+
+
+def generate_ref(tmp_path: Path, sets: str) -> Path:
+    overrides = [s for s in sets.replace("--set ", "").split()]
+    return generate(tiny_config(*overrides), tmp_path / "local", progress=False)
+
+
+def test_an_output_folder_the_nodes_do_not_share_is_refused(tmp_path):
+    """A second node that mounts another file system at the output path (here: its own tmpfs on
+    the same path, through a mount namespace) is detected before any frame is rendered."""
+    out = tmp_path / "out"
+    out.mkdir()
+    script = f"""
+    {BIN}/ray stop --force > /dev/null 2>&1 || true
+    {BIN}/ray start --head --node-ip-address=127.0.0.1 --port=6381 --num-cpus=1 \
+      --include-dashboard=false > /dev/null 2>&1
+    unshare --mount bash -c "mount -t tmpfs tmpfs {out} && {BIN}/ray start --address=127.0.0.1:6381 \
+      --node-ip-address=127.0.0.1 --num-cpus=1 --block" > /dev/null 2>&1 &
+    sleep 8
+    {BIN}/simscenes generate {TINY} --out {out}/ds --engine ray --address 127.0.0.1:6381 --workers 2 --quiet \
+      && echo UNEXPECTED_SUCCESS || echo EXIT=$?
+    """
+    r = _in_loopback_namespace(script, tmp_path)
+    assert "EXIT=2" in r.stdout and "not visible to" in r.stderr, r.stdout[-2000:] + r.stderr[-2000:]
+    assert not list((out / "ds").rglob("*.meta.json"))
+
+
+def test_an_address_nothing_answers_at_is_a_clear_error_and_writes_nothing(tmp_path):
+    with pytest.raises(GenerationError, match="no Ray cluster answers at --address 127.0.0.1:9"):
+        generate(tiny_config(), tmp_path / "x", engine="ray", address="127.0.0.1:9", progress=False)
+    assert not (tmp_path / "x").exists()
