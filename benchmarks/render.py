@@ -3,7 +3,7 @@ the raw backend calls (pyrender render + mitsuba ray_intersect) for the same fra
 and the bytes per frame on disk.
 
 Usage: python benchmarks/render.py [--frames 200] [--sizes 160x120 640x480] [--workers 2]
-       [--exr none|rle|zips|zip|piz] [--occluders N] [--renderer path --spp 16]
+       [--exr none|rle|zips|zip|piz] [--occluders N] [--renderer path --spp 16] [--engine ray]
 Writes benchmarks/results/render.json.
 
 Path tracing: python benchmarks/render.py --path [--spp 4 16 64] [--variant llvm_ad_rgb|scalar_rgb]
@@ -78,13 +78,13 @@ def raw_calls(cfg, n):
         rr.close()
 
 
-def whole(cfg, workers):
+def whole(cfg, workers, engine="local"):
     """Seconds per frame for `generate` rendering + writing (planning excluded, worker start-up
     included), frames, and bytes per frame on disk (every file of the dataset folder)."""
     with tempfile.TemporaryDirectory() as d:
         scene, K, plans = plan(cfg)
         t0 = time.perf_counter()
-        out = generate(cfg, Path(d) / "ds", workers=workers, progress=False)
+        out = generate(cfg, Path(d) / "ds", workers=workers, progress=False, engine=engine)
         total = time.perf_counter() - t0
         n = sum(len(p.poses) for p in plans)
         size = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
@@ -164,6 +164,7 @@ def main():
     ap.add_argument("--workers", type=int, default=2, help="worker processes for the whole-frame run")
     ap.add_argument("--path", action="store_true", help="benchmark the path-traced backend instead")
     ap.add_argument("--renderer", default="raster", help="whole-frame rows: raster, or path at the first --spp")
+    ap.add_argument("--engine", default="local", help="local, or ray (a Ray instance on this machine, loopback)")
     ap.add_argument("--spp", nargs="+", type=int, default=[4, 16, 64], help="samples per pixel (--path)")
     ap.add_argument("--variant", default="llvm_ad_rgb", help="mitsuba variant (--path)")
     ap.add_argument("--out", default=None, help="result JSON (default under benchmarks/results/)")
@@ -200,11 +201,12 @@ def raster_rows(args) -> list[dict]:
             extra += [f"occluders.count={args.occluders}", "occluders.splits=both"]
         cfg = indoor_config(size, (2, args.frames // 2), (1, args.frames // 2), *extra)
         raw_s, n_raw = raw_calls(cfg, args.frames)
-        one_s, n, _ = whole(cfg, 1)
-        par_s, _, bytes_per_frame = whole(cfg, args.workers)
+        one_s, n, _ = whole(cfg, 1, args.engine)
+        par_s, _, bytes_per_frame = whole(cfg, args.workers, args.engine)
         row = {
             "size": size,
             "frames": n,
+            "engine": args.engine,
             "renderer": cfg.render.renderer,
             "spp": cfg.render.path.spp if cfg.render.renderer == "path" else None,
             "occluders": args.occluders,

@@ -30,11 +30,13 @@ ip link set lo up
 export RAY_USAGE_STATS_ENABLED=0
 t() {{ s=$(date +%s%N); "$@" > /dev/null 2>&1; e=$(date +%s%N); echo $(( (e - s) / 1000000 )); }}
 echo local $(t {sim} --out {w}/local --engine local --workers 2)
-{bin}/ray start --head --node-ip-address=127.0.0.1 --port=6390 --num-cpus=2 --include-dashboard=false > /dev/null 2>&1
+{bin}/ray start --head --node-ip-address=127.0.0.1 --port=6390 --num-cpus=2 --temp-dir={w}/r \\
+  --include-dashboard=false > /dev/null 2>&1
 echo ray1 $(t {sim} --out {w}/ray1 --engine ray --address 127.0.0.1:6390)
 {bin}/ray stop --force > /dev/null 2>&1
-{bin}/ray start --head --node-ip-address=127.0.0.1 --port=6391 --num-cpus=1 --include-dashboard=false > /dev/null 2>&1
-{bin}/ray start --address=127.0.0.1:6391 --node-ip-address=127.0.0.1 --num-cpus=1 > /dev/null 2>&1
+{bin}/ray start --head --node-ip-address=127.0.0.1 --port=6391 --num-cpus=1 --temp-dir={w}/r \\
+  --include-dashboard=false > /dev/null 2>&1
+{bin}/ray start --address=127.0.0.1:6391 --node-ip-address=127.0.0.1 --num-cpus=1 --temp-dir={w}/r > /dev/null 2>&1
 echo ray2 $(t {sim} --out {w}/ray2 --engine ray --address 127.0.0.1:6391)
 """
 

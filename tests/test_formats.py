@@ -273,6 +273,17 @@ def test_cambridge_bad_input(tmp_path):
     lst.write_text(lst.read_text().replace("seq2/frame00001.png", "seq2/frame00001.png 1.0"))
     with pytest.raises(files.DatasetFileError, match="dataset_test.txt line 4: expected 'image X Y Z W P Q R'"):
         simscenes.load_dataset(tmp_path / "c", format="cambridge")
+    # an image path in a list file cannot leave the dataset folder (a shared folder cannot make us read elsewhere)
+    write_cambridge(tmp_path / "e")
+    (tmp_path / "secret.png").write_bytes((tmp_path / "e/seq2/frame00001.png").read_bytes())
+    (tmp_path / "e/seq2/up").symlink_to(tmp_path)
+    for evil in ("../secret.png", str(tmp_path / "secret.png"), "seq2/up/secret.png"):
+        lst = tmp_path / "e/dataset_test.txt"
+        good = lst.read_text()
+        lst.write_text(good.replace("seq2/frame00001.png", evil, 1))
+        with pytest.raises(files.DatasetFileError, match="points outside the dataset folder"):
+            simscenes.load_dataset(tmp_path / "e", format="cambridge")
+        lst.write_text(good)
 
 
 # ----------------------------------------------------------------------------- poses alone

@@ -11,6 +11,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+import tempfile
 import textwrap
 from pathlib import Path
 
@@ -32,24 +33,32 @@ CLUSTER = """
 set -e
 ip link set lo up
 export RAY_USAGE_STATS_ENABLED=0
-{bin}/ray start --head --node-ip-address=127.0.0.1 --port=6380 --num-cpus=1 \
+{bin}/ray start --head --node-ip-address=127.0.0.1 --port=6380 --num-cpus=1 --temp-dir={tmp} \
   --include-dashboard=false > {log}/head.log 2>&1
-{bin}/ray start --address=127.0.0.1:6380 --node-ip-address=127.0.0.1 --num-cpus=1 > {log}/node2.log 2>&1
+{bin}/ray start --address=127.0.0.1:6380 --node-ip-address=127.0.0.1 --num-cpus=1 --temp-dir={tmp} \
+  > {log}/node2.log 2>&1
 {bin}/python -c "import ray; ray.init(address='127.0.0.1:6380', logging_level='ERROR'); \
 print('NODES', sum(n['Alive'] for n in ray.nodes()))"
 """
 
 
 def _in_loopback_namespace(script: str, tmp_path: Path, timeout: int = 600) -> subprocess.CompletedProcess:
-    body = CLUSTER.format(bin=BIN, log=tmp_path) + textwrap.dedent(script) + f"\nss -ltnH > {tmp_path}/sockets.txt\n"
+    """Run the cluster set-up and ``script`` in new network and PID namespaces; Ray's files go to
+    a temporary folder of the test's own (short: Ray's socket paths have a length limit)."""
+    tmp = tempfile.mkdtemp(prefix="ray", dir="/tmp")
+    body = CLUSTER.format(bin=BIN, log=tmp_path, tmp=tmp) + textwrap.dedent(script).replace("{tmp}", tmp)
+    body += f"\nss -ltnH > {tmp_path}/sockets.txt\n"
     path = tmp_path / "run.sh"
     path.write_text(body)
-    return subprocess.run(
-        ["unshare", "--net", "--pid", "--fork", "--mount-proc", "bash", str(path)],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
+    try:
+        return subprocess.run(
+            ["unshare", "--net", "--pid", "--fork", "--mount-proc", "bash", str(path)],
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _assert_loopback_only(tmp_path: Path) -> None:
@@ -101,10 +110,10 @@ def test_an_output_folder_the_nodes_do_not_share_is_refused(tmp_path):
     out.mkdir()
     script = f"""
     {BIN}/ray stop --force > /dev/null 2>&1 || true
-    {BIN}/ray start --head --node-ip-address=127.0.0.1 --port=6381 --num-cpus=1 \
+    {BIN}/ray start --head --node-ip-address=127.0.0.1 --port=6381 --num-cpus=1 --temp-dir={{tmp}} \
       --include-dashboard=false > /dev/null 2>&1
     unshare --mount bash -c "mount -t tmpfs tmpfs {out} && {BIN}/ray start --address=127.0.0.1:6381 \
-      --node-ip-address=127.0.0.1 --num-cpus=1 --block" > /dev/null 2>&1 &
+      --node-ip-address=127.0.0.1 --num-cpus=1 --temp-dir={{tmp}} --block" > /dev/null 2>&1 &
     sleep 8
     {BIN}/simscenes generate {TINY} --out {out}/ds --engine ray --address 127.0.0.1:6381 --workers 2 --quiet \
       && echo UNEXPECTED_SUCCESS || echo EXIT=$?

@@ -34,8 +34,9 @@ def _probe(address: str, timeout_s: float = 5.0) -> None:
 
 
 class RayEngine:
-    """``address``: ``None`` starts a Ray instance on this machine; ``auto`` or ``HOST:PORT``
-    joins a running cluster. ``workers``: actors (default: one per CPU of the cluster)."""
+    """``address``: ``None`` starts a new Ray instance on this machine (loopback only, even when
+    a cluster runs here: join that one with ``auto``); ``auto`` or ``HOST:PORT`` joins a running
+    cluster. ``workers``: actors (default: one per CPU of the cluster)."""
 
     name = "ray"
 
@@ -48,8 +49,14 @@ class RayEngine:
         import ray
 
         try:
-            if self.address is None:
-                ray.init(include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
+            if self.address is None:  # a new Ray instance of this machine alone, on loopback only
+                ray.init(
+                    address="local",
+                    include_dashboard=False,
+                    logging_level=logging.WARNING,
+                    log_to_driver=False,
+                    _node_ip_address="127.0.0.1",
+                )
             else:
                 ray.init(address=self.address, logging_level=logging.WARNING, log_to_driver=False)
         except (ConnectionError, RuntimeError, ValueError) as err:

@@ -88,6 +88,16 @@ def write_csv(path: str | Path, rows: list[dict], fieldnames: list[str]) -> None
         w.writerows(rows)
 
 
+def inside(root: Path, name: str, source: str) -> Path:
+    """``root / name`` for a path named inside a dataset file (``source``: which file and line);
+    ``DatasetFileError`` when it would leave ``root`` (absolute, ``..``, or a link out of it)."""
+    root = Path(root).resolve()
+    path = (root / name).resolve()
+    if not path.is_relative_to(root):
+        raise DatasetFileError(f"{source}: {name!r} points outside the dataset folder {root}; refused")
+    return path
+
+
 def read_text(path: str | Path) -> str:
     """A text file's content; ``DatasetFileError`` naming it when missing or not UTF-8 text."""
     path = Path(path)

@@ -152,9 +152,9 @@ class CambridgeDataset(Dataset):
         for split, fname in LIST_FILES.items():
             groups: dict[str, list] = {}
             for name, T, no in read_list(self.root / fname):
+                img = files.inside(self.root, name, f"{self.root / fname} line {no}")
                 if _stem(name) not in cams:
                     raise files.DatasetFileError(f"{self.root / fname} line {no}: {name} has no camera in {NVM}")
-                img = self.root / name
                 if not img.is_file():
                     raise files.DatasetFileError(f"{self.root / fname} line {no}: image {img} does not exist")
                 groups.setdefault(str(Path(name).parent), []).append((img, T, cams[_stem(name)]))
