@@ -165,3 +165,43 @@ def test_a_crafted_checkpoint_cannot_run_code(tmp_path):
     with pytest.raises(TrainingError, match="refused; nothing in it was run"):
         load_checkpoint(tmp_path / "checkpoint.pt")
     assert not target.exists()
+
+
+def test_kill_9_during_a_sweep_cell_redoes_the_cell_and_reports_the_same_numbers(tmp_path):
+    """`ablate` is killed (SIGKILL) while its first cell trains; the re-run redoes that cell
+    (never reporting from its partial files) and gives the uninterrupted run's numbers."""
+    import csv
+    import signal
+    import time
+
+    sweep = REPO / "configs/ablations/sparsity.yaml"
+    cmd = lambda out: [
+        *SIM,
+        "ablate",
+        str(sweep),
+        "--out",
+        str(out),
+        "--quick",
+        "--quiet",  # noqa: E731
+        "--setting",
+        "dense",
+        "--variant",
+        "full",
+    ]
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    assert subprocess.run(cmd(ref), capture_output=True, timeout=600).returncode == 0
+    p = subprocess.Popen(cmd(cut), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while not list(cut.glob("runs/*/losses.csv")) and time.time() < deadline and p.poll() is None:
+        time.sleep(0.05)
+    assert p.poll() is None, "the sweep ended before it could be killed"
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert not list(cut.glob("cells/*/*/seed*/metrics.json"))  # killed inside the cell
+    assert subprocess.run(cmd(cut), capture_output=True, timeout=600).returncode == 0
+    rows = lambda out: [
+        {k: v for k, v in r.items() if "ms" not in k}  # noqa: E731
+        for r in csv.DictReader(open(out / "results.csv"))
+    ]
+    done = [r for r in rows(ref) if (r["setting"], r["variant"]) == ("dense", "full")]
+    assert rows(cut) == rows(ref) and done and all(r["status"] == "ok" for r in done)
