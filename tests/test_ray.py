@@ -127,3 +127,30 @@ def test_an_address_nothing_answers_at_is_a_clear_error_and_writes_nothing(tmp_p
     with pytest.raises(GenerationError, match="no Ray cluster answers at --address 127.0.0.1:9"):
         generate(tiny_config(), tmp_path / "x", engine="ray", address="127.0.0.1:9", progress=False)
     assert not (tmp_path / "x").exists()
+
+
+def test_a_run_resumes_across_engines_both_ways(tiny_dataset, tmp_path):
+    """Started locally and killed, finished on Ray; started on Ray and killed, finished locally."""
+    a, b = tmp_path / "local-then-ray", tmp_path / "ray-then-local"
+    ray_gen = f"{BIN}/simscenes generate {TINY} --engine ray --address 127.0.0.1:6380 --quiet --out"
+    script = f"""
+    SIMSCENES_FAULT=write:40:kill {BIN}/simscenes generate {TINY} --out {a} --quiet || echo LOCAL_KILLED
+    {ray_gen} {a}
+    {ray_gen} {b} &
+    gen=$!
+    for k in $(seq 600); do [ $(ls {b}/train/*/*.meta.json 2>/dev/null | wc -l) -ge 2 ] && break; sleep 0.05; done
+    kill -9 $gen && echo RAY_KILLED
+    wait $gen || true
+    """
+    r = _in_loopback_namespace(script, tmp_path)
+    assert r.returncode == 0 and "LOCAL_KILLED" in r.stdout and "RAY_KILLED" in r.stdout, r.stdout + r.stderr[-2000:]
+    assert files_complete(b) is False
+    generate(tiny_config(), b, progress=False)  # finished by the local engine
+    same_tree(tiny_dataset, a)
+    same_tree(tiny_dataset, b)
+
+
+def files_complete(root: Path) -> bool:
+    from simscenes.io import files
+
+    return files.read_json(root / "dataset.json")["status"] == "complete"
