@@ -37,10 +37,12 @@ class KnownScene:
         self.size = (cfg.camera.height, cfg.camera.width)
         self._renderers: dict = {}
 
-    def renderer(self, renderer: str, K: np.ndarray, size_hw: tuple[int, int]) -> FrameRenderer:
-        key = (renderer, np.asarray(K, dtype=np.float64).tobytes(), tuple(size_hw))
+    def renderer(self, renderer: str, K: np.ndarray, size_hw: tuple[int, int], rgb: bool = True) -> FrameRenderer:
+        """The frame renderer for this camera (built on first use, then kept); ``rgb=False``:
+        labels only."""
+        key = (renderer, np.asarray(K, dtype=np.float64).tobytes(), tuple(size_hw), rgb)
         if key not in self._renderers:
-            self._renderers[key] = FrameRenderer(self.scene, K, self.cfg, renderer=renderer, size_hw=size_hw)
+            self._renderers[key] = FrameRenderer(self.scene, K, self.cfg, renderer=renderer, size_hw=size_hw, rgb=rgb)
         return self._renderers[key]
 
     def close(self) -> None:
