@@ -3,8 +3,9 @@
 Config: any YAML tree or ``--set`` value gives a valid config or a ``ConfigError`` naming the
 field, never another exception. Readers: a byte flipped or a file truncated in a frame gives a
 ``DatasetFileError`` naming the file; on simscenes datasets (every file recorded by sha256)
-always, on the layouts of other tools (no checksums) whenever the damage is detectable,
-otherwise a readable frame, never a crash or a hang.
+always, on the layouts of other tools (DSAC*, 7-Scenes raw and exported, 12-Scenes, Cambridge:
+no checksums) whenever the damage is detectable, otherwise a readable frame, never a crash or a
+hang.
 """
 
 from __future__ import annotations
@@ -155,7 +156,7 @@ def test_damaged_files_of_other_layouts_are_refused_or_read_never_a_crash(
 ):
     work = tmp_path_factory.mktemp("o") / "d"
     shutil.copytree(fuzz_sources[fmt], work)
-    candidates = sorted(p for p in work.rglob("*") if p.is_file() and p.suffix in (".png", ".txt"))
+    candidates = sorted(p for p in work.rglob("*") if p.is_file() and p.suffix in (".png", ".jpg", ".txt", ".nvm"))
     path = candidates[pick % len(candidates)]
     _damage(path, path.read_bytes(), flip, cut)
     try:
