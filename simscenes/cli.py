@@ -298,6 +298,9 @@ def ablate(
     variant: List[str] = typer.Option(
         [], "--variant", help="Run only these variants (repeatable; the report lists all)."
     ),
+    engine: Engine = typer.Option("local", help="local: cells one after another here; ray: cells as Ray tasks."),
+    address: Optional[str] = typer.Option(None, help="ray: the cluster to join (auto or HOST:PORT)."),
+    cell_cpus: int = typer.Option(1, help="ray: CPUs (and torch threads) per cell."),
     quiet: bool = typer.Option(False, help="No progress bar."),
 ):
     """Train and evaluate every setting x variant x seed; write results.csv, results.md, plots.png."""
@@ -313,7 +316,7 @@ def ablate(
         seeds=seed or None,
         settings=setting or None,
         variants=variant or None,
-    ).run()
+    ).run(engine=engine.value, address=address, cell_cpus=cell_cpus)
     typer.echo(rep["markdown"])
     cells = {
         st: {(r["setting"], r["variant"], r["seed"]) for r in rep["rows"] if r["status"] == st}

@@ -16,7 +16,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from conftest import TINY, same_tree, tiny_config
+from conftest import REPO, TINY, same_tree, tiny_config
 
 from simscenes.errors import GenerationError
 from simscenes.generate import generate
@@ -154,3 +154,33 @@ def files_complete(root: Path) -> bool:
     from simscenes.io import files
 
     return files.read_json(root / "dataset.json")["status"] == "complete"
+
+
+def test_a_quick_sweep_on_ray_reports_the_same_numbers_as_local(tmp_path):
+    """Two cells that share one training run (occlusion settings differ only at evaluation) and a
+    second variant: datasets through the Ray engine, one Ray task per run, 2 CPUs and 2 torch
+    threads per cell as the local run has on this machine; results.csv equal, timings aside."""
+    import csv
+
+    from simscenes_train.ablate import Sweep
+
+    sweep = REPO / "configs/ablations/occlusion.yaml"
+    pick = ["--setting", "cov00", "--setting", "cov20"]
+    local = tmp_path / "local"
+    Sweep(sweep, local, "quick", progress=False, settings=["cov00", "cov20"]).run()
+    out = tmp_path / "ray"
+    script = f"""
+    {BIN}/ray stop --force > /dev/null 2>&1 || true
+    {BIN}/ray start --head --node-ip-address=127.0.0.1 --port=6382 --num-cpus=2 --temp-dir={{tmp}} \\
+      --include-dashboard=false > /dev/null 2>&1
+    {BIN}/simscenes ablate {sweep} --out {out} --quick --quiet {" ".join(pick)} --engine ray \\
+      --address 127.0.0.1:6382 --cell-cpus 2 > /dev/null
+    """
+    r = _in_loopback_namespace(script, tmp_path, timeout=900)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    rows = lambda d: [
+        {k: v for k, v in row.items() if "ms" not in k} for row in csv.DictReader(open(d / "results.csv"))
+    ]  # noqa: E731
+    ok = [row for row in rows(local) if row["status"] == "ok"]
+    assert ok and rows(out) == rows(local)
+    assert len(list((out / "runs").iterdir())) == len(list((local / "runs").iterdir()))  # shared runs trained once

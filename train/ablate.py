@@ -119,6 +119,7 @@ class Sweep:
                 raise SweepError(f"{path}: unknown {kind}(s) {bad}; the sweep has {known}")
             self.only[kind] = set(names) if names else set(known)
         self.size = self.cfg.sizes.get(size, Size()) if size else Size()
+        self.size_name = size
         self.seeds = list(seeds) if seeds else (self.size.seeds or self.cfg.seeds)  # not in the digest:
         # a later run with more seeds reuses the finished cells
         base = self.path.parent
@@ -173,7 +174,8 @@ class Sweep:
             parse_config(TrainConfig, tcfg, f"{self.path} [{s.name}/{v.name}] train"),
         )
 
-    def _dataset(self, cfg: DatasetConfig) -> Path:
+    def dataset(self, cfg: DatasetConfig, engine: str = "local", address: str | None = None) -> Path:
+        """The sweep's folder of the dataset ``cfg`` (generated, or resumed, on first use)."""
         from simscenes.generate import generate
 
         path = self.out / "datasets" / cfg.digest()
@@ -181,7 +183,7 @@ class Sweep:
             not (path / "dataset.json").is_file()
             or json.loads((path / "dataset.json").read_text())["status"] != "complete"
         ):
-            generate(cfg, path, progress=False)
+            generate(cfg, path, progress=False, engine=engine, address=address)
         return path
 
     def run_cell(self, s: Setting, v: Variant, seed: int) -> Path:
@@ -192,37 +194,57 @@ class Sweep:
         if (cell / "metrics.json").is_file():
             return cell
         ds_cfg, ev_cfg, tcfg = self.configs(s, v, seed)
-        train_data = self._dataset(ds_cfg)
-        # key on every field that changes the result (TrainConfig.digest leaves out `steps`
+        train_data = self.dataset(ds_cfg)
+        # keyed on every field that changes the result (TrainConfig.digest leaves out `steps`
         # so that a resumed run may be extended; here a different step count is another run)
-        key = tcfg.result_fields(with_steps=True)
-        run = self.out / "runs" / _digest([ds_cfg.digest(), key, seed])
+        run = self.run_dir(s, v, seed)
         if not (run / "done").is_file():
             Trainer(tcfg, train_data, run, progress=False).train()
             files.atomic_write_text(run / "done", "ok\n")
-        eval_data = self._dataset(ev_cfg)
+        eval_data = self.dataset(ev_cfg)
         evaluate(run, eval_data, self.cfg.split, cell, tuple(v.estimators), overlays=4 if ev_cfg.occluders.count else 0)
         files.atomic_write_text(cell / "run.txt", f"{run}\n{train_data}\n{eval_data}\n")
         return cell
 
-    def run(self) -> dict:
-        """Run every unfinished cell, then write results.csv, results.md and plots."""
+    def run(self, engine: str = "local", address: str | None = None, cell_cpus: int = 1) -> dict:
+        """Run every unfinished cell, then write results.csv, results.md and plots. ``engine``:
+        ``local`` (cells one after another here) or ``ray`` (datasets generated first through the
+        Ray engine, then one Ray task per training run, running the cells that share it, with
+        ``cell_cpus`` CPUs and a GPU where the training config asks for cuda)."""
         cells = [
             (s, v, seed)
             for s, v, seed in self.cells()
             if s.name in self.only["setting"] and v.name in self.only["variant"]
         ]
+        if engine == "ray":
+            from .ablate_ray import run_on_ray
+
+            run_on_ray(self, cells, address, cell_cpus)
+            return self.report()
+        if engine != "local":
+            raise SweepError(f"unknown engine {engine!r}; use local or ray")
         bar = tqdm(cells, desc=f"ablate {self.cfg.name}", disable=not self.progress)
         for s, v, seed in bar:
             bar.set_postfix_str(f"{s.name} / {v.name} / seed {seed}")
-            cell = self._cell(s, v, seed)
-            try:
-                self.run_cell(s, v, seed)
-                (cell / "error.txt").unlink(missing_ok=True)
-            except Exception:  # a crashed cell is recorded; the sweep goes on
-                cell.mkdir(parents=True, exist_ok=True)
-                files.atomic_write_text(cell / "error.txt", traceback.format_exc())
+            self.run_cell_recorded(s, v, seed)
         return self.report()
+
+    def run_cell_recorded(self, s: Setting, v: Variant, seed: int) -> str:
+        """``run_cell``, with a crash recorded in the cell's error.txt (the sweep goes on)."""
+        cell = self._cell(s, v, seed)
+        try:
+            self.run_cell(s, v, seed)
+            (cell / "error.txt").unlink(missing_ok=True)
+            return "ok"
+        except Exception:  # a crashed cell is recorded; the sweep goes on
+            cell.mkdir(parents=True, exist_ok=True)
+            files.atomic_write_text(cell / "error.txt", traceback.format_exc())
+            return "crashed"
+
+    def run_dir(self, s: Setting, v: Variant, seed: int) -> Path:
+        """The training run a cell uses (cells that differ only in evaluation share it)."""
+        ds_cfg, _, tcfg = self.configs(s, v, seed)
+        return self.out / "runs" / _digest([ds_cfg.digest(), tcfg.result_fields(with_steps=True), seed])
 
     def _cell(self, s: Setting, v: Variant, seed: int) -> Path:
         return self.out / "cells" / s.name / v.name / f"seed{seed}"
