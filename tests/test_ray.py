@@ -184,3 +184,25 @@ def test_a_quick_sweep_on_ray_reports_the_same_numbers_as_local(tmp_path):
     ok = [row for row in rows(local) if row["status"] == "ok"]
     assert ok and rows(out) == rows(local)
     assert len(list((out / "runs").iterdir())) == len(list((local / "runs").iterdir()))  # shared runs trained once
+
+
+def test_a_sweep_asking_for_a_gpu_the_cluster_lacks_is_refused(tmp_path):
+    import yaml
+
+    cfg = yaml.safe_load((REPO / "configs/ablations/occlusion.yaml").read_text())
+    for v in cfg["variants"]:
+        v.setdefault("train", {})["device"] = "cuda"
+    cfg.update(
+        scene=str(REPO / "configs/scenes" / Path(cfg["scene"]).name),
+        train=str(REPO / "configs/train" / Path(cfg["train"]).name),
+    )
+    sweep = tmp_path / "gpu.yaml"
+    sweep.write_text(yaml.safe_dump(cfg))
+    out = tmp_path / "out"
+    r = _in_loopback_namespace(
+        f"{BIN}/simscenes ablate {sweep} --out {out} --quick --quiet --setting cov00 --engine ray "
+        "--address 127.0.0.1:6380 || echo EXIT=$?\n",
+        tmp_path,
+    )
+    assert "EXIT=2" in r.stdout and "has no GPU" in r.stderr, r.stdout[-2000:] + r.stderr[-2000:]
+    assert not list(out.glob("runs/*/checkpoint.pt")) and not list(out.glob("datasets/*/*/*/*.meta.json"))

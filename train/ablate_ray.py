@@ -30,37 +30,44 @@ def run_on_ray(sw, cells: list, address: str | None, cell_cpus: int) -> None:
     if cell_cpus < 1:
         raise SweepError(f"--cell-cpus must be >= 1, got {cell_cpus}")
     todo = [c for c in cells if not (sw._cell(*c) / "metrics.json").is_file()]
+    if not todo:
+        return
+    engine = RayEngine(address)
+    ray = engine._connect()
+    try:
+        have_gpus = ray.cluster_resources().get("GPU", 0)
+    finally:
+        ray.shutdown()
+    groups: dict = {}
+    for s, v, seed in todo:
+        groups.setdefault(sw.run_dir(s, v, seed), []).append((s, v, seed))
+    gpus = {}
+    for run, group in groups.items():  # checked before anything is generated or trained
+        s, v, seed = group[0]
+        device = sw.configs(s, v, seed)[2].device
+        gpus[run] = 1 if device == "cuda" or (device == "auto" and have_gpus) else 0
+        if gpus[run] and not have_gpus:
+            raise SweepError(f"cell {s.name}/{v.name}/seed{seed} asks for device cuda, but the Ray cluster has no GPU")
     datasets = {}
     for s, v, seed in todo:
         ds_cfg, ev_cfg, _ = sw.configs(s, v, seed)
         datasets.update({c.digest(): c for c in (ds_cfg, ev_cfg)})
     for cfg in datasets.values():  # generated once, by the Ray engine, before any cell
         sw.dataset(cfg, engine="ray", address=address)
-    groups: dict = {}
-    for s, v, seed in todo:
-        groups.setdefault(sw.run_dir(s, v, seed), []).append((s, v, seed))
-    if not groups:
-        return
-    engine = RayEngine(address)
     ray = engine._connect()
     try:
-        have_gpus = ray.cluster_resources().get("GPU", 0)
         task = ray.remote(max_retries=3)(_run_group)
-        refs = []
-        for group in groups.values():
-            s, v, seed = group[0]
-            device = sw.configs(s, v, seed)[2].device
-            gpus = 1 if device == "cuda" or (device == "auto" and have_gpus) else 0
-            if gpus and not have_gpus:
-                raise SweepError(
-                    f"cell {s.name}/{v.name}/seed{seed} asks for device cuda, but the Ray cluster has no GPU"
-                )
-            names = [(a.name, b.name, c) for a, b, c in group]
-            refs.append(
-                task.options(num_cpus=cell_cpus, num_gpus=gpus).remote(
-                    str(sw.path.resolve()), str(sw.out.resolve()), sw.size_name, sw.seeds, names, cell_cpus
-                )
+        refs = [
+            task.options(num_cpus=cell_cpus, num_gpus=gpus[run]).remote(
+                str(sw.path.resolve()),
+                str(sw.out.resolve()),
+                sw.size_name,
+                sw.seeds,
+                [(a.name, b.name, c) for a, b, c in group],
+                cell_cpus,
             )
+            for run, group in groups.items()
+        ]
         ray.get(refs)
     finally:
         ray.shutdown()
