@@ -205,3 +205,17 @@ def test_kill_9_during_a_sweep_cell_redoes_the_cell_and_reports_the_same_numbers
     ]
     done = [r for r in rows(ref) if (r["setting"], r["variant"]) == ("dense", "full")]
     assert rows(cut) == rows(ref) and done and all(r["status"] == "ok" for r in done)
+
+
+def test_a_local_worker_that_dies_stops_the_run_clearly_and_the_rerun_completes(tiny_dataset, tmp_path):
+    """With 2 local workers, one is SIGKILLed at its 6th write: the run ends (no hang) with a
+    one-line error, and the plain re-run gives the same bytes."""
+    out = tmp_path / "w"
+    cmd = [*_generate_cmd(out), "--workers", "2"]
+    r = subprocess.run(
+        cmd, env={**os.environ, "SIMSCENES_FAULT": "write:6:kill"}, capture_output=True, text=True, timeout=300
+    )
+    assert r.returncode == 2 and "a worker process died" in r.stderr, r.stderr[-2000:]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    same_tree(tiny_dataset, out)

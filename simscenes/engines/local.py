@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 
+from ..errors import ConfigError, GenerationError
 from ..writer import ChunkWorker
 
 _WORKER: ChunkWorker | None = None  # this process's worker (the pool initializer builds it)
@@ -39,14 +42,13 @@ def _thread_env(threads: int):
 
 
 class LocalEngine:
-    """``workers`` = 1: render in this process; more: a spawn pool, one renderer per worker."""
+    """``workers`` = 1: render in this process; more: a spawn pool, one renderer per worker. A
+    worker that dies stops the run with a clear error (its finished frames are kept)."""
 
     name = "local"
 
     def __init__(self, address: str | None = None):
         if address is not None:
-            from ..errors import ConfigError
-
             raise ConfigError("--address applies to --engine ray only")
 
     def run(self, tasks: list, init_args: tuple, workers: int, on_done) -> None:
@@ -61,8 +63,16 @@ class LocalEngine:
             return
         n = min(workers, len(tasks))
         threads = max(1, (os.cpu_count() or 1) // n)
+        ctx = mp.get_context("spawn")
         with _thread_env(threads):
-            pool = mp.get_context("spawn").Pool(n, initializer=_init, initargs=(*init_args, threads))
+            pool = ProcessPoolExecutor(n, mp_context=ctx, initializer=_init, initargs=(*init_args, threads))
         with pool:
-            for done in pool.imap_unordered(_render, tasks):
-                on_done(len(done))
+            try:
+                for fut in as_completed([pool.submit(_render, t) for t in tasks]):
+                    on_done(len(fut.result()))
+            except BrokenProcessPool:
+                raise GenerationError(
+                    "a worker process died (killed, or out of memory); every frame it finished is complete "
+                    "and kept: run the same command again to resume, or use --engine ray, which restarts "
+                    "dead workers"
+                ) from None
