@@ -64,9 +64,11 @@ class LocalEngine:
         n = min(workers, len(tasks))
         threads = max(1, (os.cpu_count() or 1) // n)
         ctx = mp.get_context("spawn")
-        with _thread_env(threads):
-            pool = ProcessPoolExecutor(n, mp_context=ctx, initializer=_init, initargs=(*init_args, threads))
-        with pool:
+        # the executor starts its processes when tasks are submitted: keep the environment set
+        with (
+            _thread_env(threads),
+            ProcessPoolExecutor(n, mp_context=ctx, initializer=_init, initargs=(*init_args, threads)) as pool,
+        ):
             try:
                 for fut in as_completed([pool.submit(_render, t) for t in tasks]):
                     on_done(len(fut.result()))
