@@ -19,6 +19,7 @@ Options: ``--simscenes-renderer raster|path`` (the RGB backend of every fixture;
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import pytest
@@ -48,6 +49,7 @@ def _renderer(request) -> str:
     return mark.args[0] if mark else request.config.getoption("--simscenes-renderer")
 
 
+@functools.lru_cache(maxsize=1)
 def _source_digest() -> str:
     """Digest of the installed simscenes source: a cached dataset is reused only by the same code."""
     import simscenes
