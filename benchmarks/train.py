@@ -56,7 +56,7 @@ def step_costs(preset: str, data: Path, steps: int, tmp: Path) -> dict:
     batch = tr.batch(0)
     t0 = time.perf_counter()
     for _ in range(steps):
-        total, _ = forward_losses(tr.model, batch, cfg, tr.mean_t, tr.pairs, 1.0)
+        total, _ = forward_losses(tr.net, batch, cfg, tr.mean_t, tr.pairs, 1.0)
         tr.opt.zero_grad(set_to_none=True)
         total.backward()
         tr.opt.step()

@@ -235,13 +235,30 @@ def train(
     out: Path = typer.Option(..., "--out", help="Run folder: checkpoint.pt, losses.csv (resumed if present)."),
     set_: List[str] = typer.Option([], "--set", help="Override a training field: key.path=value."),
     quiet: bool = typer.Option(False, help="No progress bar."),
+    nproc: int = typer.Option(
+        1, "--nproc", help="Processes of one DDP run on this machine (torchrun; gloo on CPU, nccl on GPU)."
+    ),
 ):
-    """Train the method (resumes from --out/checkpoint.pt when it exists)."""
+    """Train the method (resumes from --out/checkpoint.pt when it exists). Under torchrun, each
+    process is one rank of a DDP run."""
+    from simscenes_train import distributed
     from simscenes_train.config import load_train_config
     from simscenes_train.trainer import Trainer
 
-    ckpt = Trainer(load_train_config(config, set_), data, out, progress=not quiet).train()
-    typer.echo(f"wrote {ckpt}")
+    cfg = load_train_config(config, set_)
+    if nproc != 1:
+        distributed.check_split(cfg, nproc, distributed.resolve_device(cfg.device))
+        sets = [a for s in set_ for a in ("--set", s)]
+        distributed.launch(nproc, [str(config), "--data", str(data), "--out", str(out), *sets, "--quiet"])
+        typer.echo(f"wrote {out / 'checkpoint.pt'}")
+        return
+    group = distributed.from_env(cfg)
+    try:
+        ckpt = Trainer(cfg, data, out, progress=not quiet, group=group).train()
+    finally:
+        distributed.finish(group)
+    if group.world == 1:  # under torchrun the launcher reports
+        typer.echo(f"wrote {ckpt}")
 
 
 @app.command()

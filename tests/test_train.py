@@ -36,8 +36,9 @@ def test_losses_zero_at_ground_truth_and_positive_off_it(tiny_dataset):
     coords = torch.nan_to_num(b["coords"])
     depth = b["depth"][:, None]
     assert (depth > 0).all()  # tiny room: every cell has a surface
-    assert L.l3d(coords, b["coords"]).item() == 0.0
-    assert L.ld(depth, b["depth"]).item() == 0.0
+    s3, n3 = L.l3d_parts(coords, b["coords"])
+    sd, nd = L.ld_parts(depth, b["depth"])
+    assert s3.item() == 0.0 and sd.item() == 0.0 and n3 == nd == depth.numel()
     R, t = L.predicted_pose(coords, depth, torch.ones_like(depth), b["uv"], b["K"])
     R_gt, t_gt = b["T_wc"][:, :3, :3], b["T_wc"][:, :3, 3]
     tr, rot = L.pose_terms(R, t, R_gt, t_gt)
@@ -45,7 +46,8 @@ def test_losses_zero_at_ground_truth_and_positive_off_it(tiny_dataset):
     along, across = L.pair_indices(2, 2)
     assert L.relative_loss(R, t, R_gt, t_gt, along, "sum") < 2e-3
     # off ground truth every term grows
-    assert L.l3d(coords + 0.1, b["coords"]) > 0.09 and L.ld(depth * 1.1, b["depth"]) > 0.05
+    off3, offd = L.l3d_parts(coords + 0.1, b["coords"])[0], L.ld_parts(depth * 1.1, b["depth"])[0]
+    assert off3 / n3 > 0.09 and offd / nd > 0.05
     R2, t2 = L.predicted_pose(coords, depth * 1.3, torch.ones_like(depth), b["uv"], b["K"])
     tr2, _ = L.pose_terms(R2, t2, R_gt, t_gt)
     assert tr2.min() > 0.05
@@ -163,3 +165,44 @@ def test_no_labels_anywhere_errors(tiny_dataset):
 
     with pytest.raises(TrainingError, match="labels missing everywhere"):
         forward_losses(RelocNet(8), b, cfg, torch.zeros(3), L.pair_indices(2, 2), 1.0)
+
+
+def _loss_rows(run):
+    with open(run / "losses.csv") as f:
+        return np.array([[float(v) for k, v in r.items() if k != "seconds"] for r in csv.DictReader(f)])
+
+
+def test_loader_workers_and_channels_last_change_nothing_but_speed(tiny_dataset, tmp_path):
+    base = ["steps=12", "rotation_deg=10", "colour_jitter=0.1", "ckpt_every=100"]
+    runs = {
+        "plain": [],
+        "workers": ["loader_workers=2"],
+        "nhwc": ["channels_last=true"],
+    }
+    out = {}
+    for name, extra in runs.items():
+        cfg = load_train_config(TINY, base + extra)
+        assert cfg.digest() == load_train_config(TINY, base).digest()  # runtime fields: same run
+        Trainer(cfg, tiny_dataset, tmp_path / name, progress=False).train()
+        out[name] = _loss_rows(tmp_path / name)
+    assert (out["workers"] == out["plain"]).all()  # batches depend on (seed, step) only
+    # NHWC kernels round differently; Adam amplifies that over steps, so compare the first two
+    np.testing.assert_allclose(out["nhwc"][:2], out["plain"][:2], rtol=1e-3)
+
+
+def test_mixed_precision_runs_the_network_in_bf16_and_kabsch_in_float64(tiny_dataset, tmp_path):
+    from simscenes_train.trainer import network_maps
+
+    cfg = load_train_config(TINY, ["steps=5", "amp=bf16", "losses.pose_warmup_steps=0"])
+    assert cfg.digest() != load_train_config(TINY, ["losses.pose_warmup_steps=0"]).digest()
+    tr = Trainer(cfg, tiny_dataset, tmp_path / "amp", progress=False)
+    b = tr.batch(0)
+    c16, d16, w16 = network_maps(tr.model, b["image"], "bf16")
+    c32, d32, w32 = network_maps(tr.model, b["image"], "off")
+    assert c16.dtype == d16.dtype == w16.dtype == torch.float32  # cast back before the losses
+    assert not torch.equal(c16, c32) and torch.allclose(c16, c32, atol=0.05, rtol=0.05)  # it ran in bf16
+    R, t = L.predicted_pose(c16, d16, w16, b["uv"], b["K"])
+    assert R.dtype == t.dtype == torch.float64
+    tr.train()
+    rows = _loss_rows(tmp_path / "amp")
+    assert rows.shape == (5, 7) and np.isfinite(rows).all()

@@ -24,7 +24,11 @@ class LossConfig(_Strict):
 
 
 #: Fields that change how a run is logged, checkpointed or placed, not what it computes.
-RUNTIME_FIELDS = ("log_every", "ckpt_every", "eval_every", "device")
+RUNTIME_FIELDS = ("log_every", "ckpt_every", "eval_every", "device", "channels_last", "loader_workers")
+
+#: Fields added after runs were published, left out of the digest at these (their default)
+#: values so that older run folders and sweep caches keep their digests.
+LATER_FIELDS = {"amp": "off"}
 
 
 class TrainConfig(_Strict):
@@ -52,6 +56,9 @@ class TrainConfig(_Strict):
     eval_every: int = Field(0, ge=0)  # > 0: median test-split error every so many steps -> eval.csv
     ckpt_every: int = Field(100, ge=1)
     device: Literal["auto", "cpu", "cuda"] = "auto"
+    amp: Literal["off", "bf16", "fp16"] = "off"  # mixed precision of the network; Kabsch and poses stay float64
+    channels_last: bool = False  # NHWC convolutions (faster on tensor-core GPUs)
+    loader_workers: int = Field(0, ge=0)  # DataLoader processes preparing batches (pinned memory on GPU)
 
     @model_validator(mode="after")
     def _specs(self):
@@ -64,7 +71,8 @@ class TrainConfig(_Strict):
     def result_fields(self, with_steps: bool) -> dict:
         """The fields that change what training computes: all but ``RUNTIME_FIELDS`` (and
         ``steps`` unless ``with_steps``: a resumed run may be extended)."""
-        return self.model_dump(mode="json", exclude=set(RUNTIME_FIELDS) | (set() if with_steps else {"steps"}))
+        out = self.model_dump(mode="json", exclude=set(RUNTIME_FIELDS) | (set() if with_steps else {"steps"}))
+        return {k: v for k, v in out.items() if LATER_FIELDS.get(k, object()) != v}
 
     def digest(self) -> str:
         """Identifies a run folder's training for resume (``steps`` left out)."""

@@ -167,12 +167,17 @@ def rotate_sample(s: Sample, angle_deg: float) -> Sample:
     )
 
 
-def colour_jitter(s: Sample, rng: np.random.Generator, strength: float) -> Sample:
-    """Random brightness/contrast per channel on the normalised image."""
+def colour_jitter_draw(rng: np.random.Generator, strength: float):
+    """Per-channel (gain, bias) of a random brightness/contrast change; None if ``strength`` is 0."""
     if strength <= 0:
-        return s
+        return None
     gain = 1.0 + rng.uniform(-strength, strength, (3, 1, 1)).astype(np.float32)
     bias = rng.uniform(-strength, strength, (3, 1, 1)).astype(np.float32)
+    return gain, bias
+
+
+def colour_jitter(s: Sample, gain: np.ndarray, bias: np.ndarray) -> Sample:
+    """The sample with its normalised image scaled by ``gain`` and shifted by ``bias``."""
     return Sample(s.image * gain + bias, s.coords, s.depth, s.uv, s.K, s.T_wc)
 
 

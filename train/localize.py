@@ -14,7 +14,8 @@ from simscenes.io import files
 from . import losses as L
 from .config import TrainConfig
 from .data import FrameSource, collate
-from .trainer import build_model, load_checkpoint, pick_device
+from .distributed import resolve_device
+from .trainer import build_model, load_checkpoint, network_maps
 
 HEADER = (
     "# simscenes poses: split seq index then T_wc (4x4 camera-to-world, OpenCV camera, metres) "
@@ -28,7 +29,7 @@ class Localizer:
     def __init__(self, run: str | Path, device: str = "auto"):
         ck = load_checkpoint(Path(run) / "checkpoint.pt")
         self.cfg = TrainConfig.model_validate(ck["config"])
-        self.device = pick_device(device)
+        self.device = torch.device(resolve_device(device))
         self.model = build_model(self.cfg, 1.0)
         self.model.load_state_dict(ck.get("eval_model", ck["model"]))  # the EMA weights when trained with one
         self.model.to(self.device).eval()
@@ -36,7 +37,7 @@ class Localizer:
 
     @torch.no_grad()
     def predict(self, batch):
-        c, d, w = self.model(batch["image"].to(self.device))
+        c, d, w = network_maps(self.model, batch["image"].to(self.device), self.cfg.amp)
         return c + self.mean[None, :, None, None], d, w
 
     @torch.no_grad()

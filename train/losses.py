@@ -57,21 +57,17 @@ def pair_indices(K: int, N: int, device=None):
     return t(along), t(across)
 
 
-def l3d(pred_B3hw, gt_B3hw):
-    """Mean L2 distance over labelled cells (gt not NaN); None if there are none."""
+def l3d_parts(pred_B3hw, gt_B3hw):
+    """(sum, count) of L2 distances over labelled cells (gt not NaN); L3D = sum / count."""
     valid = torch.isfinite(gt_B3hw[:, 0])
-    if not valid.any():
-        return None
     d = (pred_B3hw - torch.nan_to_num(gt_B3hw)).norm(dim=1)
-    return d[valid].mean()
+    return d[valid].sum(), valid.sum()
 
 
-def ld(pred_B1hw, gt_Bhw):
-    """Mean L1 depth error over labelled cells (gt > 0); None if there are none."""
+def ld_parts(pred_B1hw, gt_Bhw):
+    """(sum, count) of L1 depth errors over labelled cells (gt > 0); LD = sum / count."""
     valid = gt_Bhw > 0
-    if not valid.any():
-        return None
-    return (pred_B1hw[:, 0] - gt_Bhw).abs()[valid].mean()
+    return (pred_B1hw[:, 0] - gt_Bhw).abs()[valid].sum(), valid.sum()
 
 
 def relative_loss(R, t, R_gt, t_gt, pairs, reduction: str):

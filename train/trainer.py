@@ -23,18 +23,11 @@ from simscenes.io import files
 
 from . import losses as L
 from .config import TrainConfig
-from .data import FrameSource, SequenceSampler, collate, colour_jitter, rotate_sample, scene_mean
+from .data import FrameSource, SequenceSampler, collate, colour_jitter, colour_jitter_draw, rotate_sample, scene_mean
+from .distributed import Group, check_split, resolve_device, wrap
 from .network import RelocNet
 
 TERMS = ("l3d", "ld", "pose", "along", "across")
-
-
-def pick_device(name: str) -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise TrainingError("device 'cuda' requested but no GPU is available")
-    return torch.device(name)
 
 
 def load_checkpoint(path: Path) -> dict:
@@ -62,21 +55,42 @@ def build_model(cfg: TrainConfig, depth_init: float) -> RelocNet:
         return RelocNet(cfg.width, depth_init, cfg.norm)
 
 
-def forward_losses(model, batch, cfg: TrainConfig, mean: torch.Tensor, pairs, weight_pose: float):
-    """All loss terms (dict of scalars) and the total for one batch on the model's device."""
-    coords_off, depth, weights = model(batch["image"])
+def network_maps(model, image_B3HW: torch.Tensor, amp: str):
+    """coords, depth, weights in float32; the network runs under autocast when ``amp`` asks."""
+    if amp == "off":
+        return model(image_B3HW)
+    dtype = torch.bfloat16 if amp == "bf16" else torch.float16
+    with torch.autocast(image_B3HW.device.type, dtype=dtype):
+        out = model(image_B3HW)
+    return tuple(x.float() for x in out)
+
+
+def forward_losses(model, batch, cfg: TrainConfig, mean, pairs, weight_pose: float, group: Group = Group()):
+    """(objective, terms) for this rank's share of a K x N batch.
+
+    ``terms`` are the loss terms of the whole batch (over all ranks). ``objective`` is what this
+    rank back-propagates: its L3D/LD sums over the batch's label counts, times the world size,
+    plus the pose and relative terms of the gathered poses; DDP's gradient average then gives
+    the one-process gradient. For one process both are the same total.
+    """
+    coords_off, depth, weights = network_maps(model, batch["image"], cfg.amp)
     for name, out in (("coordinates", coords_off), ("depth", depth), ("weights", weights)):
         if not torch.isfinite(out).all():
             raise TrainingError(f"network output of the {name} head is not finite (NaN/Inf)")
     gt_c = batch["coords"] - mean[None, :, None, None]
-    terms = {"l3d": L.l3d(coords_off, gt_c), "ld": L.ld(depth, batch["depth"])}
-    if terms["l3d"] is None and terms["ld"] is None:
+    parts = (*L.l3d_parts(coords_off, gt_c), *L.ld_parts(depth, batch["depth"]))
+    sums = torch.stack([x.to(coords_off.dtype) for x in parts])
+    s3, n3, sd, nd = group.total(sums)  # whole-batch sums and label counts
+    if n3 == 0 and nd == 0:
         raise TrainingError(
             "a batch has no labelled cell at all (labels missing everywhere); "
             "use a denser sparsity spec or another label policy"
         )
     zero = coords_off.new_zeros(())
-    terms = {k: (v if v is not None else zero) for k, v in terms.items()}
+    local = {"l3d": sums[0] / n3.clamp(min=1) * group.world, "ld": sums[2] / nd.clamp(min=1) * group.world}
+    terms = {"l3d": s3 / n3.clamp(min=1), "ld": sd / nd.clamp(min=1)}
+    if group.world == 1:
+        terms = dict(local)
     need_pose = any(getattr(cfg.losses, k) > 0 for k in ("pose", "along", "across"))
     if need_pose:
         R, t = L.predicted_pose(
@@ -87,32 +101,79 @@ def forward_losses(model, batch, cfg: TrainConfig, mean: torch.Tensor, pairs, we
             batch["K"],
             uniform=cfg.weights_head == "uniform",
         )
-        R_gt, t_gt = batch["T_wc"][:, :3, :3].double(), batch["T_wc"][:, :3, 3].double()
+        T_gt = batch["T_wc"].double()
+        rows = group.gather(torch.cat([R.flatten(1), t, T_gt[:, :3, :3].flatten(1), T_gt[:, :3, 3]], 1))
+        R, t = rows[:, :9].reshape(-1, 3, 3), rows[:, 9:12]
+        R_gt, t_gt = rows[:, 12:21].reshape(-1, 3, 3), rows[:, 21:]
         tr, rot = L.pose_terms(R, t, R_gt, t_gt)
-        terms["pose"] = (tr + rot).mean().float()
-        terms["along"] = L.relative_loss(R, t, R_gt, t_gt, pairs[0], cfg.losses.relative_reduction).float()
-        terms["across"] = L.relative_loss(R, t, R_gt, t_gt, pairs[1], cfg.losses.relative_reduction).float()
+        local["pose"] = (tr + rot).mean().float()
+        local["along"] = L.relative_loss(R, t, R_gt, t_gt, pairs[0], cfg.losses.relative_reduction).float()
+        local["across"] = L.relative_loss(R, t, R_gt, t_gt, pairs[1], cfg.losses.relative_reduction).float()
     else:
-        terms.update(pose=zero, along=zero, across=zero)
-    total = zero
+        local.update(pose=zero, along=zero, across=zero)
+    for k in ("pose", "along", "across"):
+        terms[k] = local[k]
+    objective, total = zero, zero
     for k in TERMS:
         w = getattr(cfg.losses, k) * (weight_pose if k in ("pose", "along", "across") else 1.0)
         if w > 0:
+            objective = objective + w * local[k]
             total = total + w * terms[k]
-    return total, terms
+    return objective, {"total": total, **terms}
+
+
+class Batches(torch.utils.data.Dataset):
+    """Item ``step`` is this rank's share of step's K x N batch, augmented, as CPU tensors.
+
+    Depends only on (seed, step): every rank draws the augmentation of the whole batch in the
+    same order and keeps its own sequences, so batches are the same for any number of ranks or
+    DataLoader workers.
+    """
+
+    def __init__(self, source: FrameSource, sampler: SequenceSampler, cfg: TrainConfig, group: Group):
+        self.source, self.sampler, self.cfg, self.group = source, sampler, cfg, group
+        self.cache: dict = {}
+
+    def sample(self, q, i):
+        if (q, i) not in self.cache:
+            self.cache[(q, i)] = self.source.load(q, i)
+        return self.cache[(q, i)]
+
+    def __len__(self) -> int:
+        return self.cfg.steps
+
+    def __getitem__(self, step: int) -> dict:
+        rng = np.random.default_rng([self.cfg.seed, step])
+        rows = self.sampler.batch(step)
+        mine = set(self.group.shard(range(len(rows))))
+        samples = []
+        for k, (q, i) in enumerate(rows):
+            angle = rng.uniform(-self.cfg.rotation_deg, self.cfg.rotation_deg) if self.cfg.rotation_deg > 0 else 0.0
+            jitter = colour_jitter_draw(rng, self.cfg.colour_jitter)
+            if k in mine:
+                s = self.sample(q, i)
+                if self.cfg.rotation_deg > 0:
+                    s = rotate_sample(s, angle)
+                samples.append(colour_jitter(s, *jitter) if jitter else s)
+        return collate(samples)
 
 
 class Trainer:
-    """Owns the data, model, optimiser and run folder of one training run."""
+    """Owns the data, model, optimiser and run folder of one training run (one rank of a DDP
+    run when ``group`` has several; rank 0 alone writes the run folder)."""
 
-    def __init__(self, cfg: TrainConfig, data: str | Path, run: str | Path, progress: bool = True):
-        self.cfg, self.run, self.progress = cfg, Path(run), progress
-        self.device = pick_device(cfg.device)
+    def __init__(
+        self, cfg: TrainConfig, data: str | Path, run: str | Path, progress: bool = True, group: Group | None = None
+    ):
+        self.group = group or Group(device=torch.device(resolve_device(cfg.device)))
+        check_split(cfg, self.group.world, self.group.device.type)
+        self.cfg, self.run, self.progress = cfg, Path(run), progress and self.group.main
+        self.device = self.group.device
         self.source = FrameSource(data, "train", cfg.image_height, cfg.sparsity, cfg.labels, cfg.seed)
         self.sampler = SequenceSampler(
             self.source.lengths, cfg.sequences_per_batch, cfg.frames_per_sequence, cfg.frame_step, cfg.seed
         )
-        self.cache: dict = {}
+        self.batches = Batches(self.source, self.sampler, cfg, self.group)
         self.test_source = None
         self.pairs = L.pair_indices(cfg.sequences_per_batch, cfg.frames_per_sequence, self.device)
         self.ckpt_path = self.run / "checkpoint.pt"
@@ -127,11 +188,14 @@ class Trainer:
             self.model = build_model(cfg, 1.0)
             self.model.load_state_dict(ck["model"])
         else:
-            samples = [self._sample(q, i) for q, i in self.source.frames()]
+            samples = [self.batches.sample(q, i) for q, i in self.source.frames()]
             self.mean, self.step = scene_mean(samples), 0
             d = np.concatenate([s.depth[s.depth > 0] for s in samples])
             self.model = build_model(cfg, float(np.median(d)) if d.size else 2.0)
         self.model.to(self.device)
+        if cfg.channels_last:
+            self.model.to(memory_format=torch.channels_last)
+        self.net = wrap(self.model, self.group)
         self.ema = None
         if cfg.ema_decay > 0:  # weights (and BN statistics) averaged over ~1 / (1 - decay) steps
             self.ema = torch.optim.swa_utils.AveragedModel(
@@ -142,24 +206,33 @@ class Trainer:
         self.opt = torch.optim.Adam(
             self.model.parameters(), lr=cfg.lr, betas=cfg.betas, eps=cfg.eps, weight_decay=cfg.weight_decay
         )
+        self.scaler = torch.amp.GradScaler(self.device.type, enabled=cfg.amp == "fp16")
         if ck is not None:
             self.opt.load_state_dict(ck["optim"])
+            if "scaler" in ck:
+                self.scaler.load_state_dict(ck["scaler"])
         self.mean_t = torch.tensor(self.mean, dtype=torch.float32, device=self.device)
 
-    def _sample(self, q, i):
-        if (q, i) not in self.cache:
-            self.cache[(q, i)] = self.source.load(q, i)
-        return self.cache[(q, i)]
-
     def batch(self, step: int) -> dict:
-        rng = np.random.default_rng([self.cfg.seed, step])
-        samples = []
-        for q, i in self.sampler.batch(step):
-            s = self._sample(q, i)
-            if self.cfg.rotation_deg > 0:
-                s = rotate_sample(s, rng.uniform(-self.cfg.rotation_deg, self.cfg.rotation_deg))
-            samples.append(colour_jitter(s, rng, self.cfg.colour_jitter))
-        return {k: v.to(self.device) for k, v in collate(samples).items()}
+        """This rank's share of step's batch on the training device."""
+        return self._to_device(self.batches[step])
+
+    def _to_device(self, b: dict) -> dict:
+        out = {k: v.to(self.device, non_blocking=True) for k, v in b.items()}
+        if self.cfg.channels_last:
+            out["image"] = out["image"].contiguous(memory_format=torch.channels_last)
+        return out
+
+    def _loader(self, end: int):
+        """Batches of steps self.step .. end - 1, prepared by ``loader_workers`` processes."""
+        return torch.utils.data.DataLoader(
+            self.batches,
+            batch_size=None,
+            sampler=range(self.step, end),
+            num_workers=self.cfg.loader_workers,
+            pin_memory=self.device.type == "cuda",
+            prefetch_factor=4 if self.cfg.loader_workers else None,
+        )
 
     def _lr(self, step: int) -> float:
         if self.cfg.lr_schedule == "cosine":
@@ -171,8 +244,13 @@ class Trainer:
         return 1.0 if w == 0 else min(1.0, step / w)
 
     def save(self) -> None:
+        """The checkpoint (rank 0 only; every rank holds the same weights)."""
+        if not self.group.main:
+            return
         self.run.mkdir(parents=True, exist_ok=True)
         extra = {} if self.ema is None else {"ema": self.ema.state_dict(), "eval_model": self.ema.module.state_dict()}
+        if self.scaler.is_enabled():
+            extra["scaler"] = self.scaler.state_dict()
         with files.atomic_path(self.ckpt_path) as tmp:
             torch.save(
                 {
@@ -214,8 +292,8 @@ class Trainer:
         with torch.no_grad():
             for k in range(0, len(self.test_samples), 16):
                 chunk = self.test_samples[k : k + 16]
-                b = {n: v.to(self.device) for n, v in collate(chunk).items()}
-                c, d, w = model(b["image"])
+                b = self._to_device(collate(chunk))
+                c, d, w = network_maps(model, b["image"], self.cfg.amp)
                 R, t = L.predicted_pose(
                     c + self.mean_t[None, :, None, None],
                     d,
@@ -235,50 +313,59 @@ class Trainer:
                 f.write("step,train_seconds,median_t_m,median_r_deg\n")
             f.write(f"{self.step},{train_seconds:.1f},{np.median(e[:, 0]):.4f},{np.median(e[:, 1]):.3f}\n")
 
+    def step_once(self, batch: dict) -> dict:
+        """One optimiser step on this rank's batch; the whole batch's loss terms."""
+        for g in self.opt.param_groups:
+            g["lr"] = self._lr(self.step)
+        objective, terms = forward_losses(
+            self.net, batch, self.cfg, self.mean_t, self.pairs, self._weight_pose(self.step), self.group
+        )
+        for k, v in terms.items():
+            if not torch.isfinite(v):
+                raise TrainingError(f"step {self.step}: loss term {k!r} is {v.item()} (not finite)")
+        self.opt.zero_grad(set_to_none=True)
+        self.scaler.scale(objective).backward()
+        self.scaler.step(self.opt)
+        self.scaler.update()
+        if self.ema is not None:
+            self.ema.update_parameters(self.model)
+        self.step += 1
+        return terms
+
     def train(self, stop_after: int | None = None) -> Path:
         """Run until cfg.steps (or ``stop_after`` more steps, for tests of resume)."""
-        self.run.mkdir(parents=True, exist_ok=True)
-        (self.run / "train_config.json").write_text(json.dumps(self.cfg.model_dump(mode="json"), indent=1))
-        f, log = self._open_log()
+        main = self.group.main
+        if main:
+            self.run.mkdir(parents=True, exist_ok=True)
+            (self.run / "train_config.json").write_text(json.dumps(self.cfg.model_dump(mode="json"), indent=1))
+            f, log = self._open_log()
         end = self.cfg.steps if stop_after is None else min(self.cfg.steps, self.step + stop_after)
         bar = tqdm(total=end, initial=self.step, desc="train", disable=not self.progress)
         self.model.train()
         t0 = time.perf_counter()
         try:
-            while self.step < end:
-                batch = self.batch(self.step)
-                for g in self.opt.param_groups:
-                    g["lr"] = self._lr(self.step)
-                total, terms = forward_losses(
-                    self.model, batch, self.cfg, self.mean_t, self.pairs, self._weight_pose(self.step)
-                )
-                for k, v in [("total", total), *terms.items()]:
-                    if not torch.isfinite(v):
-                        raise TrainingError(f"step {self.step}: loss term {k!r} is {v.item()} (not finite)")
-                self.opt.zero_grad(set_to_none=True)
-                total.backward()
-                self.opt.step()
-                if self.ema is not None:
-                    self.ema.update_parameters(self.model)
-                self.step += 1
-                log.writerow(
-                    {
-                        "step": self.step,
-                        "total": f"{total.item():.6g}",
-                        **{k: f"{v.item():.6g}" for k, v in terms.items()},
-                        "seconds": f"{time.perf_counter() - t0:.3f}",
-                    }
-                )
-                if self.step % self.cfg.log_every == 0:
-                    bar.set_postfix({k: f"{v.item():.3f}" for k, v in terms.items()})
-                    f.flush()
-                if self.cfg.eval_every and self.step % self.cfg.eval_every == 0:
-                    self._evaluate(time.perf_counter() - t0)
+            for cpu_batch in self._loader(end):
+                terms = self.step_once(self._to_device(cpu_batch))
+                if main:
+                    log.writerow(
+                        {
+                            "step": self.step,
+                            **{k: f"{v.item():.6g}" for k, v in terms.items()},
+                            "seconds": f"{time.perf_counter() - t0:.3f}",
+                        }
+                    )
+                    if self.step % self.cfg.log_every == 0:
+                        bar.set_postfix({k: f"{v.item():.3f}" for k, v in terms.items() if k != "total"})
+                        f.flush()
+                    if self.cfg.eval_every and self.step % self.cfg.eval_every == 0:
+                        self._evaluate(time.perf_counter() - t0)
                 if self.step % self.cfg.ckpt_every == 0 or self.step == end:
-                    f.flush()
+                    if main:
+                        f.flush()
                     self.save()
                 bar.update(1)
         finally:
-            f.close()
+            if main:
+                f.close()
             bar.close()
         return self.ckpt_path

@@ -1,0 +1,109 @@
+"""DDP training: 2 gloo processes vs 1 process on the same global batch, resume, bad input."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from conftest import REPO
+
+SIM = [sys.executable, "-m", "simscenes.cli"]
+TINY = REPO / "configs/train/tiny.yaml"
+#: every term on from step 0 (no warm-up), augmentation on: rotation and colour jitter
+ALL_TERMS = ["losses.pose_warmup_steps=0", "rotation_deg=10", "colour_jitter=0.1"]
+
+
+def _grads(data, run, rank: int, world: int, store: str):
+    from simscenes_train.config import load_train_config
+    from simscenes_train.distributed import Group
+    from simscenes_train.trainer import Trainer, forward_losses
+
+    group = Group()
+    if world > 1:
+        torch.distributed.init_process_group("gloo", init_method=f"file://{store}", rank=rank, world_size=world)
+        group = Group(rank, world)
+    cfg = load_train_config(TINY, ALL_TERMS)
+    tr = Trainer(cfg, data, run, progress=False, group=group)
+    objective, terms = forward_losses(tr.net, tr.batch(3), cfg, tr.mean_t, tr.pairs, 1.0, group)
+    objective.backward()
+    grads = {n: p.grad for n, p in tr.model.named_parameters()}
+    if world > 1:
+        torch.distributed.destroy_process_group()
+    return grads, {k: v.item() for k, v in terms.items()}
+
+
+def _rank(rank, data, tmp, store):
+    grads, terms = _grads(data, tmp / f"rank{rank}", rank, 2, store)
+    torch.save((grads, terms), tmp / f"grads{rank}.pt")
+
+
+def test_two_ranks_give_the_one_process_gradient_across_sequence_term_included(tiny_dataset, tmp_path):
+    """Rank 0 holds sequence 0 of the batch, rank 1 sequence 1: the across-sequence pairs join
+    frames of different ranks, so only the gathered poses give the one-process gradient."""
+    torch.multiprocessing.spawn(_rank, args=(tiny_dataset, tmp_path, str(tmp_path / "store")), nprocs=2)
+    g1, t1 = _grads(tiny_dataset, tmp_path / "one", 0, 1, "")
+    assert t1["across"] > 0.1 and t1["along"] > 0.01 and t1["pose"] > 0.1
+    for rank in (0, 1):
+        g2, t2 = torch.load(tmp_path / f"grads{rank}.pt")
+        assert t2 == pytest.approx(t1, rel=1e-5)  # every rank reports the whole batch's terms
+        for name, g in g1.items():  # bias sums cancel: compare each parameter's gradient as a vector
+            assert float((g2[name] - g).norm() / g.norm()) < 1e-3, name
+
+
+def _train(tiny_dataset, out, *extra, env=None):
+    cmd = [*SIM, "train", str(TINY), "--data", str(tiny_dataset), "--out", str(out), "--quiet"]
+    sets = [a for s in [*ALL_TERMS, "steps=6", "ckpt_every=2"] for a in ("--set", s)]
+    return subprocess.run([*cmd, *sets, *extra], capture_output=True, text=True, timeout=600, env=env)
+
+
+def _losses(run):
+    with open(run / "losses.csv") as f:
+        return np.array([[float(v) for k, v in r.items() if k != "seconds"] for r in csv.DictReader(f)])
+
+
+def test_torchrun_two_processes_match_one_and_resume_after_rank_0_is_killed(tiny_dataset, tmp_path):
+    from simscenes_train.trainer import load_checkpoint
+
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert _train(tiny_dataset, one).returncode == 0
+    # rank 0 is killed (SIGKILL) while writing its 2nd checkpoint (step 4); torchrun stops rank 1
+    r = _train(tiny_dataset, two, "--nproc", "2", env={**os.environ, "SIMSCENES_FAULT": "write:2:kill"})
+    assert r.returncode == 2 and "rank 0" in r.stderr and "Traceback" not in r.stderr.splitlines()[-1], r.stderr
+    assert load_checkpoint(two / "checkpoint.pt")["step"] == 2
+    r = _train(tiny_dataset, two, "--nproc", "2")  # resumed from step 2
+    assert r.returncode == 0, r.stderr[-3000:]
+    a, b = _losses(one), _losses(two)
+    assert a.shape == b.shape == (6, 7) and (a[:, 0] == np.arange(1, 7)).all()
+    np.testing.assert_allclose(b, a, rtol=2e-3)
+    p0 = load_checkpoint(one / "checkpoint.pt")["model"]
+    p1 = load_checkpoint(two / "checkpoint.pt")["model"]
+    moved = max(float((p0[k] - v).abs().max()) for k, v in _init_params().items())
+    apart = max(float((p0[k] - p1[k]).abs().max()) for k in p0)
+    assert apart < 0.02 * moved, (apart, moved)  # the same parameters, up to float noise through Adam
+
+
+def _init_params():
+    from simscenes_train.config import load_train_config
+    from simscenes_train.trainer import build_model
+
+    return build_model(load_train_config(TINY, ALL_TERMS), 1.0).state_dict()
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--nproc", "3"], "larger than the batch's 2 sequences"),
+        (["--nproc", "2", "--set", "sequences_per_batch=3"], "cannot be split evenly over 2 processes"),
+        (["--nproc", "2", "--set", "norm=batch", "--set", "device=cpu"], "SyncBatchNorm"),
+        (["--nproc", "0"], "--nproc must be >= 1"),
+    ],
+)
+def test_bad_process_counts_are_refused_before_anything_is_written(tiny_dataset, tmp_path, extra, message):
+    r = _train(tiny_dataset, tmp_path / "run", *extra)
+    assert r.returncode == 2 and message in r.stderr, r.stderr
+    assert not (tmp_path / "run").exists()
