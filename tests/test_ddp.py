@@ -66,7 +66,7 @@ def _losses(run):
         return np.array([[float(v) for k, v in r.items() if k != "seconds"] for r in csv.DictReader(f)])
 
 
-def test_torchrun_two_processes_match_one_and_resume_after_rank_0_is_killed(tiny_dataset, tmp_path):
+def test_two_processes_match_one_and_resume_after_rank_0_is_killed_with_any_process_count(tiny_dataset, tmp_path):
     from simscenes_train.trainer import load_checkpoint
 
     one, two = tmp_path / "one", tmp_path / "two"
@@ -75,7 +75,9 @@ def test_torchrun_two_processes_match_one_and_resume_after_rank_0_is_killed(tiny
     r = _train(tiny_dataset, two, "--nproc", "2", env={**os.environ, "SIMSCENES_FAULT": "write:2:kill"})
     assert r.returncode == 2 and "rank 0" in r.stderr and "Traceback" not in r.stderr.splitlines()[-1], r.stderr
     assert load_checkpoint(two / "checkpoint.pt")["step"] == 2
-    r = _train(tiny_dataset, two, "--nproc", "2")  # resumed from step 2
+    r = _train(tiny_dataset, two, "--set", "steps=4")  # resumed from step 2 by one process, to step 4
+    assert r.returncode == 0, r.stderr[-3000:]
+    r = _train(tiny_dataset, two, "--nproc", "2")  # and by two again, to step 6
     assert r.returncode == 0, r.stderr[-3000:]
     a, b = _losses(one), _losses(two)
     assert a.shape == b.shape == (6, 7) and (a[:, 0] == np.arange(1, 7)).all()
@@ -107,3 +109,23 @@ def test_bad_process_counts_are_refused_before_anything_is_written(tiny_dataset,
     r = _train(tiny_dataset, tmp_path / "run", *extra)
     assert r.returncode == 2 and message in r.stderr, r.stderr
     assert not (tmp_path / "run").exists()
+
+
+def test_gpu_check_runs_its_code_path_on_cpu_and_skips_without_a_gpu(tmp_path):
+    from conftest import assert_figure_png
+
+    script = [sys.executable, str(REPO / "benchmarks/gpu_check.py")]
+    out = tmp_path / "gc.json"
+    small = ["--device", "cpu", "--size", "80x64", "--steps", "4", "--frames", "8", "--out", str(out)]
+    r = subprocess.run([*script, *small], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    import json
+
+    res = json.loads(out.read_text())
+    assert res["input"] == "64x80" and res["batch"] == "2 x 8" and res["amp"] == "bf16" and res["channels_last"]
+    assert res["network_ms"] > 0 and res["network_and_kabsch_ms"] >= res["network_ms"]
+    assert len(out.with_suffix(".losses.csv").read_text().splitlines()) == 5  # header + 4 steps
+    assert_figure_png(out.with_suffix(".png"), (6, 3.5), 100, min_colours=20)
+    if not torch.cuda.is_available():
+        r = subprocess.run([*script, "--out", str(tmp_path / "none.json")], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0 and "skipped" in r.stdout and not (tmp_path / "none.json").exists()

@@ -140,6 +140,8 @@ def launch(nproc: int, cli_args: list[str]) -> None:
         local_addr="127.0.0.1",
         max_restarts=0,
     )
+    # torchrun's rule: without OMP_NUM_THREADS each process would take every core (oversubscribed)
+    os.environ.setdefault("OMP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // nproc)))
     try:
         elastic_launch(config, sys.executable)("-m", "simscenes.cli", "train", *cli_args)
     except ChildFailedError as err:
