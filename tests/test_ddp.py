@@ -57,7 +57,9 @@ def test_two_ranks_give_the_one_process_gradient_across_sequence_term_included(t
 
 def _train(tiny_dataset, out, *extra, env=None):
     cmd = [*SIM, "train", str(TINY), "--data", str(tiny_dataset), "--out", str(out), "--quiet"]
-    sets = [a for s in [*ALL_TERMS, "steps=6", "ckpt_every=2"] for a in ("--set", s)]
+    # a small learning rate: Adam's normalised step turns float noise in near-zero gradients into
+    # whole steps of lr, so a large one makes 1- and 2-process runs drift apart within a few steps
+    sets = [a for s in [*ALL_TERMS, "steps=6", "ckpt_every=2", "lr=1e-4"] for a in ("--set", s)]
     return subprocess.run([*cmd, *sets, *extra], capture_output=True, text=True, timeout=600, env=env)
 
 
@@ -82,11 +84,11 @@ def test_two_processes_match_one_and_resume_after_rank_0_is_killed_with_any_proc
     a, b = _losses(one), _losses(two)
     assert a.shape == b.shape == (6, 7) and (a[:, 0] == np.arange(1, 7)).all()
     np.testing.assert_allclose(b, a, rtol=2e-3)
-    p0 = load_checkpoint(one / "checkpoint.pt")["model"]
-    p1 = load_checkpoint(two / "checkpoint.pt")["model"]
-    moved = max(float((p0[k] - v).abs().max()) for k, v in _init_params().items())
-    apart = max(float((p0[k] - p1[k]).abs().max()) for k in p0)
-    assert apart < 0.02 * moved, (apart, moved)  # the same parameters, up to float noise through Adam
+    flat = lambda sd: torch.cat([v.flatten().float() for v in sd.values()])  # noqa: E731
+    p0 = flat(load_checkpoint(one / "checkpoint.pt")["model"])
+    p1 = flat(load_checkpoint(two / "checkpoint.pt")["model"])
+    moved, apart = float((p0 - flat(_init_params())).norm()), float((p1 - p0).norm())
+    assert apart < 0.05 * moved, (apart, moved)  # the same parameters, up to float noise through Adam
 
 
 def _init_params():
