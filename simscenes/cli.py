@@ -200,6 +200,34 @@ def export(
     typer.echo(f"wrote {done}")
 
 
+@app.command("export-scene")
+def export_scene(
+    source: Path = typer.Argument(..., help="Scene config YAML, or a generated dataset folder (its config)."),
+    out: Path = typer.Option(..., "--out", help="GLB file to write (y-up, metres, one node per mesh)."),
+    trajectories: Optional[Path] = typer.Option(
+        None, help="Also write the planned sequences as TUM files here (SPLIT/seq-NN.tum, in the GLB's frame)."
+    ),
+    config_out: Optional[Path] = typer.Option(
+        None, help="Also write a dataset config that renders the GLB along those trajectory files."
+    ),
+    set_: List[str] = typer.Option([], "--set", help="Override a config field: key.path=value."),
+):
+    """Freeze a scene: its geometry and textures as GLB (Blender, MeshLab, `scene.kind: mesh`)."""
+    from .config import DatasetConfig, load_config, parse_config
+    from .io.formats import load_dataset
+    from .io.scene_export import export_scene as run
+
+    if source.is_dir():
+        ds = load_dataset(source)
+        if ds.format != "simscenes":
+            raise ConfigError(f"{source} is a {ds.format} dataset; export-scene needs a generated one (or a config)")
+        cfg = parse_config(DatasetConfig, ds.meta["config"], f"{source}/dataset.json")
+    else:
+        cfg = load_config(source, set_)
+    for path in run(cfg, out, trajectories, config_out):
+        typer.echo(f"wrote {path}")
+
+
 @app.command()
 def preview(
     path: Path = typer.Argument(..., help="Dataset folder."),

@@ -131,11 +131,71 @@ class OutdoorConfig(_Strict):
         return self
 
 
+def file_sha256(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _check_recorded(kind: str, path: str, recorded: str | None, actual: str) -> str:
+    if recorded is not None and recorded != actual:
+        raise ValueError(
+            f"{kind} {path} has sha256 {actual[:16]}..., not the recorded {recorded[:16]}...: the file changed "
+            "since this config (or dataset) was made"
+        )
+    return actual
+
+
+class MeshConfig(_Strict):
+    """A scene from a mesh file (GLB/glTF, OBJ, PLY) loaded with trimesh. ``path`` is relative to
+    the config file; ``sha256`` is filled on load (and checked when given), and identifies the
+    scene in the dataset's digest instead of the path."""
+
+    path: str
+    sha256: Optional[str] = None
+    up_axis: Literal["y", "z"] = "y"  # glTF and most tools: y; scans and CAD: often z
+    scale: float = Field(1.0, gt=0.0)  # file units -> metres
+    floor_z: Optional[float] = None  # floor height after up-axis and scale (default: the lowest point)
+    enclosed: bool = True  # a room: rays from the free space must hit geometry (no holes to the sky)
+    max_escaping: float = Field(0.02, ge=0.0, le=1.0)  # share of rays allowed to escape when enclosed
+    cell_m: float = Field(0.1, ge=0.02, le=2.0)  # free-space grid resolution
+    drop_degenerate: bool = False  # drop zero-area faces instead of refusing the mesh
+    max_faces: int = Field(4_000_000, ge=1)
+    max_file_mb: float = Field(1024.0, gt=0.0)
+    sky_color: tuple[float, float, float] = (0.55, 0.7, 0.9)  # background where rays escape
+
+    @model_validator(mode="after")
+    def _file(self):
+        p = Path(self.path)
+        if not p.is_file():
+            raise ValueError(f"mesh file not found: {p}")
+        mb = p.stat().st_size / 2**20
+        if mb > self.max_file_mb:
+            raise ValueError(f"mesh file {p} is {mb:.0f} MB, above scene.mesh.max_file_mb = {self.max_file_mb:.0f}")
+        if p.suffix.lower() not in (".glb", ".gltf", ".obj", ".ply", ".off", ".stl"):
+            raise ValueError(f"mesh file {p}: unsupported type {p.suffix!r} (GLB, glTF, OBJ, PLY, OFF, STL)")
+        sha = _check_recorded("mesh file", self.path, self.sha256, file_sha256(p))
+        if self.sha256 is None:
+            object.__setattr__(self, "sha256", sha)
+        return self
+
+
 class SceneConfig(_Strict):
-    kind: Literal["indoor", "outdoor"] = "indoor"
+    kind: Literal["indoor", "outdoor", "mesh"] = "indoor"
     indoor: IndoorConfig = IndoorConfig()
     outdoor: OutdoorConfig = OutdoorConfig()
+    mesh: Optional[MeshConfig] = None
     textures: TextureConfig = TextureConfig()
+
+    @model_validator(mode="after")
+    def _mesh(self):
+        if self.kind == "mesh" and self.mesh is None:
+            raise ValueError("scene.kind mesh needs scene.mesh: {path: FILE, ...}")
+        return self
 
 
 class SplitConfig(_Strict):
@@ -143,9 +203,52 @@ class SplitConfig(_Strict):
     frames: int = Field(16, ge=1, le=100000)
 
 
-class TrajectoryConfig(_Strict):
-    """Camera paths: smooth splines through control points, looking ahead with a smooth offset."""
+class GivenTrajectories(_Strict):
+    """Camera paths read from files instead of planned: each entry of ``train`` / ``test`` is one
+    sequence, a 7-Scenes sequence folder (``frame-*.pose.txt``), a TUM file (``timestamp tx ty tz
+    qx qy qz qw``) or a text file of camera-to-world matrices (16 numbers a line, row-major).
+    Paths are relative to the config file. Poses are mapped into the scene by ``transform`` (a
+    4x4 similarity, row-major, applied as T_scene = S T_file) after the mesh scene's own up-axis
+    and scale when ``in_mesh_frame``."""
 
+    train: list[str]
+    test: list[str]
+    format: Literal["auto", "7scenes", "tum", "matrix"] = "auto"
+    every: int = Field(1, ge=1)  # keep every n-th pose
+    transform: Optional[list[float]] = None
+    in_mesh_frame: bool = True
+    train_sha256: Optional[list[str]] = None
+    test_sha256: Optional[list[str]] = None
+
+    @model_validator(mode="after")
+    def _files(self):
+        from .trajectory_files import source_sha256
+
+        if not self.train or not self.test:
+            raise ValueError("trajectory.from needs at least one train and one test sequence")
+        if self.transform is not None and len(self.transform) != 16:
+            n = len(self.transform)
+            raise ValueError(f"trajectory.from.transform must have 16 numbers (4x4 row-major), got {n}")
+        for split in ("train", "test"):
+            paths = getattr(self, split)
+            shas = [source_sha256(Path(p)) for p in paths]  # raises for a missing path
+            rec = getattr(self, f"{split}_sha256")
+            if rec is not None:
+                if len(rec) != len(paths):
+                    raise ValueError(f"trajectory.from.{split}_sha256 has {len(rec)} entries for {len(paths)} paths")
+                for p, r, a in zip(paths, rec, shas):
+                    _check_recorded("trajectory", p, r, a)
+            object.__setattr__(self, f"{split}_sha256", shas)
+        return self
+
+
+class TrajectoryConfig(_Strict):
+    """Camera paths: smooth splines through control points, looking ahead with a smooth offset,
+    or given in files (``from``)."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, populate_by_name=True)
+
+    from_: Optional[GivenTrajectories] = Field(None, alias="from")
     train: SplitConfig = SplitConfig()
     test: SplitConfig = SplitConfig(sequences=1, frames=16)
     speed_mps: float = Field(0.5, gt=0.0, le=50.0)
@@ -266,8 +369,17 @@ class DatasetConfig(_Strict):
 
     def digest(self) -> str:
         """Stable hash of the resolved config (identifies a dataset's content for resume and
-        sweeps); ``output`` (the lossless encoding) is left out."""
-        return digest(self.model_dump(mode="json", exclude={"output"}))
+        sweeps); ``output`` (the lossless encoding) is left out, and so are file paths: the
+        files' sha256 stand for them. Fields added later are left out while unset, so older
+        datasets keep their digests."""
+        d = self.model_dump(mode="json", exclude={"output"})
+        for section, key, paths in (("scene", "mesh", ("path",)), ("trajectory", "from_", ("train", "test"))):
+            if d[section][key] is None:
+                del d[section][key]
+            else:
+                for p in paths:
+                    del d[section][key][p]
+        return digest(d)
 
 
 def _format_validation(err: ValidationError, source: str) -> str:
@@ -324,10 +436,26 @@ def read_yaml(path: str | Path) -> dict:
     return data or {}
 
 
+def _resolve_files(data: dict, base: Path) -> dict:
+    """Mesh and trajectory paths relative to the config file's folder made absolute."""
+    fix = lambda p: str((base / p).resolve()) if isinstance(p, str) and not Path(p).is_absolute() else p  # noqa: E731
+    mesh = (data.get("scene") or {}).get("mesh")
+    if isinstance(mesh, dict) and "path" in mesh:
+        mesh["path"] = fix(mesh["path"])
+    given = (data.get("trajectory") or {}).get("from")
+    if isinstance(given, dict):
+        for split in ("train", "test"):
+            v = given.get(split)
+            given[split] = [fix(p) for p in ([v] if isinstance(v, str) else v or [])]
+    return data
+
+
 def load_config(path: str | Path | None, overrides: list[str] = (), seed: int | None = None) -> DatasetConfig:
-    """Load a dataset config file (or defaults), apply overrides and an optional seed."""
+    """Load a dataset config file (or defaults), apply overrides and an optional seed. Files the
+    config names (meshes, trajectories) are found relative to the config file's folder."""
     data = read_yaml(path) if path is not None else {}
     data = apply_overrides(data, list(overrides))
+    data = _resolve_files(data, Path(path).resolve().parent if path is not None else Path.cwd())
     if seed is not None:
         data["seed"] = seed
     return parse_config(DatasetConfig, data, str(path or "defaults"))

@@ -16,7 +16,7 @@ from .config import DatasetConfig
 from .renderers.lighting import SequenceLighting, draw_lighting
 from .scene import Scene
 from .scenegen import build_scene, make_occluders
-from .trajectory import make_sequences
+from .trajectory import given_sequences, make_sequences
 
 
 def camera_K(cfg: DatasetConfig) -> np.ndarray:
@@ -59,7 +59,10 @@ def plan(cfg: DatasetConfig) -> tuple[Scene, np.ndarray, list[SequencePlan]]:
                 return False
         return True
 
-    seqs = make_sequences(scene, tcfg, cfg.seed, view_check=view_ok)
+    if tcfg.from_ is not None:
+        seqs = given_sequences(scene, tcfg, cfg.seed)
+    else:
+        seqs = make_sequences(scene, tcfg, cfg.seed, view_check=view_ok)
     occ_splits = {"train": ("train",), "test": ("test",), "both": ("train", "test")}[cfg.occluders.splits]
     plans = []
     for i, s in enumerate(seqs):

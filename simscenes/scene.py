@@ -123,9 +123,32 @@ class Box2D:
 
 
 @dataclass
+class FreeGrid:
+    """Free space of a scene as a ground-plane grid: ``clear_m[i, j]`` is the distance (m) from
+    the centre of cell (i, j) (x = x0 + (j + 0.5) cell, y = y0 + (i + 0.5) cell) to the nearest
+    cell where a camera may not stand; 0 in those cells."""
+
+    x0: float
+    y0: float
+    cell: float
+    clear_m: np.ndarray  # (rows, cols) float32
+
+    def clearance(self, xy: np.ndarray) -> np.ndarray:
+        xy = np.atleast_2d(xy)
+        j = np.floor((xy[:, 0] - self.x0) / self.cell).astype(int)
+        i = np.floor((xy[:, 1] - self.y0) / self.cell).astype(int)
+        rows, cols = self.clear_m.shape
+        inside = (i >= 0) & (i < rows) & (j >= 0) & (j < cols)
+        out = np.zeros(len(xy), np.float32)
+        out[inside] = self.clear_m[i[inside], j[inside]]
+        return out
+
+
+@dataclass
 class Scene:
     """Everything a renderer needs. ``regions``: free-space rectangles cameras may occupy;
-    ``obstacles``: footprints of static objects cameras must keep clear of."""
+    ``obstacles``: footprints of static objects cameras must keep clear of; ``free``: a free-space
+    grid (mesh scenes), checked as well when present."""
 
     kind: str
     static: list[Mesh]
@@ -135,6 +158,8 @@ class Scene:
     ceiling: float | None  # indoor ceiling height (None outdoors)
     sky_color: tuple[float, float, float] = (0.0, 0.0, 0.0)
     dynamic: list[DynamicObject] = field(default_factory=list)
+    free: FreeGrid | None = None
+    from_file: np.ndarray | None = None  # mesh scenes: 4x4 similarity from the file's frame to the scene's
 
     def bounds(self) -> np.ndarray:
         b = np.stack([m.bounds() for m in self.static])
@@ -148,6 +173,8 @@ class Scene:
             ok |= r.contains(xy, clearance)
         for o in self.obstacles:
             ok &= ~o.grown(clearance).contains(xy)
+        if self.free is not None:
+            ok &= self.free.clearance(xy) > clearance
         return ok
 
     def static_merged(self) -> tuple[np.ndarray, np.ndarray]:

@@ -175,3 +175,56 @@ def make_sequences(scene: Scene, cfg, seed: int, view_check=None) -> list[Sequen
 
 def _timestamps(cfg, n: int) -> np.ndarray:
     return np.arange(n) * cfg.frame_step / cfg.fps
+
+
+def apply_similarity(S: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """Poses (N, 4, 4) T_wc mapped by a 4x4 similarity S (rotation, uniform scale, translation):
+    camera centres move as points, orientations by S's rotation (scale leaves them alone)."""
+    A = S[:3, :3]
+    s = np.cbrt(np.linalg.det(A))
+    if not s > 0 or not geo.is_rotation(A / s, 1e-5) or not np.allclose(S[3], [0, 0, 0, 1]):
+        raise TrajectoryError("trajectory transform must be a similarity: rotation x uniform scale + translation")
+    out = poses.copy()
+    out[:, :3, :3] = (A / s) @ poses[:, :3, :3]
+    out[:, :3, 3] = poses[:, :3, 3] @ A.T + S[:3, 3]
+    return out
+
+
+def given_sequences(scene: Scene, cfg, seed: int) -> list[Sequence]:
+    """Sequences read from the files of ``cfg.from_`` (TrajectoryConfig), mapped into the scene
+    and checked: a pose inside geometry or outside the free space is refused with its index."""
+    from .trajectory_files import read_trajectory
+
+    g = cfg.from_
+    S = np.eye(4)
+    if g.in_mesh_frame and scene.from_file is not None:
+        S = scene.from_file
+    if g.transform is not None:
+        S = np.asarray(g.transform, dtype=np.float64).reshape(4, 4) @ S
+    out = []
+    for split, sources, stream in (("train", g.train, streams.TRAIN_PLANS), ("test", g.test, streams.TEST_PLANS)):
+        for k, src in enumerate(sources):
+            pf = read_trajectory(src, g.format)
+            poses = apply_similarity(S, pf.poses[:: g.every])
+            if pf.timestamps is not None:
+                stamps = pf.timestamps[:: g.every] - pf.timestamps[0]
+            else:
+                stamps = np.arange(len(poses)) * g.every / cfg.fps
+            _check_free(scene, poses, src, g.every)
+            tod = float(streams.rng(seed, stream, k).random())
+            out.append(Sequence(f"seq-{k:02d}", split, poses, stamps, tod, k if split == "train" else 0))
+    return out
+
+
+def _check_free(scene: Scene, poses: np.ndarray, src, every: int) -> None:
+    xyz = poses[:, :3, 3]
+    bad = ~scene.is_free(xyz[:, :2], 0.0) | (xyz[:, 2] <= 0.0)
+    if scene.ceiling is not None:
+        bad |= xyz[:, 2] >= scene.ceiling
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise TrajectoryError(
+            f"trajectory {src}: pose {k * every} (camera at {np.round(xyz[k], 3).tolist()} m in the scene) lies "
+            f"inside geometry or outside the scene's free space ({int(bad.sum())} of {len(bad)} poses); check "
+            "trajectory.from.transform and the mesh's up_axis / scale"
+        )

@@ -128,7 +128,8 @@ class GroundTruthCaster:
         if self._scalar:
             return self._hit_scalar(scene, o, d)
         n = len(d)
-        r = mi.Ray3f(mi.Point3f(np.repeat(o[:, None], n, axis=1)), mi.Vector3f(np.ascontiguousarray(d.T)))
+        origins = np.ascontiguousarray(o.T) if o.ndim == 2 else np.repeat(o[:, None], n, axis=1)
+        r = mi.Ray3f(mi.Point3f(origins), mi.Vector3f(np.ascontiguousarray(d.T)))
         si = scene.ray_intersect(r)
         valid, ids = si.is_valid(), dr.reinterpret_array(mi.UInt32, si.shape)
         dr.eval(si.t, valid, ids)  # one kernel launch for all outputs
@@ -138,13 +139,22 @@ class GroundTruthCaster:
         mi = self._mi
         n = len(d)
         valid, dist, ids = np.zeros(n, bool), np.full(n, np.inf), np.zeros(n, np.int64)
-        origin = mi.Point3f(*o.tolist())
+        origins = np.broadcast_to(o, d.shape).tolist()
         for k, dk in enumerate(d.tolist()):
-            si = scene.ray_intersect(mi.Ray3f(origin, mi.Vector3f(*dk)))
+            si = scene.ray_intersect(mi.Ray3f(mi.Point3f(*origins[k]), mi.Vector3f(*dk)))
             if si.is_valid():
                 valid[k], dist[k] = True, si.t
                 ids[k] = self._ids.get(si.shape.id(), 0) if self._dyn is not None and scene is self._dyn else 0
         return valid, dist, ids
+
+    def static_hits(self, origins_N3: np.ndarray, dirs_N3: np.ndarray) -> np.ndarray:
+        """Distance (N,) along each ray (unit ``dirs``) to the static map; inf where it escapes."""
+        o = np.ascontiguousarray(origins_N3, np.float32)
+        d = np.ascontiguousarray(dirs_N3, np.float32)
+        if not len(d):
+            return np.zeros(0)
+        valid, dist, _ = self._hit(self._static, (o, d))
+        return np.where(valid, dist, np.inf)
 
     def cast(
         self, K: np.ndarray, T_wc: np.ndarray, height: int, width: int, t: float = 0.0, with_dynamic: bool = True

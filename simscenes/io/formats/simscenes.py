@@ -42,7 +42,10 @@ class SimscenesDataset(Dataset):
                 f"{self.meta.get('status')!r}); re-run `simscenes generate` to resume"
             )
         self.name = self.meta["name"]
-        self.scene_kind = self.meta["config"]["scene"]["kind"]
+        scene = self.meta["config"]["scene"]
+        self.scene_kind = scene["kind"]
+        if self.scene_kind == "mesh":  # a mesh room is indoor; an open mesh scene outdoor
+            self.scene_kind = "indoor" if scene["mesh"]["enclosed"] else "outdoor"
         self.K = np.array(self.meta["K"], dtype=np.float64)
         self.image_size = (int(self.meta["image_size"]["height"]), int(self.meta["image_size"]["width"]))
         self._splits = {s: {q: int(v["frames"]) for q, v in seqs.items()} for s, seqs in self.meta["splits"].items()}
