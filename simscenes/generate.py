@@ -56,7 +56,7 @@ def _check_target(out: Path, cfg: DatasetConfig, overwrite: bool) -> None:
         raise GenerationError(f"{out} exists, is not empty and holds no dataset.json; choose an empty folder")
 
 
-def _dataset_json(cfg, K, plans, status, stats=None) -> dict:
+def _dataset_json(cfg, K, plans, status, stats=None, objects=None) -> dict:
     splits: dict = {s: {} for s in layout.SPLITS}
     for sp in plans:
         splits[sp.split][sp.name] = {
@@ -82,6 +82,8 @@ def _dataset_json(cfg, K, plans, status, stats=None) -> dict:
         "scene_mesh": "scene/static.ply",
         "splits": splits,
     }
+    if objects:  # object.png value k + 1 is the k-th name
+        d["objects"] = objects
     if stats is not None:
         d["stats"] = stats
     return d
@@ -112,7 +114,8 @@ def generate(
     out.mkdir(parents=True, exist_ok=True)
     if files.remove_stale_temporaries(out):
         log.info("%s: removed temporary files of an interrupted run", out)
-    files.write_json(out / "dataset.json", _dataset_json(cfg, K, plans, "in_progress"))
+    objects = [m.name for m in scene.static] if scene.objects else None
+    files.write_json(out / "dataset.json", _dataset_json(cfg, K, plans, "in_progress", objects=objects))
     (out / "scene").mkdir(exist_ok=True)
     verts, faces = scene.static_merged()
     files.atomic_write_bytes(
@@ -156,7 +159,7 @@ def generate(
     finally:
         bar.close()
     stats = _stats(out, plans)
-    info = _dataset_json(cfg, K, plans, "complete", stats)
+    info = _dataset_json(cfg, K, plans, "complete", stats, objects)
     info["manifest_digest"] = manifest_digest(out, info)
     files.write_json(out / "dataset.json", info)
     return out

@@ -4,7 +4,8 @@
     python -m simscenes.golden            # compare a fresh render with the stored frames
     python -m simscenes.golden --refresh  # re-render and overwrite them (a deliberate change)
 
-Labels must match: the same pixels hit, depth within ``DEPTH_TOL_M``, instance ids equal. RGB
+Labels must match: the same pixels hit, depth within ``DEPTH_TOL_M``, instance and object ids
+equal. RGB
 within ``RGB_TOL`` (mean absolute difference in 8-bit levels, and the share of pixels more than
 ``RGB_PIXEL_LEVELS`` apart): tolerances for another CPU's LLVM/OSMesa rounding, far below what a
 moved pixel centre, a flipped texture or a changed light does (tested).
@@ -49,6 +50,7 @@ def render_frames(backend: str, K_shift_px: float = 0.0) -> dict:
         "rgb": np.stack([f.rgb for f in frames]),
         "depth": np.stack([f.depth for f in frames]),
         "instance": np.stack([f.instance for f in frames]),
+        "object": np.stack([f.object for f in frames]),
         "K": K,
         "T_wc": T,
     }
@@ -64,8 +66,9 @@ def compare(ref: dict, new: dict, backend: str) -> list[str]:
     err = np.abs(ref["depth"] - new["depth"])[both]
     if err.size and err.max() > DEPTH_TOL_M:
         bad.append(f"{backend}: depth differs by up to {err.max():.2e} m (tolerance {DEPTH_TOL_M:.0e})")
-    if (ref["instance"] != new["instance"]).any():
-        bad.append(f"{backend}: {int((ref['instance'] != new['instance']).sum())} instance ids differ")
+    for ids in ("instance", "object"):
+        if (ref[ids] != new[ids]).any():
+            bad.append(f"{backend}: {int((ref[ids] != new[ids]).sum())} {ids} ids differ")
     d = np.abs(ref["rgb"].astype(np.int16) - new["rgb"].astype(np.int16))
     if d.mean() > RGB_TOL[backend]:
         bad.append(f"{backend}: RGB differs by {d.mean():.2f} levels on average (tolerance {RGB_TOL[backend]})")

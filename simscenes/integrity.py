@@ -41,7 +41,8 @@ def check_frame(
     except DatasetFileError as err:
         return [f"{meta_path.name}: {err}"]
     problems, records = [], meta.get("files", {})
-    for kind in layout.frame_files(bool(occluders), version):
+    expected = layout.frame_files(bool(occluders), version)
+    for kind in (*expected, *(k for k in records if k not in expected)):  # and any file meta.json records
         if kind == layout.META_FILE:
             continue
         path = p(kind)
@@ -173,7 +174,7 @@ def repair(root: str | Path, report: Report | None = None, workers: int = 1, pro
             f"{info.get('format_version')}; generate it again in a new folder"
         )
     for split, seq, i in report.damaged:
-        for kind in layout.frame_files(True, info["format_version"]):
+        for kind in (*layout.frame_files(True, info["format_version"]), *layout.OPTIONAL_FILES):
             layout.frame_path(root, split, seq, i, kind).unlink(missing_ok=True)
     cfg = DatasetConfig.model_validate(info["config"])
     generate(cfg, root, workers=workers, progress=progress)

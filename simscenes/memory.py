@@ -100,6 +100,9 @@ def render(
     for i in range(len(T_N44)):
         rgb, gt = fr.render(sp, i)
         out.append(
-            Frame(rgb, gt.depth, gt.coords, gt.instance, T_N44[i].copy(), K.copy(), gt.depth > 0, gt.depth, gt.coords)
+            Frame(
+                rgb, gt.depth, gt.coords, gt.instance, T_N44[i].copy(), K.copy(), gt.depth > 0, gt.depth, gt.coords,
+                object=gt.object,
+            )
         )
     return out

@@ -160,6 +160,7 @@ class Scene:
     dynamic: list[DynamicObject] = field(default_factory=list)
     free: FreeGrid | None = None
     from_file: np.ndarray | None = None  # mesh scenes: 4x4 similarity from the file's frame to the scene's
+    objects: bool = False  # label each static mesh as an object (mesh files: one per geometry node)
 
     def bounds(self) -> np.ndarray:
         b = np.stack([m.bounds() for m in self.static])

@@ -24,6 +24,8 @@ def write_frame(root: Path, sp, i: int, rgb, gt, enc) -> None:
         "depth.exr": files.write_exr(p("depth.exr"), {"Z": gt.depth}, enc.exr_compression),
         "instance.png": files.write_png(p("instance.png"), gt.instance, enc.png_compression),
     }
+    if gt.object is not None:  # mesh scenes: which static object each pixel shows
+        rec["object.png"] = files.write_png(p("object.png"), gt.object, enc.png_compression)
     if sp.occluders:  # the static map behind the occluders; elsewhere it is the depth itself
         behind = np.where(occluder_mask(gt.instance), gt.static_depth, np.float32(0.0))
         rec["static_depth.exr"] = files.write_exr(p("static_depth.exr"), {"Z": behind}, enc.exr_compression)

@@ -36,8 +36,9 @@ def room_glb(path, extents=ROOM, drop_face=None, colours=False):
         faces = faces[keep]
     box = trimesh.Trimesh(box.vertices, faces, process=False)
     box = box.subdivide().subdivide()  # many faces, so the texture varies per vertex
-    if colours:
-        box.visual = trimesh.visual.ColorVisuals(box, face_colors=np.tile([200, 30, 30, 255], (len(box.faces), 1)))
+    if colours:  # red vertices, a little green on the floor corners
+        rgba = np.tile([200, 30, 30, 255], (len(box.vertices), 1))
+        box.visual = trimesh.visual.ColorVisuals(box, vertex_colors=rgba)
     else:
         rng = np.random.default_rng(0)
         from PIL import Image
@@ -45,7 +46,10 @@ def room_glb(path, extents=ROOM, drop_face=None, colours=False):
         img = Image.fromarray(rng.integers(0, 255, (64, 64, 3), dtype=np.uint8))
         uv = (box.vertices[:, [0, 2]] + box.vertices[:, [1, 1]]) / 4.0 + 0.5
         box.visual = trimesh.visual.TextureVisuals(uv=uv, image=img)
-    path.write_bytes(trimesh.Scene({"room": box}).export(file_type="glb"))
+    if path.suffix == ".glb":
+        path.write_bytes(trimesh.Scene({"room": box}).export(file_type="glb"))
+    else:  # OBJ (with its .mtl and texture beside it) or PLY (vertex colours)
+        box.export(path)
     return path
 
 
@@ -82,14 +86,15 @@ def _analytic_depth(K, T_wc, H, W):
     """z-depth inside the box [-2, 2] x [-1.5, 1.5] x [0, 2.5] (scene frame) by ray-plane hits."""
     o, d = geo.camera_rays(K, T_wc, H, W)
     lo, hi = np.array([-2.0, -1.5, 0.0]), np.array([2.0, 1.5, 2.5])
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(d > 0, (hi - o) / d, (lo - o) / d)
     t = np.where(np.isfinite(t), t, np.inf).min(1)
     return (t * (d @ T_wc[:3, 2])).reshape(H, W)
 
 
-def test_a_textured_glb_room_gives_analytic_depth_at_poses_from_a_tum_file(tmp_path):
-    glb = room_glb(tmp_path / "room.glb")
+@pytest.mark.parametrize("suffix", [".glb", ".obj"])
+def test_a_textured_room_file_gives_analytic_depth_at_poses_from_a_tum_file(tmp_path, suffix):
+    glb = room_glb(tmp_path / f"room{suffix}")
     poses = [_facing_x(-1.0 + 0.1 * k, 0.2, 1.5) for k in range(4)]
     train = _tum(tmp_path / "train.txt", poses)
     test = _tum(tmp_path / "test.txt", [_facing_x(0.5, -0.3, 1.4)])
@@ -175,8 +180,8 @@ def test_bad_meshes_are_clear_errors(tmp_path, case, error, message):
         simscenes.build_scene(load_config(cfg))
 
 
-def test_vertex_colours_are_rendered(tmp_path):
-    glb = room_glb(tmp_path / "room.glb", colours=True)
+def test_vertex_colours_of_a_ply_are_rendered(tmp_path):
+    glb = room_glb(tmp_path / "room.ply", colours=True)
     poses = [_facing_x(0.0, 0.0, 1.5)]
     cfg = _config(tmp_path, glb, [_tum(tmp_path / "a.txt", poses)], [_tum(tmp_path / "b.txt", poses)])
     with simscenes.build_scene(cfg) as ks:
@@ -238,6 +243,44 @@ def test_a_mesh_scene_generates_trains_and_evaluates_through_the_cli(tmp_path):
     assert np.isfinite(m["estimators"]["kabsch-weighted"]["median_t_m"])
     r = subprocess.run([*SIM, "info", str(ds)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "indoor" in r.stdout
+
+
+def test_planned_paths_occluders_coverage_and_object_ids_in_a_mesh_scene(tmp_path):
+    from simscenes import integrity
+    from simscenes.generate import generate
+
+    r = subprocess.run(
+        [*SIM, "export-scene", str(REPO / "configs/scenes/tiny.yaml"), "--out", str(tmp_path / "s.glb")],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    cfg = {
+        "scene": {"kind": "mesh", "mesh": {"path": str(tmp_path / "s.glb"), "floor_z": 0.0}},
+        "camera": {"width": 80, "height": 64, "fov_y_deg": 60},
+        "trajectory": {"train": {"sequences": 2, "frames": 6}, "test": {"sequences": 1, "frames": 6}},
+        "occluders": {"count": 2, "splits": "both", "size_range": [0.8, 1.4], "coverage_target": 0.2},
+    }
+    from simscenes.config import parse_config, DatasetConfig
+
+    generate(parse_config(DatasetConfig, cfg, "test"), tmp_path / "ds", progress=False)
+    ds = simscenes.load_dataset(tmp_path / "ds")
+    names = ds.meta["objects"]
+    floor = names.index(next(n for n in names if n.endswith("room0_floor"))) + 1
+    cover, floor_pixels = [], 0
+    for i in range(6):
+        f = ds.frame("test", "seq-00", i)
+        cover.append(f.occluder_mask.mean())
+        assert ((f.object == 0) == (f.occluder_mask | (f.instance == 65535))).all()
+        on_floor = f.object == floor
+        floor_pixels += int(on_floor.sum())
+        if on_floor.any():
+            assert np.abs(f.observed_coords[on_floor][:, 2]).max() < 1e-4  # the floor's pixels lie at z = 0
+    assert floor_pixels > 0
+    assert abs(np.mean(cover) - 0.2) <= 0.05  # coverage steering reaches its target in a mesh scene
+    assert integrity.verify(tmp_path / "ds").ok
+    (tmp_path / "ds/test/seq-00/frame-000002.object.png").unlink()
+    rep = integrity.verify(tmp_path / "ds")
+    assert not rep.ok and ("test", "seq-00", 2) in rep.damaged
 
 
 BENCH = sorted((REPO / "configs/bench").glob("*.yaml"))

@@ -46,6 +46,7 @@ class Frame:
     static_depth: np.ndarray | None = None  # static-map labels (sequences with occluders)
     static_coords: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
+    object: np.ndarray | None = None  # (H, W) uint16 static object k + 1 at the pixel, 0 = none (mesh scenes)
 
     @property
     def occluder_mask(self) -> np.ndarray:
@@ -65,6 +66,7 @@ class RawFrame:
     static_depth: np.ndarray | None = None
     static_coords: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
+    object: np.ndarray | None = None
 
 
 def static_instance(depth_HW: np.ndarray) -> np.ndarray:
@@ -168,6 +170,7 @@ class Dataset:
             r.static_depth,
             r.static_coords,
             r.meta,
+            r.object,
         )
 
     def _track_keypoints(self, split: str, seq: str, index: int, r: RawFrame) -> np.ndarray:

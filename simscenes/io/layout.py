@@ -21,6 +21,10 @@ FILES = {
 }
 
 
+#: Files only some datasets have, each recorded in the frame's meta.json when written.
+OPTIONAL_FILES = ("object.png",)  # mesh scenes: static object id per pixel
+
+
 def frame_path(root: Path, split: str, seq: str, index: int, kind: str) -> Path:
     return Path(root) / split / seq / f"frame-{index:06d}.{kind}"
 

@@ -30,6 +30,7 @@ class GroundTruth:
     static_depth: np.ndarray  # (H, W) static-map depth (the frame without occluders)
     K: np.ndarray  # (3, 3)
     T_wc: np.ndarray  # (4, 4)
+    object: np.ndarray | None = None  # (H, W) uint16: static mesh k + 1 seen at the pixel, 0 = none (object scenes)
 
     @cached_property
     def coords(self) -> np.ndarray:
@@ -86,10 +87,17 @@ class GroundTruthCaster:
 
         self._mi, self._dr = mi, dr
         shapes = {}
-        if scene.static:
+        self._objects_lut = None
+        if scene.objects:  # one shape per static mesh, so a hit names its object
+            shapes = {
+                f"obj{k + 1}": mi_mesh(mi, dr, f"obj{k + 1}", m.vertices, m.faces) for k, m in enumerate(scene.static)
+            }
+        elif scene.static:
             verts, faces = scene.static_merged()
             shapes["static"] = mi_mesh(mi, dr, "static", verts, faces)
         self._static = mi.load_dict({"type": "scene", **shapes})
+        if scene.objects:
+            self._objects_lut = self._lut_of(self._static)
         self._objects, self._dyn = [], None
         self.set_dynamic(scene.dynamic)
         self._dirs_cam: dict = {}
@@ -106,13 +114,19 @@ class GroundTruthCaster:
         }
         self._dyn = mi.load_dict({"type": "scene", **shapes})
         self._dyn_params = mi.traverse(self._dyn)
-        if self._scalar:  # the hit shape is the object itself: map by its id
-            self._ids = {s.id(): int(s.id()[3:]) for s in self._dyn.shapes()}
-            return
-        reg = [int(np.array(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s)))[0]) for s in self._dyn.shapes()]
-        self._lut = np.full(max(reg) + 1, NO_SURFACE, np.uint16)
-        for shape, r in zip(self._dyn.shapes(), reg):
-            self._lut[r] = int(shape.id()[3:])
+        self._lut = self._lut_of(self._dyn)
+
+    def _lut_of(self, scene):
+        """Shape -> the number its id ends in (``occ7`` -> 7, ``obj3`` -> 3): a dict by shape id
+        (scalar variants) or an array indexed by the shape's registry number."""
+        mi, dr = self._mi, self._dr
+        if self._scalar:
+            return {s.id(): int(s.id()[3:]) for s in scene.shapes()}
+        reg = [int(np.array(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s)))[0]) for s in scene.shapes()]
+        lut = np.full(max(reg) + 1, NO_SURFACE, np.uint16)
+        for shape, r in zip(scene.shapes(), reg):
+            lut[r] = int(shape.id()[3:])
+        return lut
 
     def _rays(self, K: np.ndarray, T_wc: np.ndarray, H: int, W: int):
         key = (H, W, tuple(np.round(K.ravel(), 12)))
@@ -144,8 +158,13 @@ class GroundTruthCaster:
             si = scene.ray_intersect(mi.Ray3f(mi.Point3f(*origins[k]), mi.Vector3f(*dk)))
             if si.is_valid():
                 valid[k], dist[k] = True, si.t
-                ids[k] = self._ids.get(si.shape.id(), 0) if self._dyn is not None and scene is self._dyn else 0
+                lut = self._lut if scene is self._dyn else self._objects_lut
+                ids[k] = lut.get(si.shape.id(), 0) if lut is not None else 0
         return valid, dist, ids
+
+    def _named(self, lut, ids: np.ndarray) -> np.ndarray:
+        """Hit shape ids -> numbers (scalar variants already give them)."""
+        return ids.astype(np.uint16) if self._scalar else lut[ids]
 
     def static_hits(self, origins_N3: np.ndarray, dirs_N3: np.ndarray) -> np.ndarray:
         """Distance (N,) along each ray (unit ``dirs``) to the static map; inf where it escapes."""
@@ -164,9 +183,13 @@ class GroundTruthCaster:
         K = np.asarray(K, dtype=np.float64)
         ray = self._rays(K, T_wc, height, width)
         dz = ray[1] @ T_wc[:3, 2]  # z-depth per unit of hit distance along each (float32) ray
-        valid, dist, _ = self._hit(self._static, ray)
+        valid, dist, sids = self._hit(self._static, ray)
         static_depth = np.where(valid, dist * dz, 0.0).astype(np.float32)
         instance = np.where(valid, STATIC_ID, NO_SURFACE).astype(np.uint16)
+        obj = None
+        if self._objects_lut is not None:
+            obj = np.zeros(len(valid), np.uint16)
+            obj[valid] = self._named(self._objects_lut, sids[valid])
         depth = static_depth
         if with_dynamic and self._dyn is not None:
             self._place_dynamic(t)
@@ -175,9 +198,12 @@ class GroundTruthCaster:
             if nearer.any():
                 depth = static_depth.copy()
                 depth[nearer] = (ddist[nearer] * dz[nearer]).astype(np.float32)
-                instance[nearer] = dids[nearer] if self._scalar else self._lut[dids[nearer]]
+                instance[nearer] = self._named(self._lut, dids[nearer])
+                if obj is not None:
+                    obj[nearer] = 0  # an occluder covers the static object
         hw = (height, width)
-        return GroundTruth(depth.reshape(hw), instance.reshape(hw), static_depth.reshape(hw), K, T_wc)
+        obj = None if obj is None else obj.reshape(hw)
+        return GroundTruth(depth.reshape(hw), instance.reshape(hw), static_depth.reshape(hw), K, T_wc, obj)
 
     def _place_dynamic(self, t: float) -> None:
         mi, dr = self._mi, self._dr

@@ -247,6 +247,7 @@ def load_mesh_scene(cfg) -> Scene:
         ceiling,
         sky_color=tuple(mcfg.sky_color),
         free=grid,
+        objects=True,
         from_file=_shift_z(-floor) @ frame_transform(mcfg),
     )
 

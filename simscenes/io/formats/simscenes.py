@@ -82,4 +82,5 @@ class SimscenesDataset(Dataset):
             if occluded:
                 sd = np.where(occluder_mask(instance), files.read_exr(p("static_depth.exr"), ("Z",)), depth)
                 sc = geo.coords_from_depth(sd, self.K, T)
-        return RawFrame(rgb, depth, coords, instance, T, self.K.copy(), sd, sc, meta)
+        obj = files.read_png(p("object.png"), 1, np.uint16) if "object.png" in meta.get("files", {}) else None
+        return RawFrame(rgb, depth, coords, instance, T, self.K.copy(), sd, sc, meta, obj)
