@@ -101,7 +101,15 @@ def render(
         rgb, gt = fr.render(sp, i)
         out.append(
             Frame(
-                rgb, gt.depth, gt.coords, gt.instance, T_N44[i].copy(), K.copy(), gt.depth > 0, gt.depth, gt.coords,
+                rgb,
+                gt.depth,
+                gt.coords,
+                gt.instance,
+                T_N44[i].copy(),
+                K.copy(),
+                gt.depth > 0,
+                gt.depth,
+                gt.coords,
                 object=gt.object,
             )
         )

@@ -260,7 +260,7 @@ def test_planned_paths_occluders_coverage_and_object_ids_in_a_mesh_scene(tmp_pat
         "trajectory": {"train": {"sequences": 2, "frames": 6}, "test": {"sequences": 1, "frames": 6}},
         "occluders": {"count": 2, "splits": "both", "size_range": [0.8, 1.4], "coverage_target": 0.2},
     }
-    from simscenes.config import parse_config, DatasetConfig
+    from simscenes.config import DatasetConfig, parse_config
 
     generate(parse_config(DatasetConfig, cfg, "test"), tmp_path / "ds", progress=False)
     ds = simscenes.load_dataset(tmp_path / "ds")
