@@ -311,7 +311,7 @@ def evaluate(
     split: Split = typer.Option("test", help="Split to evaluate."),
     out: Path = typer.Option(..., "--out", help="Folder for metrics.json and frames.csv."),
     estimator: List[str] = typer.Option(
-        [], "--estimator", help="Estimators (default: all): kabsch-weighted, kabsch-uniform, pnp-ransac."
+        [], "--estimator", help="Estimators (default: all): kabsch-weighted, kabsch-uniform, pnp-ransac, pnp-poselib."
     ),
     device: Device = typer.Option("auto", help="Where the network runs."),
     overlays: int = typer.Option(0, help="Also write weights.png: weight heat maps over RGB for this many frames."),

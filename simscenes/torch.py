@@ -43,11 +43,13 @@ class FrameDataset(torch.utils.data.Dataset):
         labels: str = "observed",
         seed: int = 0,
         format: str = "auto",
+        label_noise: dict | None = None,
     ):
         if isinstance(path_or_dataset, Dataset):
             ds = path_or_dataset
             self.root, format = ds.root, ds.format
             sparsity, labels, label_stride, seed = str(ds.sparsity), ds.labels, ds.label_stride, ds.seed
+            label_noise = None if ds.label_noise is None else ds.label_noise.model_dump()
         else:
             self.root = Path(path_or_dataset)
         self.options = {
@@ -56,6 +58,7 @@ class FrameDataset(torch.utils.data.Dataset):
             "labels": labels,
             "label_stride": label_stride,
             "seed": seed,
+            "label_noise": label_noise,
         }
         self.split, self.transforms = split, transforms
         self._ds = None

@@ -104,3 +104,31 @@ def test_evaluate_end_to_end(tiny_dataset, tmp_path):
     rows = (tmp_path / "ev" / "frames.csv").read_text().splitlines()
     assert len(rows) == 1 + 4 * len(ESTIMATORS)
     assert_figure_png(tmp_path / "ev" / "weights.png", (7, 2.6 * 2), 100)  # --overlays 2
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_poselib_recovers_a_known_pose_from_exact_correspondences(seed):
+    from simscenes.testing import random_case
+    from simscenes_train.estimators import pnp_poselib
+
+    # an off-centre principal point and fx != fy: poselib must use our pixel-centre convention
+    K = np.array([[520.0, 0, 330.3], [0, 515.0, 236.9], [0, 0, 1]])
+    c = random_case(200, K=K, seed=seed)
+    coords = c.pts_world_N3.T.reshape(3, 1, -1)
+    uv = c.uv_N2.T.reshape(2, 1, -1)
+    ones = np.ones(coords.shape[1:])
+    T = pnp_poselib(coords, ones, ones, uv, c.K)
+    te, re = geo.pose_errors(T, c.T_wc)
+    assert te < 1e-6 and re < 1e-6
+
+
+def test_poselib_rejects_outliers_like_opencv():
+    from simscenes.testing import random_case
+    from simscenes_train.estimators import pnp_poselib
+
+    c = random_case(300, pixel_noise=0.5, outlier_fraction=0.4, seed=5)
+    coords, uv = c.pts_world_N3.T.reshape(3, 1, -1), c.uv_N2.T.reshape(2, 1, -1)
+    ones = np.ones(coords.shape[1:])
+    for est in (pnp_poselib, pnp_ransac):
+        te, re = geo.pose_errors(est(coords, ones, ones, uv, c.K), c.T_wc)
+        assert te < 0.05 and re < 0.5, (est.__name__, te, re)

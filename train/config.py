@@ -9,6 +9,7 @@ from pydantic import Field, model_validator
 from simscenes.config import _Strict, apply_overrides, parse_config, read_yaml
 from simscenes.hashing import digest
 from simscenes.io.labels import check_policy, parse_sparsity
+from simscenes.io.noise import LabelNoise
 
 
 class LossConfig(_Strict):
@@ -28,7 +29,7 @@ RUNTIME_FIELDS = ("log_every", "ckpt_every", "eval_every", "device", "channels_l
 
 #: Fields added after runs were published, left out of the digest at these (their default)
 #: values so that older run folders and sweep caches keep their digests.
-LATER_FIELDS = {"amp": "off"}
+LATER_FIELDS = {"amp": "off", "label_noise": LabelNoise().model_dump(mode="json")}
 
 
 class TrainConfig(_Strict):
@@ -40,6 +41,7 @@ class TrainConfig(_Strict):
     frame_step: int = Field(1, ge=1)
     sparsity: str = "dense"
     labels: str = "observed"
+    label_noise: LabelNoise = LabelNoise()  # noise on the training labels (simscenes/io/noise.py)
     width: int = Field(32, ge=4, le=512)
     norm: Literal["none", "batch", "group"] = "none"
     weights_head: Literal["learned", "uniform"] = "learned"

@@ -40,7 +40,9 @@ class Sample:
 class FrameSource:
     """Frames of one split at the network's input size, labels on the output grid."""
 
-    def __init__(self, root, split: str, image_height: int, sparsity="dense", labels="observed", seed=0):
+    def __init__(
+        self, root, split: str, image_height: int, sparsity="dense", labels="observed", seed=0, label_noise=None
+    ):
         probe = simscenes.load_dataset(root)
         H, W = probe.image_size
         if H % image_height:
@@ -50,7 +52,9 @@ class FrameSource:
             raise DataError(f"input size {W // self.factor}x{image_height} must be a multiple of {OUTPUT_STRIDE}")
         self.stride = OUTPUT_STRIDE * self.factor  # label grid stride in dataset pixels
         # the frames and their labels come through the public torch Dataset's reader
-        self.frame_ds = FrameDataset(root, split, label_stride=self.stride, sparsity=sparsity, labels=labels, seed=seed)
+        self.frame_ds = FrameDataset(
+            root, split, label_stride=self.stride, sparsity=sparsity, labels=labels, seed=seed, label_noise=label_noise
+        )
         self.ds = self.frame_ds.dataset
         self.split = split
         self.seqs = self.ds.sequences(split)

@@ -1,4 +1,5 @@
-"""Pose estimators on the same predicted maps: weighted / uniform Kabsch and PnP + RANSAC.
+"""Pose estimators on the same predicted maps: weighted / uniform Kabsch, PnP + RANSAC (OpenCV)
+and LO-RANSAC PnP (poselib, with its non-linear refinement).
 
 Each takes numpy maps of one frame: world coordinates (3,h,w), depth (h,w), weights (h,w),
 per-cell pixel centres uv (2,h,w) of the network-input image and its K, and returns a 4x4
@@ -61,8 +62,37 @@ def pnp_ransac(coords, depth, weights, uv, K, seed: int = 0):
     return geo.invert_pose(T_cw)
 
 
+def pnp_poselib(coords, depth, weights, uv, K, seed: int = 0):
+    """poselib's LO-RANSAC absolute pose (P3P, local optimisation, Cauchy-robust refinement on the
+    inliers; 2000 iterations at most, 10 px): the solver of modern relocalization pipelines.
+    poselib's pixel convention is COLMAP's, the top-left pixel's centre at (0.5, 0.5): ours."""
+    import poselib
+
+    obj = coords.reshape(3, -1).T.astype(np.float64)
+    img = uv.reshape(2, -1).T.astype(np.float64)
+    ok = np.isfinite(obj).all(1)
+    obj, img = obj[ok], img[ok]
+    if len(obj) < 4:
+        return None
+    K = np.asarray(K, np.float64)
+    h, w = uv.shape[1:]
+    camera = {"model": "PINHOLE", "width": int(w), "height": int(h), "params": [K[0, 0], K[1, 1], K[0, 2], K[1, 2]]}
+    ransac = {
+        "max_iterations": PNP_ITERATIONS,
+        "max_reproj_error": PNP_THRESHOLD_PX,
+        "success_prob": 0.999,
+        "seed": seed,
+    }
+    pose, info = poselib.estimate_absolute_pose(img, obj, camera, ransac, {})
+    if info.get("num_inliers", 0) < 4:
+        return None
+    T_cw = geo.make_pose(np.asarray(pose.R), np.asarray(pose.t))
+    return geo.invert_pose(T_cw) if np.all(np.isfinite(T_cw)) else None
+
+
 ESTIMATORS = {
     "kabsch-weighted": lambda c, d, w, uv, K: kabsch(c, d, w, uv, K, uniform=False),
     "kabsch-uniform": lambda c, d, w, uv, K: kabsch(c, d, w, uv, K, uniform=True),
     "pnp-ransac": pnp_ransac,
+    "pnp-poselib": pnp_poselib,
 }

@@ -169,7 +169,8 @@ class Trainer:
         check_split(cfg, self.group.world, self.group.device.type)
         self.cfg, self.run, self.progress = cfg, Path(run), progress and self.group.main
         self.device = self.group.device
-        self.source = FrameSource(data, "train", cfg.image_height, cfg.sparsity, cfg.labels, cfg.seed)
+        noise = cfg.label_noise.model_dump() if cfg.label_noise.active else None
+        self.source = FrameSource(data, "train", cfg.image_height, cfg.sparsity, cfg.labels, cfg.seed, noise)
         self.sampler = SequenceSampler(
             self.source.lengths, cfg.sequences_per_batch, cfg.frames_per_sequence, cfg.frame_step, cfg.seed
         )

@@ -26,6 +26,7 @@ from .labels import (
     sparsity_mask,
     track_views,
 )
+from .noise import LabelNoise, apply_label_noise, noise_rng
 
 
 @dataclass
@@ -93,6 +94,7 @@ class Dataset:
         self.labels = check_policy(labels)
         self.label_stride = int(label_stride)
         self.seed = int(seed)
+        self.label_noise: LabelNoise | None = None  # set by load_dataset
         self.meta: dict = {}
         self._splits: dict[str, dict[str, int]] = {}
         self._track_view = lru_cache(maxsize=4 * TRACK_PARTNERS)(self._read_track_view)
@@ -157,6 +159,9 @@ class Dataset:
         )
         out_d = np.where(mask, lab_d, 0.0).astype(np.float32)
         out_c = np.where(mask[..., None], lab_c, np.nan).astype(np.float32)
+        if self.label_noise is not None and self.label_noise.active:
+            rng = noise_rng(self.seed, split, seq, index)
+            out_d, out_c = apply_label_noise(out_d, out_c, mask, r.T_wc, self.label_noise, rng)
         return Frame(
             r.rgb,
             out_d,

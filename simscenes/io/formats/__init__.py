@@ -11,6 +11,7 @@ from pathlib import Path
 
 from ...errors import ConfigError, DatasetFileError
 from ..dataset import Dataset
+from ..noise import LabelNoise
 from .cambridge import CambridgeDataset
 from .dsac import DsacDataset
 from .sevenscenes import SevenScenesDataset
@@ -46,12 +47,26 @@ def load_dataset(
     labels: str = "observed",
     label_stride: int = 1,
     seed: int = 0,
+    label_noise: LabelNoise | dict | None = None,
 ) -> Dataset:
     """Open a dataset folder in any supported format (``auto``: detected from its files; or one of
-    ``READERS``). Sparsity and label policy apply on load."""
+    ``READERS``). Sparsity, label policy and label noise (``io.noise.LabelNoise`` or its dict)
+    apply on load."""
     if format not in FORMATS:
         raise ConfigError(f"unknown dataset format {format!r}; use one of {FORMATS}")
     if not Path(path).is_dir():
         raise DatasetFileError(f"dataset folder not found: {path}")
     name = detect_format(path) if format == "auto" else format
-    return READERS[name](path, sparsity=sparsity, labels=labels, label_stride=label_stride, seed=seed)
+    ds = READERS[name](path, sparsity=sparsity, labels=labels, label_stride=label_stride, seed=seed)
+    if label_noise is not None:
+        ds.label_noise = label_noise if isinstance(label_noise, LabelNoise) else _noise(label_noise)
+    return ds
+
+
+def _noise(spec: dict) -> LabelNoise:
+    from pydantic import ValidationError
+
+    try:
+        return LabelNoise.model_validate(spec)
+    except ValidationError as err:
+        raise ConfigError(f"label_noise: {err.errors()[0]['msg']} ({spec})") from None
