@@ -61,6 +61,7 @@ def test_bad_noise_specs_are_clear_errors(tiny_dataset):
 
 def test_training_reads_noisy_labels(tiny_dataset, tmp_path):
     from conftest import REPO
+
     from simscenes_train.config import load_train_config
     from simscenes_train.trainer import Trainer
 
