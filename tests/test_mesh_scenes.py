@@ -310,3 +310,22 @@ def test_golden_frames_match_and_catch_a_half_pixel_shift():
         assert golden.compare(ref, golden.render_frames(backend), backend) == []
         shifted = golden.compare(ref, golden.render_frames(backend, K_shift_px=0.5), backend)
         assert any("depth" in s for s in shifted) and any("RGB" in s for s in shifted), shifted
+
+
+def test_a_trajectory_in_another_frame_is_mapped_in_by_its_similarity(tmp_path):
+    """Poses recorded in millimetres in a frame rotated and shifted from the scene's: the
+    ``transform`` similarity maps them onto the scene poses exactly."""
+    glb = room_glb(tmp_path / "room.glb")
+    scene_poses = np.stack([_facing_x(-1.0 + 0.2 * k, 0.1, 1.5) for k in range(3)])
+    S = geo.make_pose(Rotation.from_euler("z", 30, degrees=True).as_matrix(), [0.5, -0.2, 0.0])
+    S[:3, :3] *= 1000.0  # file -> scene is S^-1: the file is in mm
+    file_poses = np.stack(
+        [geo.make_pose(S[:3, :3] / 1000 @ T[:3, :3], S[:3, :3] @ T[:3, 3] + S[:3, 3]) for T in scene_poses]
+    )
+    train = tmp_path / "a.txt"
+    train.write_text("\n".join(" ".join(f"{v:.17g}" for v in T.ravel()) for T in file_poses) + "\n")  # N x 16 matrix file
+    cfg = yaml.safe_load(_config(tmp_path, glb, [train], [train]).read_text())
+    cfg["trajectory"]["from"]["transform"] = np.linalg.inv(S).ravel().tolist()
+    (tmp_path / "room.yaml").write_text(yaml.safe_dump(cfg))
+    with simscenes.build_scene(load_config(tmp_path / "room.yaml")) as ks:
+        np.testing.assert_allclose(ks.plans[0].poses, scene_poses, atol=1e-9)
