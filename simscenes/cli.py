@@ -52,7 +52,7 @@ app = typer.Typer(
     help="Synthetic scenes with exact ground truth for camera relocalization.",
 )
 
-SPARSITY_HELP = "Sparsity spec: dense, fraction:F, count:N, stride:S, keypoints:orb, tracks:orb[:MIN_VIEWS]."
+SPARSITY_HELP = "Sparsity spec: dense, fraction:F, count:N, stride:S, keypoints:orb, tracks:orb[:MIN_VIEWS], sfm[:F]."
 
 
 @app.callback()
@@ -134,6 +134,10 @@ def info(
                 f"{np.mean(cov):.4f} (min {min(cov):.4f}, max {max(cov):.4f})"
             )
         typer.echo(line)
+    if ds.sparsity.mode == "sfm":
+        from .io import sfm
+
+        typer.echo(sfm.describe(sfm.report(ds, ds.sfm_model())))
 
 
 @app.command()

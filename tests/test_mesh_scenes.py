@@ -323,7 +323,9 @@ def test_a_trajectory_in_another_frame_is_mapped_in_by_its_similarity(tmp_path):
         [geo.make_pose(S[:3, :3] / 1000 @ T[:3, :3], S[:3, :3] @ T[:3, 3] + S[:3, 3]) for T in scene_poses]
     )
     train = tmp_path / "a.txt"
-    train.write_text("\n".join(" ".join(f"{v:.17g}" for v in T.ravel()) for T in file_poses) + "\n")  # N x 16 matrix file
+    train.write_text(
+        "\n".join(" ".join(f"{v:.17g}" for v in T.ravel()) for T in file_poses) + "\n"
+    )  # N x 16 matrix file
     cfg = yaml.safe_load(_config(tmp_path, glb, [train], [train]).read_text())
     cfg["trajectory"]["from"]["transform"] = np.linalg.inv(S).ravel().tolist()
     (tmp_path / "room.yaml").write_text(yaml.safe_dump(cfg))

@@ -95,6 +95,7 @@ class Dataset:
         self.label_stride = int(label_stride)
         self.seed = int(seed)
         self.label_noise: LabelNoise | None = None  # set by load_dataset
+        self._sfm = None
         self.meta: dict = {}
         self._splits: dict[str, dict[str, int]] = {}
         self._track_view = lru_cache(maxsize=4 * TRACK_PARTNERS)(self._read_track_view)
@@ -150,6 +151,8 @@ class Dataset:
         lab_d, lab_c = r.depth, r.coords
         if self.labels == "static_map" and r.static_depth is not None:
             lab_d, lab_c = r.static_depth, r.static_coords
+        if self.sparsity.mode == "sfm":  # the SfM points are the labels (training frames only)
+            lab_d, lab_c = self._sfm_labels(split, seq, index, r)
         valid = lab_d > 0
         if self.labels == "exclude":
             valid &= ~occ
@@ -177,6 +180,21 @@ class Dataset:
             r.meta,
             r.object,
         )
+
+    def sfm_model(self):
+        """The SfM reconstruction of the training frames (``io/sfm.py``; cached in the dataset)."""
+        from .sfm import model_for
+
+        if self._sfm is None:
+            self._sfm = model_for(self)
+        return self._sfm
+
+    def _sfm_labels(self, split: str, seq: str, index: int, r: RawFrame):
+        if split != "train":
+            return np.zeros(self.image_size, np.float32), np.full(self.image_size + (3,), np.nan, np.float32)
+        from .sfm import frame_labels
+
+        return frame_labels(self.sfm_model(), self, seq, index, r.T_wc, r.K, self.label_stride)
 
     def _track_keypoints(self, split: str, seq: str, index: int, r: RawFrame) -> np.ndarray:
         """The frame's keypoints (N, 2) whose observed 3D point is detected in at least the

@@ -23,11 +23,11 @@ import numpy as np
 from ... import geometry as geo
 from .. import files
 from ..dataset import Dataset, RawFrame, static_instance
-from .common import read_rgb, resize_rgb
+from .common import read_rgb, resize_rgb, sparse_labels
 
 LIST_FILES = {"train": "dataset_train.txt", "test": "dataset_test.txt"}
 NVM = "reconstruction.nvm"
-TARGET_HEIGHT, WIDTH_MULTIPLE, MAX_DEPTH = 480, 32, 1000.0
+TARGET_HEIGHT, WIDTH_MULTIPLE = 480, 32
 
 
 def _stem(name: str) -> str:
@@ -108,31 +108,6 @@ def read_nvm(path: Path) -> tuple[dict[str, tuple[int, float]], np.ndarray, list
 def output_size(h0: int, w0: int) -> tuple[int, int]:
     w = int(round(w0 * TARGET_HEIGHT / h0 / WIDTH_MULTIPLE)) * WIDTH_MULTIPLE
     return TARGET_HEIGHT, max(w, WIDTH_MULTIPLE)
-
-
-def sparse_labels(
-    pts_world_N3: np.ndarray, K: np.ndarray, T_wc: np.ndarray, hw: tuple[int, int], stride: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Nearest projected point per stride cell, at the cell-centre pixel -> (depth, coords)."""
-    H, W = hw
-    depth = np.zeros(hw, np.float32)
-    coords = np.full(hw + (3,), np.nan, np.float32)
-    if not len(pts_world_N3):
-        return depth, coords
-    uv, z = geo.project(K, T_wc, pts_world_N3)
-    h, w = H // stride, W // stride
-    ci, cj = np.floor(uv[:, 1] / stride), np.floor(uv[:, 0] / stride)
-    ok = (z > 0) & (z < MAX_DEPTH) & (ci >= 0) & (ci < h) & (cj >= 0) & (cj < w)
-    ci, cj, z, P = ci[ok].astype(np.int64), cj[ok].astype(np.int64), z[ok], pts_world_N3[ok]
-    flat = ci * w + cj
-    zbuf = np.full(h * w, np.inf)
-    np.minimum.at(zbuf, flat, z)
-    win = z == zbuf[flat]
-    rows, cols = geo.label_grid_indices(H, W, stride)
-    r, c = rows[ci[win]], cols[cj[win]]
-    depth[r, c] = z[win]
-    coords[r, c] = P[win]
-    return depth, coords
 
 
 class CambridgeDataset(Dataset):

@@ -105,3 +105,35 @@ def scene_kind_from_centres(centres_N3: np.ndarray) -> str:
     """``outdoor`` when the camera centres span more than 25 m, else ``indoor`` (picks recalls)."""
     c = np.asarray(centres_N3, dtype=np.float64).reshape(-1, 3)
     return "outdoor" if len(c) and float(np.ptp(c, axis=0).max()) > 25.0 else "indoor"
+
+
+def sparse_labels(
+    pts_world_N3: np.ndarray,
+    K: np.ndarray,
+    T_wc: np.ndarray,
+    hw: tuple[int, int],
+    stride: int,
+    max_depth: float = 1000.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Labels from a sparse point cloud (SfM): each stride cell keeps its nearest projected point
+    (z-buffer), stored at the cell-centre pixel -> (depth, coords). Points behind the camera,
+    outside the image or beyond ``max_depth`` (DSAC*'s outlier filter: 1000 m) are dropped."""
+    H, W = hw
+    depth = np.zeros(hw, np.float32)
+    coords = np.full(hw + (3,), np.nan, np.float32)
+    if not len(pts_world_N3):
+        return depth, coords
+    uv, z = geo.project(K, T_wc, pts_world_N3)
+    h, w = H // stride, W // stride
+    ci, cj = np.floor(uv[:, 1] / stride), np.floor(uv[:, 0] / stride)
+    ok = (z > 0) & (z < max_depth) & (ci >= 0) & (ci < h) & (cj >= 0) & (cj < w)
+    ci, cj, z, P = ci[ok].astype(np.int64), cj[ok].astype(np.int64), z[ok], pts_world_N3[ok]
+    flat = ci * w + cj
+    zbuf = np.full(h * w, np.inf)
+    np.minimum.at(zbuf, flat, z)
+    win = z == zbuf[flat]
+    rows, cols = geo.label_grid_indices(H, W, stride)
+    r, c = rows[ci[win]], cols[cj[win]]
+    depth[r, c] = z[win]
+    coords[r, c] = P[win]
+    return depth, coords

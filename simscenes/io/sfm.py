@@ -1,0 +1,222 @@
+"""SfM labels (sparsity ``sfm`` / ``sfm:FRACTION``): a real structure-from-motion triangulation of
+a dataset's training frames with pycolmap, used as sparse, noisy labels the way the paper builds
+its Cambridge labels.
+
+1. SIFT features of every training frame (pycolmap, CPU), one PINHOLE camera per frame size
+   with the dataset's K;
+2. matches: exhaustive up to ``EXHAUSTIVE_MAX`` frames, else sequential (each frame with the next
+   ``SEQUENTIAL_OVERLAP`` of its sequence), geometric verification;
+3. triangulation **with the known poses** (`pycolmap.triangulate_points`, frames fixed: no bundle
+   adjustment of the poses), COLMAP's filters (track length >= 2, reprojection error, angle);
+4. per frame, the points it observes are projected with its pose and z-buffered per stride cell
+   (``common.sparse_labels``, as the Cambridge reader does): depth and coordinates are the
+   point's, not the exact surface's, so the labels carry real SfM error.
+
+The model is cached in ``DATASET/sfm/KEY/`` (KEY: the options and the dataset's digest) and
+reused. pycolmap runs single-threaded by default: its multi-threaded matching and triangulation
+give slightly different point sets from run to run (measured: 1057 vs 1058 points), the
+single-threaded run the same points every time (tested). Test frames get no SfM labels.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import geometry as geo
+from ..errors import DataError
+from ..hashing import digest
+from . import files
+from .formats.common import sparse_labels
+
+EXHAUSTIVE_MAX = 200
+SEQUENTIAL_OVERLAP = 10
+OUTLIER_M = 0.1  # label error above this counts as an outlier in the report
+
+
+@dataclass(frozen=True)
+class SfmOptions:
+    max_features: int = 2048
+    threads: int = 1
+    seed: int = 0
+
+
+@dataclass
+class SfmModel:
+    """Triangulated points (P, 3), their track lengths and reprojection errors (px), and the
+    points each training frame observes (``seen[(seq, index)]``: point indices)."""
+
+    points: np.ndarray
+    track_length: np.ndarray
+    error_px: np.ndarray
+    seen: dict
+
+    def save(self, folder: Path) -> None:
+        keys = sorted(self.seen)
+        with files.atomic_path(folder / "model.npz") as tmp, open(tmp, "wb") as f:
+            np.savez_compressed(
+                f,
+                points=self.points,
+                track_length=self.track_length,
+                error_px=self.error_px,
+                frames=np.array([f"{q}/{i}" for q, i in keys]),
+                offsets=np.cumsum([0] + [len(self.seen[k]) for k in keys]),
+                seen=np.concatenate([self.seen[k] for k in keys]) if keys else np.zeros(0, np.int64),
+            )
+
+    @classmethod
+    def load(cls, folder: Path) -> SfmModel:
+        with np.load(folder / "model.npz") as z:
+            off, seen = z["offsets"], z["seen"]
+            frames = [(f.rsplit("/", 1)[0], int(f.rsplit("/", 1)[1])) for f in z["frames"]]
+            per = {k: seen[off[n] : off[n + 1]] for n, k in enumerate(frames)}
+            return cls(z["points"], z["track_length"], z["error_px"], per)
+
+
+def _key(ds, opts: SfmOptions) -> str:
+    ident = ds.meta.get("manifest_digest") or ds.meta.get("config_digest") or str(ds.root)
+    return digest({"dataset": ident, **asdict(opts)})
+
+
+def model_for(ds, opts: SfmOptions = SfmOptions()) -> SfmModel:
+    """The dataset's SfM model: loaded from its cache, else reconstructed and cached."""
+    folder = Path(ds.root) / "sfm" / _key(ds, opts)
+    if (folder / "model.npz").is_file():
+        return SfmModel.load(folder)
+    model, stats = reconstruct(ds, opts)
+    folder.mkdir(parents=True, exist_ok=True)
+    model.save(folder)
+    files.write_json(folder / "sfm.json", {"options": asdict(opts), **stats})
+    return model
+
+
+def _frames(ds) -> list[tuple[str, int]]:
+    return [(q, i) for q in ds.sequences("train") for i in range(ds.num_frames("train", q))]
+
+
+def reconstruct(ds, opts: SfmOptions) -> tuple[SfmModel, dict]:
+    """Run features, matching and triangulation with the known poses (see the module text)."""
+    import pycolmap
+
+    frames = _frames(ds)
+    if not frames:
+        raise DataError(f"SfM labels: {ds.root} has no training frames")
+    pycolmap.logging.minloglevel = 2  # errors only: COLMAP logs every image otherwise
+    work = Path(tempfile.mkdtemp(prefix="simscenes-sfm-"))
+    try:
+        image_dir = work / "images"
+        image_dir.mkdir()
+        name_of = {}
+        for q, i in frames:  # the RGB of each frame as PNG (any reader's format), one flat folder
+            name = f"{q}__{i:06d}.png"
+            files.write_png(image_dir / name, ds._read("train", q, i).rgb, 1)  # raw: no labels needed
+            name_of[name] = (q, i)
+        db = work / "database.db"
+        pycolmap.set_random_seed(opts.seed)
+        K = ds.K
+        reader = pycolmap.ImageReaderOptions()
+        reader.camera_model = "PINHOLE"
+        reader.camera_params = ",".join(repr(float(v)) for v in (K[0, 0], K[1, 1], K[0, 2], K[1, 2]))
+        extract = pycolmap.FeatureExtractionOptions()
+        extract.num_threads, extract.use_gpu = opts.threads, False
+        extract.sift.max_num_features = opts.max_features
+        cpu = pycolmap.Device.cpu
+        pycolmap.extract_features(
+            db, image_dir, sorted(name_of), camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
+            extraction_options=extract, device=cpu,
+        )  # fmt: skip
+        match = pycolmap.FeatureMatchingOptions()
+        match.num_threads, match.use_gpu = opts.threads, False
+        if len(frames) <= EXHAUSTIVE_MAX:
+            pycolmap.match_exhaustive(db, matching_options=match, device=cpu)
+        else:
+            pairing = pycolmap.SequentialPairingOptions()
+            pairing.overlap = SEQUENTIAL_OVERLAP
+            pycolmap.match_sequential(db, matching_options=match, pairing_options=pairing, device=cpu)
+        rec = pycolmap.Reconstruction()
+        database = pycolmap.Database.open(db)
+        try:
+            for cam in database.read_all_cameras():
+                rec.add_camera_with_trivial_rig(cam)
+            for im in database.read_all_images():
+                q, i = name_of[im.name]
+                T_cw = geo.invert_pose(ds.poses("train", q)[i])
+                image = pycolmap.Image(name=im.name, camera_id=im.camera_id, image_id=im.image_id)
+                pose = pycolmap.Rigid3d(pycolmap.Rotation3d(T_cw[:3, :3]), T_cw[:3, 3])
+                rec.add_image_with_trivial_frame(image, pose)
+        finally:
+            database.close()
+        tri = pycolmap.IncrementalPipelineOptions()
+        tri.fix_existing_frames, tri.num_threads, tri.random_seed = True, opts.threads, opts.seed
+        (work / "sparse").mkdir()
+        out = pycolmap.triangulate_points(rec, db, image_dir, work / "sparse", options=tri)
+        ids = sorted(out.points3D)
+        if not ids:
+            raise DataError(
+                f"SfM labels: triangulating the {len(frames)} training frames of {ds.root} gave 0 points (too little "
+                "texture to match: plain textures?); use another sparsity spec"
+            )
+        index = {pid: k for k, pid in enumerate(ids)}
+        pts = np.array([out.points3D[p].xyz for p in ids], np.float64)
+        track = np.array([out.points3D[p].track.length() for p in ids], np.int64)
+        err = np.array([out.points3D[p].error for p in ids], np.float64)
+        seen = {k: np.zeros(0, np.int64) for k in frames}
+        for im in out.images.values():
+            obs = [index[p.point3D_id] for p in im.points2D if p.has_point3D()]
+            seen[name_of[im.name]] = np.unique(np.array(obs, np.int64))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    stats = {"frames": len(frames), "points": len(pts), "mean_track_length": float(track.mean())}
+    return SfmModel(pts, track, err, seen), stats
+
+
+def frame_labels(model: SfmModel, ds, seq: str, index: int, T_wc, K, stride: int):
+    """(depth, coords) SfM labels of training frame (seq, index) on the stride grid."""
+    return sparse_labels(model.points[model.seen.get((seq, index), np.zeros(0, np.int64))], K, T_wc,
+                         ds.image_size, stride)  # fmt: skip
+
+
+def report(ds, model: SfmModel, threshold_m: float = OUTLIER_M) -> dict:
+    """Points, track lengths, labelled share per frame and the label error against the exact
+    depth at each label's own pixel (median, 90th percentile, share above ``threshold_m``)."""
+    s = ds.label_stride
+    cells = (ds.image_size[0] // s) * (ds.image_size[1] // s)
+    shares, errors = [], []
+    for q, i in _frames(ds):
+        f = ds.frame("train", q, i)
+        shares.append(float(f.label_mask.sum()) / cells)
+        pts = f.coords[f.label_mask].astype(np.float64)
+        if len(pts):
+            uv, z = geo.project(f.K, f.T_wc, pts)
+            px = np.clip(np.floor(uv).astype(int), 0, [ds.image_size[1] - 1, ds.image_size[0] - 1])
+            truth = f.observed_depth[px[:, 1], px[:, 0]]
+            errors.append(np.where(truth > 0, np.abs(z - truth), np.inf))
+    e = np.concatenate(errors) if errors else np.zeros(0)
+    finite = e[np.isfinite(e)]
+    return {
+        "points": int(len(model.points)),
+        "track_length": {"median": float(np.median(model.track_length)), "mean": float(model.track_length.mean())},
+        "labelled_share": {"mean": float(np.mean(shares)), "min": float(np.min(shares)), "max": float(np.max(shares))},
+        "label_error_m": {
+            "median": float(np.median(finite)) if finite.size else None,
+            "p90": float(np.percentile(finite, 90)) if finite.size else None,
+            f"share_above_{threshold_m}": float(np.mean(e > threshold_m)) if e.size else None,
+        },
+    }
+
+
+def describe(rep: dict) -> str:
+    le = rep["label_error_m"]
+    share = rep["labelled_share"]
+    above = next(v for k, v in le.items() if k.startswith("share_above"))
+    return (
+        f"SfM        {rep['points']} points, track length median {rep['track_length']['median']:.0f} "
+        f"(mean {rep['track_length']['mean']:.1f}); labelled cells per frame {100 * share['mean']:.2f}% "
+        f"({100 * share['min']:.2f}-{100 * share['max']:.2f}%)\n"
+        f"label err  median {le['median']:.3f} m, p90 {le['p90']:.3f} m, {100 * above:.1f}% above {OUTLIER_M} m "
+        "(SfM point depth vs exact depth at its pixel)"
+    )
