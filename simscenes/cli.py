@@ -52,7 +52,10 @@ app = typer.Typer(
     help="Synthetic scenes with exact ground truth for camera relocalization.",
 )
 
-SPARSITY_HELP = "Sparsity spec: dense, fraction:F, count:N, stride:S, keypoints:orb, tracks:orb[:MIN_VIEWS], sfm[:F]."
+SPARSITY_HELP = (
+    "Sparsity spec: dense, fraction:F, count:N, stride:S, keypoints:orb, tracks:orb[:MIN_VIEWS], sfm[:F], "
+    "sfm-exact[:F]."
+)
 
 
 @app.callback()
@@ -134,7 +137,7 @@ def info(
                 f"{np.mean(cov):.4f} (min {min(cov):.4f}, max {max(cov):.4f})"
             )
         typer.echo(line)
-    if ds.sparsity.mode == "sfm":
+    if ds.sparsity.mode in ("sfm", "sfm-exact"):
         from .io import sfm
 
         typer.echo(sfm.describe(sfm.report(ds, ds.sfm_model())))

@@ -88,3 +88,13 @@ def test_a_textureless_scene_is_a_clear_error_naming_the_dataset(tmp_path):
     generate(cfg, out, progress=False)
     with pytest.raises(DataError, match=rf"{out}.* gave 0 points"):
         simscenes.load_dataset(out, sparsity="sfm").frame("train", "seq-00", 0)
+
+
+def test_sfm_exact_keeps_the_sfm_cells_with_exact_labels(sfm_dataset):
+    noisy = simscenes.load_dataset(sfm_dataset, sparsity="sfm", label_stride=STRIDE)
+    exact = simscenes.load_dataset(sfm_dataset, sparsity="sfm-exact", label_stride=STRIDE)
+    for i in range(4):
+        a, b = noisy.frame("train", "seq-01", i), exact.frame("train", "seq-01", i)
+        assert np.array_equal(a.label_mask, b.label_mask) and a.label_mask.any()
+        m = b.label_mask
+        assert np.array_equal(b.depth[m], b.observed_depth[m]) and not np.array_equal(a.depth[m], b.depth[m])

@@ -153,6 +153,9 @@ class Dataset:
             lab_d, lab_c = r.static_depth, r.static_coords
         if self.sparsity.mode == "sfm":  # the SfM points are the labels (training frames only)
             lab_d, lab_c = self._sfm_labels(split, seq, index, r)
+        elif self.sparsity.mode == "sfm-exact":  # the exact labels at the cells SfM labels
+            has = self._sfm_labels(split, seq, index, r)[0] > 0
+            lab_d, lab_c = np.where(has, lab_d, 0.0), np.where(has[..., None], lab_c, np.nan)
         valid = lab_d > 0
         if self.labels == "exclude":
             valid &= ~occ

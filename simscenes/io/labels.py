@@ -4,7 +4,8 @@ Spellings (CLI, configs, Python): sparsity ``dense``, ``fraction:0.01``, ``count
 ``stride:8``, ``keypoints:orb`` / ``keypoints:fast``, ``tracks:orb`` / ``tracks:orb:3``
 (SfM-like: keypoints whose 3D point is detected in >= 2, or 3, training frames), ``sfm`` /
 ``sfm:0.01`` (a real pycolmap triangulation of the training frames, ``io/sfm.py``: its points
-are the labels, at most a fraction F of the cells with ``sfm:F``); label
+are the labels, at most a fraction F of the cells with ``sfm:F``), ``sfm-exact`` / ``sfm-exact:F``
+(the same cells with the exact labels: SfM's sparsity pattern without its noise); label
 policies ``observed``, ``exclude``, ``static_map``. A spec is applied on the grid of
 stride-``label_stride`` cell-centre pixels (``geometry.label_grid_indices``); label values are
 never changed, except by ``sfm`` (the SfM points' values).
@@ -32,7 +33,7 @@ TRACK_DEPTH_TOL = (0.01, 0.02)  # visible if |z - depth| <= 1 cm + 2% of z at th
 
 @dataclass(frozen=True)
 class Sparsity:
-    mode: str  # dense | fraction | count | stride | keypoints | tracks | sfm
+    mode: str  # dense | fraction | count | stride | keypoints | tracks | sfm | sfm-exact
     value: float | int | str | None = None  # tracks: "orb:2" (detector, min training views)
 
     def __str__(self) -> str:
@@ -46,16 +47,16 @@ def parse_sparsity(spec: str | Sparsity) -> Sparsity:
     mode, _, arg = str(spec).strip().partition(":")
     if mode == "dense" and not arg:
         return Sparsity("dense")
-    if mode == "sfm":
+    if mode in ("sfm", "sfm-exact"):
         if not arg:
-            return Sparsity("sfm")
+            return Sparsity(mode)
         try:
             f = float(arg)
         except ValueError:
             f = -1.0
         if not 0.0 < f <= 1.0:
-            raise ConfigError(f"sparsity {spec!r}: sfm:F keeps at most a fraction F in (0, 1] of the grid cells")
-        return Sparsity("sfm", f)
+            raise ConfigError(f"sparsity {spec!r}: {mode}:F keeps at most a fraction F in (0, 1] of the grid cells")
+        return Sparsity(mode, f)
     try:
         if mode == "fraction":
             f = float(arg)
@@ -88,7 +89,7 @@ def parse_sparsity(spec: str | Sparsity) -> Sparsity:
         return Sparsity("tracks", f"{det}:{int(views)}")
     raise ConfigError(
         f"unknown sparsity mode {spec!r}; use dense, fraction:F, count:N, stride:S, "
-        f"keypoints:orb|fast, tracks:orb|fast[:MIN_VIEWS] or sfm[:F]"
+        f"keypoints:orb|fast, tracks:orb|fast[:MIN_VIEWS], sfm[:F] or sfm-exact[:F]"
     )
 
 
@@ -155,18 +156,18 @@ def sparsity_mask(
     rows, cols = geo.label_grid_indices(H, W, stride)
     grid_valid = valid_HW[np.ix_(rows, cols)]
     h, w = grid_valid.shape
-    if spec.mode == "dense" or (spec.mode == "sfm" and spec.value is None):
+    if spec.mode == "dense" or (spec.mode in ("sfm", "sfm-exact") and spec.value is None):
         chosen = grid_valid.copy()  # sfm: the cells holding an SfM point
     elif spec.mode == "stride":
         r, c = geo.label_grid_indices(h, w, spec.value)
         chosen = np.zeros_like(grid_valid)
         chosen[np.ix_(r, c)] = True
         chosen &= grid_valid
-    elif spec.mode in ("fraction", "count", "sfm"):  # sfm:F thins the SfM cells like fraction:F
+    elif spec.mode in ("fraction", "count", "sfm", "sfm-exact"):  # sfm:F thins the SfM cells like fraction:F
         if spec.mode == "count" and spec.value > h * w:
             raise ConfigError(f"sparsity count:{spec.value} exceeds the {h * w} cells of the stride-{stride} grid")
         idx = np.flatnonzero(grid_valid)
-        n = int(round(spec.value * h * w)) if spec.mode in ("fraction", "sfm") else int(spec.value)
+        n = int(round(spec.value * h * w)) if spec.mode != "count" else int(spec.value)
         pick = rng.permutation(idx)[: min(n, len(idx))]
         chosen = np.zeros(h * w, dtype=bool)
         chosen[pick] = True
