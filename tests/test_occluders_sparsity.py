@@ -9,7 +9,7 @@ from simscenes import geometry as geo
 from simscenes.io.labels import TRACK_RADIUS_PX, keypoints, parse_sparsity, track_views
 from simscenes.planning import plan
 from simscenes.renderers import GroundTruthCaster
-from simscenes.scene import NO_SURFACE, Scene
+from simscenes.scene import NO_SURFACE, Scene, occluder_mask
 from simscenes.scenegen.occluders import OccluderError
 
 
@@ -209,3 +209,27 @@ def test_wandering_occluders_dodge_the_camera(tmp_path):
         for o in sp.occluders:
             d = np.linalg.norm(o.path.positions[:, :2] - sp.poses[:, :2, 3], axis=1)
             assert (d > o.radius).all()
+
+
+def test_size_steering_reaches_a_coverage_target_that_distance_alone_misses(monkeypatch):
+    """Seed 1 draws a small person: steered by distance and bearing alone it covers 2% of the
+    test frames against a 30% target; grown within size_range it reaches the target."""
+    from simscenes.scenegen import occluders
+
+    def coverage():
+        cfg = tiny_config(
+            "camera.width=80", "camera.height=64", "trajectory.test.frames=6", "occluders.count=1",
+            "occluders.kinds=[person]", "occluders.size_range=[0.4,1.8]", "occluders.coverage_target=0.3", seed=1,
+        )  # fmt: skip
+        scene, K, plans = plan(cfg)
+        sp = next(p for p in plans if p.split == "test")
+        caster = GroundTruthCaster(scene)
+        caster.set_dynamic(sp.occluders)
+        return np.mean(
+            [occluder_mask(caster.cast(K, T, 64, 80, t).instance).mean() for T, t in zip(sp.poses, sp.timestamps)]
+        )
+
+    with monkeypatch.context() as m:
+        m.setattr(occluders, "_steer_size", lambda scene, objects, *a: objects)  # distance and bearing only
+        assert coverage() < 0.1
+    assert abs(coverage() - 0.3) <= 0.05

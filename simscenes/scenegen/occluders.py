@@ -5,7 +5,9 @@ sequence's camera path so they never intersect the camera or the static geometry
 Motion models: ``waypoints`` (walking between random free-space waypoints), ``linear``
 (back and forth along a segment), ``stationary``; with ``coverage_target`` set, occluders
 instead walk ahead of the camera at a distance chosen per frame (a log-spaced scan plus
-refinement on exact low-resolution casts) so that they cover the target share of pixels.
+refinement on exact low-resolution casts) so that they cover the target share of pixels, and
+a sequence whose occluders are too small to reach it from any distance gets them grown (size,
+then kind) within ``size_range`` and ``kinds``.
 """
 
 from __future__ import annotations
@@ -118,10 +120,11 @@ def make_occluders(scene: Scene, poses, times, K, image_hw, cfg, tex_cfg, rng, c
     if cfg.count == 0:
         return []
     cam_xy = poses[:, :2, 3]
-    objects = []
+    objects, sizes = [], []
     for k in range(cfg.count):
         kind = cfg.kinds[int(rng.integers(len(cfg.kinds)))]
         size = rng.uniform(*cfg.size_range)
+        sizes.append(size)
         mesh, radius = _occluder_mesh(kind, size, rng, tex_cfg, f"occluder{k + 1}")
         speed = rng.uniform(*cfg.speed_range)
         if cfg.coverage_target is None:
@@ -140,7 +143,9 @@ def make_occluders(scene: Scene, poses, times, K, image_hw, cfg, tex_cfg, rng, c
     if cfg.coverage_target is not None:
         if caster is None:
             raise OccluderError("coverage_target needs a ground-truth caster for steering")
-        _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster)
+        achieved = _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster)
+        if np.mean(achieved) < cfg.coverage_target - cfg.coverage_tolerance:
+            objects = _steer_size(scene, objects, sizes, achieved, poses, times, K, image_hw, cfg, tex_cfg, rng, caster)
     for o in objects:
         for i in range(len(times)):
             if not _clear_of_cameras(o.path.positions[i, :2], i, cam_xy, o.radius):
@@ -178,12 +183,13 @@ def _place_escorts(scene, objects, i: int, T_wc: np.ndarray, dist: float, factor
 
 def _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster):
     """Place occluders ahead of the camera so each frame's coverage approaches the target
-    (19 exact casts at 1/4 resolution per frame)."""
+    (19 exact casts at 1/4 resolution per frame); returns each frame's coverage at that scale."""
     H, W = image_hw
     h, w = max(8, H // 4), max(8, W // 4)
     K_low = np.diag([w / W, h / H, 1.0]) @ K
     factors, angles = _escort_offsets(rng, len(objects))
     prev = [None] * len(objects)
+    achieved = []
     caster.set_dynamic(objects)  # once: each cast moves the objects to the frame's poses
     for i, (T, t) in enumerate(zip(poses, times)):
 
@@ -197,11 +203,46 @@ def _steer_coverage(scene, objects, poses, times, K, image_hw, cfg, rng, caster)
         cov = np.array([coverage(d) for d in grid])
         k = int(np.argmin(np.abs(cov - cfg.coverage_target)))
         lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
-        best, best_err = grid[k], abs(cov[k] - cfg.coverage_target)
+        best, best_cov = grid[k], cov[k]
         for d in np.geomspace(lo, hi, 7)[1:-1]:
-            err = abs(coverage(d) - cfg.coverage_target)
-            if err < best_err:
-                best, best_err = d, err
+            c = coverage(d)
+            if abs(c - cfg.coverage_target) < abs(best_cov - cfg.coverage_target):
+                best, best_cov = d, c
         _place_escorts(scene, objects, i, T, best, factors, angles, prev)
         prev = [o.path.positions[i, :2].copy() for o in objects]
+        achieved.append(best_cov)
     caster.set_dynamic(scene.dynamic)
+    return np.array(achieved)
+
+
+#: footprint of each kind at size 1 (m^2 seen from the side, roughly): the order to grow kinds in
+KIND_SCALE = {"sign": 0.3, "person": 0.4, "box": 0.45, "vehicle": 2.0}
+
+
+def _steer_size(scene, objects, sizes, achieved, poses, times, K, image_hw, cfg, tex_cfg, rng, caster):
+    """Occluders too small to reach the coverage target from any distance (a person seen from
+    above its head, a low box under a raised view): grow them within ``size_range`` (halfway to
+    its maximum, then to it), then, if needed, turn them all into the largest kind allowed, each
+    time steering again; keeps the first set within the tolerance, else the best. Draws from
+    ``rng`` only here, so sequences that reached their target keep their occluders."""
+    child = np.random.default_rng(int(rng.integers(2**63)))
+    hi = cfg.size_range[1]
+    kinds = [o.kind for o in objects]
+    largest = max(cfg.kinds, key=KIND_SCALE.get)
+    trials = [(kinds, [s + f * (hi - s) for s in sizes]) for f in (0.5, 1.0)]
+    if any(k != largest for k in kinds):
+        trials.append(([largest] * len(objects), [hi] * len(objects)))
+    best, best_err = objects, abs(np.mean(achieved) - cfg.coverage_target)
+    for trial_kinds, trial_sizes in trials:
+        grown = []
+        for o, kind, size in zip(objects, trial_kinds, trial_sizes):
+            mesh, radius = _occluder_mesh(kind, size, child, tex_cfg, o.mesh.name)
+            path = KeyframePath(o.path.times.copy(), o.path.positions.copy(), o.path.yaws.copy())
+            grown.append(DynamicObject(mesh, o.instance_id, path, kind=kind, radius=radius))
+        cov = _steer_coverage(scene, grown, poses, times, K, image_hw, cfg, child, caster)
+        err = abs(np.mean(cov) - cfg.coverage_target)
+        if err < best_err:
+            best, best_err = grown, err
+        if err <= cfg.coverage_tolerance:
+            break
+    return best
