@@ -32,12 +32,17 @@ def kabsch(coords, depth, weights, uv, K, uniform: bool = False):
     return geo.make_pose(R[0].numpy(), t[0].numpy())
 
 
-def pnp_ransac(coords, depth, weights, uv, K, seed: int = 0):
-    """OpenCV solvePnPRansac (2000 iterations, 10 px), then Levenberg-Marquardt on the inliers."""
+def _matches(coords, uv):
+    """The 2D-3D matches of the labelled cells: world points (M, 3) and pixel centres (M, 2)."""
     obj = coords.reshape(3, -1).T.astype(np.float64)
     img = uv.reshape(2, -1).T.astype(np.float64)
     ok = np.isfinite(obj).all(1)
-    obj, img = obj[ok], img[ok]
+    return obj[ok], img[ok]
+
+
+def pnp_ransac(coords, depth, weights, uv, K, seed: int = 0):
+    """OpenCV solvePnPRansac (2000 iterations, 10 px), then Levenberg-Marquardt on the inliers."""
+    obj, img = _matches(coords, uv)
     if len(obj) < 4:
         return None
     cv2.setRNGSeed(seed)
@@ -68,10 +73,7 @@ def pnp_poselib(coords, depth, weights, uv, K, seed: int = 0):
     poselib's pixel convention is COLMAP's, the top-left pixel's centre at (0.5, 0.5): ours."""
     import poselib
 
-    obj = coords.reshape(3, -1).T.astype(np.float64)
-    img = uv.reshape(2, -1).T.astype(np.float64)
-    ok = np.isfinite(obj).all(1)
-    obj, img = obj[ok], img[ok]
+    obj, img = _matches(coords, uv)
     if len(obj) < 4:
         return None
     K = np.asarray(K, np.float64)
