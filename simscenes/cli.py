@@ -297,6 +297,21 @@ def train(
 
 
 @app.command()
+def pretrain(
+    config: Path = typer.Argument(..., help="Pretraining YAML (see configs/pretrain/)."),
+    out: Path = typer.Option(..., "--out", help="Folder: scenes/, checkpoint.pt, losses.csv, encoder.pt (resumed)."),
+    set_: List[str] = typer.Option([], "--set", help="Override a field: key.path=value."),
+    workers: int = typer.Option(2, help="Worker processes generating the pretraining scenes."),
+    quiet: bool = typer.Option(False, help="No progress bar."),
+):
+    """Pretrain the encoder on many procedural scenes (per-scene heads); writes OUT/encoder.pt."""
+    from simscenes_train.pretrain import Pretrainer, load_pretrain_config
+
+    path = Pretrainer(load_pretrain_config(config, set_), out, progress=not quiet, workers=workers).run()
+    typer.echo(f"wrote {path}")
+
+
+@app.command()
 def localize(
     run: Path = typer.Argument(..., help="Run folder with checkpoint.pt."),
     data: Path = typer.Option(..., "--data", help="Dataset folder."),

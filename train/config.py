@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from pathlib import Path
+from typing import Literal, Optional
 
 from pydantic import Field, model_validator
 
-from simscenes.config import _Strict, apply_overrides, parse_config, read_yaml
+from simscenes.config import _Strict, apply_overrides, file_sha256, parse_config, read_yaml
 from simscenes.hashing import digest
 from simscenes.io.labels import check_policy, parse_sparsity
 from simscenes.io.noise import LabelNoise
@@ -29,7 +30,13 @@ RUNTIME_FIELDS = ("log_every", "ckpt_every", "eval_every", "device", "channels_l
 
 #: Fields added after runs were published, left out of the digest at these (their default)
 #: values so that older run folders and sweep caches keep their digests.
-LATER_FIELDS = {"amp": "off", "label_noise": LabelNoise().model_dump(mode="json")}
+LATER_FIELDS = {
+    "amp": "off",
+    "label_noise": LabelNoise().model_dump(mode="json"),
+    "encoder": "scratch",
+    "encoder_path": None,
+    "buffer_augmentations": 4,
+}
 
 
 class TrainConfig(_Strict):
@@ -44,6 +51,11 @@ class TrainConfig(_Strict):
     label_noise: LabelNoise = LabelNoise()  # noise on the training labels (simscenes/io/noise.py)
     width: int = Field(32, ge=4, le=512)
     norm: Literal["none", "batch", "group"] = "none"
+    # scratch (the paper) | pretrained: a frozen encoder from `simscenes pretrain`, heads trained on
+    # buffered features | pretrained-finetune: all trained, starting from it (train/encoder.py)
+    encoder: Literal["scratch", "pretrained", "pretrained-finetune"] = "scratch"
+    encoder_path: Optional[str] = None  # None: the shipped assets/encoder/simscenes-enc-v1.pt
+    buffer_augmentations: int = Field(4, ge=1, le=64)  # frozen encoder: augmented copies buffered per frame
     weights_head: Literal["learned", "uniform"] = "learned"
     lr: float = Field(1e-4, gt=0.0)
     betas: tuple[float, float] = (0.9, 0.999)
@@ -72,9 +84,17 @@ class TrainConfig(_Strict):
 
     def result_fields(self, with_steps: bool) -> dict:
         """The fields that change what training computes: all but ``RUNTIME_FIELDS`` (and
-        ``steps`` unless ``with_steps``: a resumed run may be extended)."""
+        ``steps`` unless ``with_steps``: a resumed run may be extended); a pretrained encoder
+        counts by its file's sha256, not its path."""
         out = self.model_dump(mode="json", exclude=set(RUNTIME_FIELDS) | (set() if with_steps else {"steps"}))
-        return {k: v for k, v in out.items() if LATER_FIELDS.get(k, object()) != v}
+        out = {k: v for k, v in out.items() if LATER_FIELDS.get(k, object()) != v}
+        if self.encoder != "scratch":
+            from .encoder import DEFAULT_ENCODER
+
+            out.pop("encoder_path", None)
+            path = Path(self.encoder_path) if self.encoder_path else DEFAULT_ENCODER
+            out["encoder_sha256"] = file_sha256(path) if path.is_file() else f"missing:{path}"
+        return out
 
     def digest(self) -> str:
         """Identifies a run folder's training for resume (``steps`` left out)."""

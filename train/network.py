@@ -76,8 +76,24 @@ class RelocNet(nn.Module):
             self.depth.body[-1].weight.mul_(0.1)
             self.coords.body[-1].weight.mul_(0.1)
 
-    def forward(self, img_B3HW: torch.Tensor):
+    def encode(self, img_B3HW: torch.Tensor) -> torch.Tensor:
+        """The encoder (stem and residual blocks): features (B, 8 width, H/8, W/8)."""
         if img_B3HW.shape[-1] % OUTPUT_STRIDE or img_B3HW.shape[-2] % OUTPUT_STRIDE:
             raise DataError(f"input size {tuple(img_B3HW.shape[-2:])} must be a multiple of {OUTPUT_STRIDE}")
-        f = self.blocks(self.stem(img_B3HW))
-        return (self.coords(f), nn.functional.softplus(self.depth(f)) + 1e-3, torch.sigmoid(self.weights(f)))
+        return self.blocks(self.stem(img_B3HW))
+
+    def decode(self, f_BChw: torch.Tensor):
+        """The three heads on encoder features: coords, depth (> 0), weights (0..1)."""
+        depth = nn.functional.softplus(self.depth(f_BChw)) + 1e-3
+        return self.coords(f_BChw), depth, torch.sigmoid(self.weights(f_BChw))
+
+    def forward(self, img_B3HW: torch.Tensor):
+        return self.decode(self.encode(img_B3HW))
+
+
+ENCODER_PREFIXES = ("stem.", "blocks.")
+
+
+def encoder_state(model: RelocNet) -> dict:
+    """The encoder's part of a RelocNet state dict (what pretraining ships)."""
+    return {k: v for k, v in model.state_dict().items() if k.startswith(ENCODER_PREFIXES)}

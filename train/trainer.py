@@ -25,6 +25,7 @@ from . import losses as L
 from .config import TrainConfig
 from .data import FrameSource, SequenceSampler, collate, colour_jitter, colour_jitter_draw, rotate_sample, scene_mean
 from .distributed import Group, check_split, resolve_device, wrap
+from .encoder import FeatureBuffer, encoder_params, load_encoder
 from .network import RelocNet
 
 TERMS = ("l3d", "ld", "pose", "along", "across")
@@ -73,7 +74,10 @@ def forward_losses(model, batch, cfg: TrainConfig, mean, pairs, weight_pose: flo
     plus the pose and relative terms of the gathered poses; DDP's gradient average then gives
     the one-process gradient. For one process both are the same total.
     """
-    coords_off, depth, weights = network_maps(model, batch["image"], cfg.amp)
+    if "features" in batch:  # a frozen encoder's buffered features: the heads alone
+        coords_off, depth, weights = model.decode(batch["features"])
+    else:
+        coords_off, depth, weights = network_maps(model, batch["image"], cfg.amp)
     for name, out in (("coordinates", coords_off), ("depth", depth), ("weights", weights)):
         if not torch.isfinite(out).all():
             raise TrainingError(f"network output of the {name} head is not finite (NaN/Inf)")
@@ -133,6 +137,7 @@ class Batches(torch.utils.data.Dataset):
     def __init__(self, source: FrameSource, sampler: SequenceSampler, cfg: TrainConfig, group: Group):
         self.source, self.sampler, self.cfg, self.group = source, sampler, cfg, group
         self.cache: dict = {}
+        self.buffer = None  # a FeatureBuffer (frozen encoder): batches of features, not images
 
     def sample(self, q, i):
         if (q, i) not in self.cache:
@@ -145,6 +150,11 @@ class Batches(torch.utils.data.Dataset):
     def __getitem__(self, step: int) -> dict:
         rng = np.random.default_rng([self.cfg.seed, step])
         rows = self.sampler.batch(step)
+        if self.buffer is not None:  # each frame as one of its buffered augmentations
+            picks = rng.integers(self.cfg.buffer_augmentations, size=len(rows))
+            b = collate([self.buffer.sample(q, i, int(k)) for (q, i), k in zip(rows, picks)])
+            b["features"] = b.pop("image").float()
+            return b
         mine = set(self.group.shard(range(len(rows))))
         samples = []
         for k, (q, i) in enumerate(rows):
@@ -167,6 +177,18 @@ class Trainer:
     ):
         self.group = group or Group(device=torch.device(resolve_device(cfg.device)))
         check_split(cfg, self.group.world, self.group.device.type)
+        self.frozen = cfg.encoder == "pretrained"
+        self.encoder = None
+        if cfg.encoder != "scratch":
+            self.encoder = load_encoder(cfg.encoder_path)
+            if (self.encoder["width"], self.encoder["norm"]) != (cfg.width, cfg.norm):
+                enc = self.encoder
+                raise TrainingError(
+                    f"encoder {enc['path']} has width {enc['width']} and norm {enc['norm']}; the training config "
+                    f"asks for width {cfg.width}, norm {cfg.norm}: set them to the encoder's"
+                )
+            if self.frozen and self.group.world > 1:
+                raise TrainingError("encoder: pretrained (frozen, buffered features) trains in one process")
         self.cfg, self.run, self.progress = cfg, Path(run), progress and self.group.main
         self.device = self.group.device
         noise = cfg.label_noise.model_dump() if cfg.label_noise.active else None
@@ -193,7 +215,13 @@ class Trainer:
             self.mean, self.step = scene_mean(samples), 0
             d = np.concatenate([s.depth[s.depth > 0] for s in samples])
             self.model = build_model(cfg, float(np.median(d)) if d.size else 2.0)
+            if cfg.encoder != "scratch":  # the pretrained encoder's weights (the heads start fresh)
+                self.model.load_state_dict(self.encoder["encoder"], strict=False)
         self.model.to(self.device)
+        if self.frozen:
+            for p in encoder_params(self.model):
+                p.requires_grad_(False)
+            self.batches.buffer = FeatureBuffer(self.model, self.source, self.source.frames(), cfg, self.device)
         if cfg.channels_last:
             self.model.to(memory_format=torch.channels_last)
         self.net = wrap(self.model, self.group)
@@ -205,7 +233,11 @@ class Trainer:
             if ck is not None:
                 self.ema.load_state_dict(ck["ema"])
         self.opt = torch.optim.Adam(
-            self.model.parameters(), lr=cfg.lr, betas=cfg.betas, eps=cfg.eps, weight_decay=cfg.weight_decay
+            [p for p in self.model.parameters() if p.requires_grad],
+            lr=cfg.lr,
+            betas=cfg.betas,
+            eps=cfg.eps,
+            weight_decay=cfg.weight_decay,
         )
         self.scaler = torch.amp.GradScaler(self.device.type, enabled=cfg.amp == "fp16")
         if ck is not None:
@@ -305,7 +337,7 @@ class Trainer:
                 )
                 T = geo.make_pose(R.cpu().numpy(), t.cpu().numpy())
                 errs += [geo.pose_errors(Ti, s.T_wc) for Ti, s in zip(T, chunk)]
-        self.model.train()
+        self._train_mode()
         e = np.array(errs)
         path = self.run / "eval.csv"
         new = not path.exists()
@@ -313,6 +345,13 @@ class Trainer:
             if new:
                 f.write("step,train_seconds,median_t_m,median_r_deg\n")
             f.write(f"{self.step},{train_seconds:.1f},{np.median(e[:, 0]):.4f},{np.median(e[:, 1]):.3f}\n")
+
+    def _train_mode(self) -> None:
+        """Training mode; a frozen encoder stays in eval mode (its BatchNorm statistics fixed)."""
+        self.model.train()
+        if self.frozen:
+            self.model.stem.eval()
+            self.model.blocks.eval()
 
     def step_once(self, batch: dict) -> dict:
         """One optimiser step on this rank's batch; the whole batch's loss terms."""
@@ -342,7 +381,7 @@ class Trainer:
             f, log = self._open_log()
         end = self.cfg.steps if stop_after is None else min(self.cfg.steps, self.step + stop_after)
         bar = tqdm(total=end, initial=self.step, desc="train", disable=not self.progress)
-        self.model.train()
+        self._train_mode()
         t0 = time.perf_counter()
         try:
             for cpu_batch in self._loader(end):

@@ -1,0 +1,122 @@
+"""Pretrained encoder and frozen-encoder training (issue 21)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+
+import numpy as np
+import pytest
+import torch
+from conftest import REPO
+
+from simscenes.errors import TrainingError
+from simscenes_train.config import load_train_config
+from simscenes_train.encoder import DEFAULT_ENCODER, FeatureBuffer, encoder_params, load_encoder
+from simscenes_train.network import encoder_state
+from simscenes_train.pretrain import Pretrainer, load_pretrain_config
+from simscenes_train.trainer import Trainer, forward_losses
+
+TINY_PRE = REPO / "configs/pretrain/tiny.yaml"
+TINY = REPO / "configs/train/tiny.yaml"
+
+
+@pytest.fixture(scope="module")
+def encoder(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pretrain")
+    path = Pretrainer(load_pretrain_config(TINY_PRE), out, progress=False, workers=1).run()
+    return path
+
+
+def _frozen(enc, *extra):
+    return load_train_config(TINY, ["encoder=pretrained", f"encoder_path={enc}", "width=4", "norm=batch", *extra])
+
+
+def test_pretraining_resumes_exactly(tmp_path, encoder):
+    cfg = load_pretrain_config(TINY_PRE)
+    a = Pretrainer(cfg, tmp_path / "cut", progress=False, workers=1)
+    assert a.run(stop_after=4) is None  # stopped: checkpoint at step 4, no encoder yet
+    Pretrainer(cfg, tmp_path / "cut", progress=False, workers=1).run()
+    rows = lambda p: [r["total"] for r in csv.DictReader(open(p / "losses.csv"))]  # noqa: E731
+    np.testing.assert_allclose(
+        np.array(rows(tmp_path / "cut"), float), np.array(rows(encoder.parent), float), rtol=1e-5
+    )
+    ref, new = load_encoder(encoder), load_encoder(tmp_path / "cut/encoder.pt")
+    for k, v in ref["encoder"].items():
+        torch.testing.assert_close(new["encoder"][k], v, rtol=1e-5, atol=1e-6)
+
+
+def test_frozen_training_leaves_the_encoder_and_trains_the_heads(tiny_dataset, tmp_path, encoder):
+    cfg = _frozen(encoder, "steps=5", "losses.pose_warmup_steps=0")
+    tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
+    heads0 = {k: v.clone() for k, v in tr.model.state_dict().items() if not k.startswith(("stem.", "blocks."))}
+    tr.train()
+    enc = load_encoder(encoder)["encoder"]
+    for k, v in encoder_state(tr.model).items():
+        assert torch.equal(v, enc[k]), k  # weights and BatchNorm statistics untouched
+    after = tr.model.state_dict()
+    assert any(not torch.equal(after[k], v) for k, v in heads0.items())
+
+
+def test_buffered_features_are_the_encoders_output_on_the_augmented_image(tiny_dataset, tmp_path, encoder):
+    cfg = _frozen(encoder, "rotation_deg=20", "colour_jitter=0.2", "buffer_augmentations=3")
+    tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
+    buf = tr.batches.buffer
+    assert isinstance(buf, FeatureBuffer) and len(buf.entries) == 3 * len(tr.source.frames())
+    tr.model.eval()
+    for q, i, k in [("seq-00", 0, 0), ("seq-01", 4, 2)]:
+        s = FeatureBuffer._augmented(tr.source.load(q, i), cfg, q, i, k)
+        with torch.no_grad():
+            f = tr.model.encode(torch.from_numpy(s.image[None]))[0]
+        got = torch.from_numpy(buf.sample(q, i, k).image.astype(np.float32))
+        torch.testing.assert_close(got, f, rtol=2e-3, atol=2e-3)  # stored as float16
+        np.testing.assert_array_equal(buf.sample(q, i, k).depth, s.depth)  # labels moved with the image
+
+
+def test_the_pose_and_constraint_terms_send_gradients_into_the_heads(tiny_dataset, tmp_path, encoder):
+    cfg = _frozen(encoder, "losses.l3d=0", "losses.ld=0", "losses.pose_warmup_steps=0")
+    tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
+    b = tr.batch(0)
+    assert "features" in b and "image" not in b
+    for term in ("pose", "along", "across"):
+        only = cfg.model_copy(
+            update={"losses": cfg.losses.model_copy(update={t: 0.0 for t in ("pose", "along", "across") if t != term})}
+        )
+        tr.opt.zero_grad(set_to_none=True)
+        objective, terms = forward_losses(tr.model, b, only, tr.mean_t, tr.pairs, 1.0)
+        objective.backward()
+        for head in ("coords", "depth", "weights"):
+            g = getattr(tr.model, head).body[0][0].weight.grad
+            assert g is not None and g.abs().sum() > 0, (term, head)
+        assert all(p.grad is None for p in encoder_params(tr.model))
+
+
+def test_encoder_files_are_checked(tiny_dataset, tmp_path, encoder):
+    with pytest.raises(TrainingError, match="no encoder file"):
+        load_encoder(tmp_path / "none.pt")
+    bad = tmp_path / "enc.pt"
+    shutil.copy(encoder, bad)
+    shutil.copy(encoder.with_suffix(".json"), bad.with_suffix(".json"))
+    with open(bad, "ab") as f:
+        f.write(b"\0")
+    with pytest.raises(TrainingError, match="does not match its record"):
+        load_encoder(bad)
+    with pytest.raises(TrainingError, match="has width 4 and norm batch"):
+        Trainer(
+            load_train_config(TINY, ["encoder=pretrained", f"encoder_path={encoder}"]), tiny_dataset, tmp_path / "r"
+        )
+    assert _frozen(encoder).digest() != load_train_config(TINY, ["width=4", "norm=batch"]).digest()
+
+
+def test_the_shipped_encoder_matches_its_record_and_config():
+    from simscenes.config import file_sha256
+
+    rec = json.loads(DEFAULT_ENCODER.with_suffix(".json").read_text())
+    assert file_sha256(DEFAULT_ENCODER) == rec["sha256"]
+    enc = load_encoder(None)
+    assert enc["meta"] == {k: v for k, v in rec.items() if k not in ("sha256", "width", "norm")}
+    shipped = load_pretrain_config(REPO / "configs/pretrain/default.yaml").model_dump(mode="json")
+    assert rec["pretrain_config"] == shipped and rec["steps"] == shipped["steps"]
+    assert all(int(name.split("-")[-1]) >= 1000 for name in rec["scenes"])  # seeds disjoint from shipped configs
+    assert DEFAULT_ENCODER.stat().st_size < 5e6
