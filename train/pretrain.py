@@ -27,13 +27,12 @@ from simscenes.config import _Strict, apply_overrides, load_config, parse_config
 from simscenes.errors import TrainingError
 from simscenes.generate import generate
 from simscenes.hashing import digest
-from simscenes.io import files
 
 from . import losses as L
 from .data import FrameSource, collate, colour_jitter, colour_jitter_draw, rotate_sample, scene_mean
 from .encoder import save_encoder
 from .network import RelocNet, _Head, encoder_state
-from .trainer import load_checkpoint
+from .trainer import load_checkpoint, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 STYLES = ("rich", "rich", "repeated", "plain")  # texture styles, cycled over the scenes
@@ -167,18 +166,7 @@ class Pretrainer:
         return l3d + ld, l3d, ld
 
     def save(self) -> None:
-        with files.atomic_path(self.ckpt) as tmp:
-            torch.save(
-                {
-                    "model": self.model.state_dict(),
-                    "optim": self.opt.state_dict(),
-                    "step": self.step,
-                    "config": self.cfg.model_dump(mode="json"),
-                    "config_digest": self.cfg.digest(),
-                    "scene_mean": [0.0, 0.0, 0.0],
-                },
-                tmp,
-            )
+        save_checkpoint(self.ckpt, self.model, self.opt, self.step, self.cfg, scene_mean=[0.0, 0.0, 0.0])
 
     def run(self, stop_after: int | None = None) -> Path | None:
         """Pretrain to ``steps`` and write the encoder (``stop_after``: stop sooner, for tests of

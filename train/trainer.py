@@ -50,6 +50,13 @@ def load_checkpoint(path: Path) -> dict:
     return ck
 
 
+def save_checkpoint(path: Path, model, opt, step: int, cfg, **extra) -> None:
+    """Weights, optimiser state, step and config (with its digest, the resume identity), atomically."""
+    state = {"model": model.state_dict(), "optim": opt.state_dict(), "step": step, **extra}
+    with files.atomic_path(path) as tmp:
+        torch.save({**state, "config": cfg.model_dump(mode="json"), "config_digest": cfg.digest()}, tmp)
+
+
 def build_model(cfg: TrainConfig, depth_init: float) -> RelocNet:
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(cfg.seed)
@@ -284,21 +291,10 @@ class Trainer:
         extra = {} if self.ema is None else {"ema": self.ema.state_dict(), "eval_model": self.ema.module.state_dict()}
         if self.scaler.is_enabled():
             extra["scaler"] = self.scaler.state_dict()
-        with files.atomic_path(self.ckpt_path) as tmp:
-            torch.save(
-                {
-                    "model": self.model.state_dict(),
-                    "optim": self.opt.state_dict(),
-                    "step": self.step,
-                    **extra,
-                    "config": self.cfg.model_dump(mode="json"),
-                    "config_digest": self.cfg.digest(),
-                    "scene_mean": self.mean.tolist(),
-                    "K": self.source.K.tolist(),
-                    "image_height": self.cfg.image_height,
-                },
-                tmp,
-            )
+        save_checkpoint(
+            self.ckpt_path, self.model, self.opt, self.step, self.cfg, scene_mean=self.mean.tolist(), **extra,
+            K=self.source.K.tolist(), image_height=self.cfg.image_height,
+        )  # fmt: skip
 
     def _open_log(self):
         path = self.run / "losses.csv"
