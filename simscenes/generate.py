@@ -158,6 +158,8 @@ def generate(
         ) from None
     finally:
         bar.close()
+    if files.remove_stale_temporaries(out):  # writers killed mid-file (their chunks were retried)
+        log.info("%s: removed temporary files of workers that died", out)
     stats = _stats(out, plans)
     info = _dataset_json(cfg, K, plans, "complete", stats, objects)
     info["manifest_digest"] = manifest_digest(out, info)
