@@ -43,6 +43,7 @@ Calibration = _choices("Calibration", CALIBRATIONS)
 LabelPolicy = _choices("LabelPolicy", LABEL_POLICIES)
 Split = _choices("Split", ("train", "test"))
 Device = _choices("Device", ("auto", "cpu", "cuda"))
+EncoderMode = _choices("EncoderMode", ("scratch", "pretrained", "pretrained-finetune"))
 Engine = _choices("Engine", ENGINES)
 
 app = typer.Typer(
@@ -368,6 +369,10 @@ def ablate(
     engine: Engine = typer.Option("local", help="local: cells one after another here; ray: cells as Ray tasks."),
     address: Optional[str] = typer.Option(None, help="ray: the cluster to join (auto or HOST:PORT)."),
     cell_cpus: int = typer.Option(1, help="ray: CPUs (and torch threads) per cell."),
+    encoder: EncoderMode = typer.Option(
+        "scratch",
+        help="Every cell's encoder: scratch (the paper), or the shipped pretrained one (frozen or finetuned).",
+    ),
     quiet: bool = typer.Option(False, help="No progress bar."),
 ):
     """Train and evaluate every setting x variant x seed; write results.csv, results.md, plots.png."""
@@ -383,6 +388,7 @@ def ablate(
         seeds=seed or None,
         settings=setting or None,
         variants=variant or None,
+        encoder=encoder.value,
     ).run(engine=engine.value, address=address, cell_cpus=cell_cpus)
     typer.echo(rep["markdown"])
     cells = {

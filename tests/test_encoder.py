@@ -120,3 +120,19 @@ def test_the_shipped_encoder_matches_its_record_and_config():
     assert rec["pretrain_config"] == shipped and rec["steps"] == shipped["steps"]
     assert all(int(name.split("-")[-1]) >= 1000 for name in rec["scenes"])  # seeds disjoint from shipped configs
     assert DEFAULT_ENCODER.stat().st_size < 5e6
+
+
+def test_a_sweep_runs_in_the_frozen_encoder_regime_in_its_own_folder(tmp_path):
+    from simscenes.errors import SweepError
+    from simscenes_train.ablate import Sweep
+
+    sweep = REPO / "configs/ablations/sparsity.yaml"
+    only = {"settings": ["dense"], "variants": ["full"], "progress": False}
+    rep = Sweep(sweep, tmp_path / "frozen", "quick", encoder="pretrained", **only).run()
+    done = [r for r in rep["rows"] if r["status"] == "ok"]
+    assert len(done) == 1 and np.isfinite(float(done[0]["median_t_m"]))
+    (cfg,) = [json.loads(p.read_text()) for p in (tmp_path / "frozen/runs").glob("*/train_config.json")]
+    enc = load_encoder(None)
+    assert (cfg["encoder"], cfg["width"], cfg["norm"]) == ("pretrained", enc["width"], enc["norm"])
+    with pytest.raises(SweepError, match="holds a different sweep"):
+        Sweep(sweep, tmp_path / "frozen", "quick", **only)  # the scratch regime needs its own folder

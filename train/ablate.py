@@ -106,8 +106,15 @@ class Sweep:
         seeds: list[int] | None = None,
         settings: list[str] | None = None,
         variants: list[str] | None = None,
+        encoder: str = "scratch",
     ):
         self.path, self.out, self.progress = Path(path), Path(out), progress
+        self.regime = {}  # the encoder regime, applied to every cell's training (after its variant)
+        if encoder != "scratch":
+            from .encoder import load_encoder
+
+            enc = load_encoder(None)
+            self.regime = {"encoder": encoder, "width": enc["width"], "norm": enc["norm"]}
         self.cfg = load_sweep(self.path)
         if size is not None and size not in self.cfg.sizes:
             raise SweepError(f"{path}: no size {size!r}; has {sorted(self.cfg.sizes)}")
@@ -131,6 +138,8 @@ class Sweep:
             "scene": self.scene_raw,
             "train": self.train_raw,
         }
+        if self.regime:  # a scratch sweep keeps the digest it had before the encoder axis
+            ident["regime"] = self.regime
         self.digest = _digest(ident)
         self._claim()
 
@@ -167,7 +176,7 @@ class Sweep:
     def configs(self, s: Setting, v: Variant, seed: int):
         train_ds = deep_merge(self.scene_raw, self.size.dataset, v.dataset, s.dataset)
         eval_ds = deep_merge(train_ds, s.eval_dataset)
-        tcfg = deep_merge(self.train_raw, self.size.train, s.train, v.train, {"seed": seed})
+        tcfg = deep_merge(self.train_raw, self.size.train, s.train, v.train, self.regime, {"seed": seed})
         return (
             parse_config(DatasetConfig, train_ds, f"{self.path} [{s.name}/{v.name}] dataset"),
             parse_config(DatasetConfig, eval_ds, f"{self.path} [{s.name}/{v.name}] eval dataset"),
