@@ -11,9 +11,9 @@ import pytest
 import torch
 from conftest import REPO
 
-from simscenes.errors import TrainingError
+from simscenes.errors import ConfigError, TrainingError
 from simscenes_train.config import load_train_config
-from simscenes_train.encoder import DEFAULT_ENCODER, FeatureBuffer, encoder_params, load_encoder
+from simscenes_train.encoder import DEFAULT_ENCODER, FeatureBuffer, frozen_params, load_encoder
 from simscenes_train.network import encoder_state
 from simscenes_train.pretrain import Pretrainer, load_pretrain_config
 from simscenes_train.trainer import Trainer, forward_losses
@@ -59,6 +59,27 @@ def test_frozen_training_leaves_the_encoder_and_trains_the_heads(tiny_dataset, t
     assert any(not torch.equal(after[k], v) for k, v in heads0.items())
 
 
+def test_adapted_blocks_train_from_the_pretrained_weights_on_features_buffered_before_them(
+    tiny_dataset, tmp_path, encoder
+):
+    cfg = _frozen(encoder, "steps=5", "adapt_blocks=1", "losses.pose_warmup_steps=0")
+    tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
+    q, i = tr.source.frames()[0]
+    s = FeatureBuffer._augmented(tr.source.load(q, i), cfg, q, i, 0)
+    tr.model.eval()
+    with torch.no_grad():
+        f2 = tr.model.encode(torch.from_numpy(s.image[None]), 2)[0]
+    got = torch.from_numpy(tr.batches.buffer.sample(q, i, 0).image.astype(np.float32))
+    torch.testing.assert_close(got, f2, rtol=2e-3, atol=2e-3)  # the features before the last block
+    tr.train()
+    enc = load_encoder(encoder)["encoder"]
+    after = encoder_state(tr.model)
+    assert all(torch.equal(after[k], v) for k, v in enc.items() if not k.startswith("blocks.2."))
+    assert any(not torch.equal(after[k], v) for k, v in enc.items() if k.startswith("blocks.2."))
+    with pytest.raises(ConfigError, match="adapt_blocks applies to encoder: pretrained"):
+        load_train_config(TINY, ["adapt_blocks=1"])
+
+
 def test_buffered_features_are_the_encoders_output_on_the_augmented_image(tiny_dataset, tmp_path, encoder):
     cfg = _frozen(encoder, "rotation_deg=20", "colour_jitter=0.2", "buffer_augmentations=3")
     tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
@@ -89,7 +110,7 @@ def test_the_pose_and_constraint_terms_send_gradients_into_the_heads(tiny_datase
         for head in ("coords", "depth", "weights"):
             g = getattr(tr.model, head).body[0][0].weight.grad
             assert g is not None and g.abs().sum() > 0, (term, head)
-        assert all(p.grad is None for p in encoder_params(tr.model))
+        assert all(p.grad is None for p in frozen_params(tr.model))
 
 
 def test_encoder_files_are_checked(tiny_dataset, tmp_path, encoder):
@@ -119,7 +140,10 @@ def test_the_shipped_encoder_matches_its_record_and_config():
     shipped = load_pretrain_config(REPO / "configs/pretrain/default.yaml").model_dump(mode="json")
     assert rec["pretrain_config"] == shipped and rec["steps"] == shipped["steps"]
     assert all(int(name.split("-")[-1]) >= 1000 for name in rec["scenes"])  # seeds disjoint from shipped configs
-    assert DEFAULT_ENCODER.stat().st_size < 5e6
+    assert DEFAULT_ENCODER.stat().st_size < 2.5e6
+    stored = torch.load(DEFAULT_ENCODER, weights_only=True)["encoder"]
+    assert {v.dtype for v in stored.values() if v.is_floating_point()} == {torch.float16}  # half the file
+    assert all(v.dtype == torch.float32 for v in enc["encoder"].values() if v.is_floating_point())
 
 
 def test_a_sweep_runs_in_the_frozen_encoder_regime_in_its_own_folder(tmp_path):

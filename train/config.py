@@ -36,6 +36,7 @@ LATER_FIELDS = {
     "encoder": "scratch",
     "encoder_path": None,
     "buffer_augmentations": 4,
+    "adapt_blocks": 0,
 }
 
 
@@ -56,6 +57,9 @@ class TrainConfig(_Strict):
     encoder: Literal["scratch", "pretrained", "pretrained-finetune"] = "scratch"
     encoder_path: Optional[str] = None  # None: the shipped assets/encoder/simscenes-enc-v1.pt
     buffer_augmentations: int = Field(4, ge=1, le=64)  # frozen encoder: augmented copies buffered per frame
+    # frozen encoder: its last so many residual blocks train with the heads (buffered features are
+    # taken before them); 0: all frozen, as in ACE
+    adapt_blocks: int = Field(0, ge=0, le=3)
     weights_head: Literal["learned", "uniform"] = "learned"
     lr: float = Field(1e-4, gt=0.0)
     betas: tuple[float, float] = (0.9, 0.999)
@@ -80,6 +84,8 @@ class TrainConfig(_Strict):
         check_policy(self.labels)
         if self.image_height % 8:
             raise ValueError("image_height must be a multiple of 8 (output stride)")
+        if self.adapt_blocks and self.encoder != "pretrained":
+            raise ValueError("adapt_blocks applies to encoder: pretrained (a frozen encoder) only")
         return self
 
     def result_fields(self, with_steps: bool) -> dict:

@@ -26,17 +26,19 @@ DEFAULT_ENCODER = ROOT / "assets/encoder/simscenes-enc-v1.pt"
 
 
 def save_encoder(path: Path, state: dict, width: int, norm: str, meta: dict) -> Path:
-    """``path`` (.pt, atomic) and its record ``path.json``: sha256, width, norm, ``meta``."""
+    """``path`` (.pt, atomic) and its record ``path.json``: sha256, width, norm, ``meta``.
+    Floating-point tensors are stored as float16 (half the file; ``load_encoder`` widens them)."""
     path.parent.mkdir(parents=True, exist_ok=True)
+    half = {k: v.half() if v.is_floating_point() else v for k, v in state.items()}
     with files.atomic_path(path) as tmp:
-        torch.save({"encoder": state, "width": width, "norm": norm, "meta": meta}, tmp)
+        torch.save({"encoder": half, "width": width, "norm": norm, "meta": meta}, tmp)
     files.write_json(path.with_suffix(".json"), {"sha256": file_sha256(path), "width": width, "norm": norm, **meta})
     return path
 
 
 def load_encoder(path: str | Path | None) -> dict:
     """An encoder file checked against its record (``None``: the shipped one). Returns the dict
-    with ``encoder`` (state), ``width``, ``norm``, ``meta`` and ``sha256``."""
+    with ``encoder`` (state, float32), ``width``, ``norm``, ``meta`` and ``sha256``."""
     path = Path(path) if path is not None else DEFAULT_ENCODER
     record = path.with_suffix(".json")
     if not path.is_file():
@@ -56,11 +58,19 @@ def load_encoder(path: str | Path | None) -> dict:
         raise TrainingError(f"encoder {path} lacks its weights, width or norm")
     if not enc["encoder"] or not all(k.startswith(ENCODER_PREFIXES) for k in enc["encoder"]):
         raise TrainingError(f"encoder {path} holds weights that are not an encoder's ({ENCODER_PREFIXES})")
-    return {**enc, "sha256": sha, "path": path}
+    state = {k: v.float() if v.is_floating_point() else v for k, v in enc["encoder"].items()}
+    return {**enc, "encoder": state, "sha256": sha, "path": path}
 
 
-def encoder_params(model) -> list[torch.nn.Parameter]:
-    return [p for n, p in model.named_parameters() if n.startswith(ENCODER_PREFIXES)]
+def frozen_start(model, adapt_blocks: int) -> int:
+    """Index of the first residual block that trains with the heads (``len(blocks)``: none)."""
+    return len(model.blocks) - adapt_blocks
+
+
+def frozen_params(model, adapt_blocks: int = 0) -> list[torch.nn.Parameter]:
+    """The encoder's parameters but those of its last ``adapt_blocks`` residual blocks."""
+    adapted = tuple(f"blocks.{j}." for j in range(frozen_start(model, adapt_blocks), len(model.blocks)))
+    return [p for n, p in model.named_parameters() if n.startswith(ENCODER_PREFIXES) and not n.startswith(adapted)]
 
 
 class FeatureBuffer:
@@ -80,7 +90,7 @@ class FeatureBuffer:
                 chunk = keys[start : start + batch]
                 samples = [self._augmented(source.load(q, i), cfg, q, i, k) for q, i, k in chunk]
                 img = collate(samples)["image"].to(device)
-                feats = model.encode(img).to("cpu", torch.float16)
+                feats = model.encode(img, frozen_start(model, cfg.adapt_blocks)).to("cpu", torch.float16)
                 for key, s, f in zip(chunk, samples, feats):
                     s.image = f.numpy()
                     self.entries[key] = s

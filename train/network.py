@@ -76,14 +76,18 @@ class RelocNet(nn.Module):
             self.depth.body[-1].weight.mul_(0.1)
             self.coords.body[-1].weight.mul_(0.1)
 
-    def encode(self, img_B3HW: torch.Tensor) -> torch.Tensor:
-        """The encoder (stem and residual blocks): features (B, 8 width, H/8, W/8)."""
+    def encode(self, img_B3HW: torch.Tensor, upto: int | None = None) -> torch.Tensor:
+        """The encoder (stem and residual blocks; only the first ``upto`` blocks when given):
+        features (B, 8 width, H/8, W/8)."""
         if img_B3HW.shape[-1] % OUTPUT_STRIDE or img_B3HW.shape[-2] % OUTPUT_STRIDE:
             raise DataError(f"input size {tuple(img_B3HW.shape[-2:])} must be a multiple of {OUTPUT_STRIDE}")
-        return self.blocks(self.stem(img_B3HW))
+        return self.blocks[:upto](self.stem(img_B3HW))
 
-    def decode(self, f_BChw: torch.Tensor):
-        """The three heads on encoder features: coords, depth (> 0), weights (0..1)."""
+    def decode(self, f_BChw: torch.Tensor, start: int | None = None):
+        """The three heads on encoder features: coords, depth (> 0), weights (0..1). With
+        ``start``, ``f_BChw`` is ``encode(img, start)`` and residual blocks ``start:`` run first."""
+        if start is not None:
+            f_BChw = self.blocks[start:](f_BChw)
         depth = nn.functional.softplus(self.depth(f_BChw)) + 1e-3
         return self.coords(f_BChw), depth, torch.sigmoid(self.weights(f_BChw))
 

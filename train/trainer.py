@@ -25,7 +25,7 @@ from . import losses as L
 from .config import TrainConfig
 from .data import FrameSource, SequenceSampler, collate, colour_jitter, colour_jitter_draw, rotate_sample, scene_mean
 from .distributed import Group, check_split, resolve_device, wrap
-from .encoder import FeatureBuffer, encoder_params, load_encoder
+from .encoder import FeatureBuffer, frozen_params, frozen_start, load_encoder
 from .network import RelocNet
 
 TERMS = ("l3d", "ld", "pose", "along", "across")
@@ -81,8 +81,8 @@ def forward_losses(model, batch, cfg: TrainConfig, mean, pairs, weight_pose: flo
     plus the pose and relative terms of the gathered poses; DDP's gradient average then gives
     the one-process gradient. For one process both are the same total.
     """
-    if "features" in batch:  # a frozen encoder's buffered features: the heads alone
-        coords_off, depth, weights = model.decode(batch["features"])
+    if "features" in batch:  # a frozen encoder's buffered features: its adapted blocks and the heads
+        coords_off, depth, weights = model.decode(batch["features"], frozen_start(model, cfg.adapt_blocks))
     else:
         coords_off, depth, weights = network_maps(model, batch["image"], cfg.amp)
     for name, out in (("coordinates", coords_off), ("depth", depth), ("weights", weights)):
@@ -226,7 +226,7 @@ class Trainer:
                 self.model.load_state_dict(self.encoder["encoder"], strict=False)
         self.model.to(self.device)
         if self.frozen:
-            for p in encoder_params(self.model):
+            for p in frozen_params(self.model, cfg.adapt_blocks):
                 p.requires_grad_(False)
             self.batches.buffer = FeatureBuffer(self.model, self.source, self.source.frames(), cfg, self.device)
         if cfg.channels_last:
@@ -347,7 +347,7 @@ class Trainer:
         self.model.train()
         if self.frozen:
             self.model.stem.eval()
-            self.model.blocks.eval()
+            self.model.blocks[: frozen_start(self.model, self.cfg.adapt_blocks)].eval()
 
     def step_once(self, batch: dict) -> dict:
         """One optimiser step on this rank's batch; the whole batch's loss terms."""
