@@ -9,7 +9,7 @@ from conftest import REPO, assert_figure_png
 from simscenes import geometry as geo
 from simscenes_train.data import FrameSource
 from simscenes_train.estimators import ESTIMATORS, pnp_ransac
-from simscenes_train.metrics import INDOOR_THRESHOLDS, roc_auc, summarize, weight_diagnostics
+from simscenes_train.metrics import INDOOR_THRESHOLDS, effective_cells, roc_auc, summarize, weight_diagnostics
 
 
 def test_summary_by_hand_with_failures():
@@ -58,6 +58,17 @@ def test_pnp_failure_is_reported_as_none(tiny_dataset):
     assert pnp_ransac(c, d, w, uv, s.K) is None
 
 
+def test_effective_cells_of_known_weight_maps():
+    assert effective_cells(np.full((15, 20), 0.3)) == pytest.approx(300)
+    one = np.zeros((15, 20))
+    one[3, 4] = 0.9
+    assert effective_cells(one) == pytest.approx(1)
+    half = np.zeros(300)
+    half[:75] = 1.0
+    assert effective_cells(half) == pytest.approx(75)
+    assert effective_cells(np.zeros(10)) == 0.0
+
+
 def test_weight_diagnostics_known_auc():
     occ = np.zeros((10, 10), bool)
     occ[:3] = True
@@ -101,6 +112,8 @@ def test_evaluate_end_to_end(tiny_dataset, tmp_path):
     for v in m["estimators"].values():
         assert {"median_t_m", "median_r_deg", "mean_t_m", "mean_r_deg", "recall", "failures", "ms_per_frame"} <= set(v)
         assert v["frames"] == 4
+    spread = m["weight_spread"]
+    assert 1 <= spread["effective_cells_p10"] <= spread["effective_cells_median"] <= spread["cells"]
     rows = (tmp_path / "ev" / "frames.csv").read_text().splitlines()
     assert len(rows) == 1 + 4 * len(ESTIMATORS)
     assert_figure_png(tmp_path / "ev" / "weights.png", (7, 2.6 * 2), 100)  # --overlays 2

@@ -14,7 +14,7 @@ from simscenes.io import files
 from .data import FrameSource, collate
 from .estimators import ESTIMATORS
 from .localize import Localizer
-from .metrics import summarize, thresholds_for, weight_diagnostics
+from .metrics import effective_cells, summarize, thresholds_for, weight_diagnostics
 
 
 def weight_overlays(samples, out_png: Path) -> None:
@@ -55,7 +55,7 @@ def evaluate(
     src = FrameSource(data, split, loc.cfg.image_height, "dense", "observed", loc.cfg.seed)
     kind = src.ds.scene_kind
     thresholds = thresholds or thresholds_for(kind)
-    rows, diag_w, diag_occ = [], [], []
+    rows, diag_w, diag_occ, n_eff = [], [], [], []
     errs = {e: [] for e in estimators}
     times = {e: [] for e in estimators}
     per_seq: dict = {}
@@ -66,6 +66,7 @@ def evaluate(
         c, d, w = loc.predict(collate([s]))
         net_ms = 1000 * (time.perf_counter() - t0)
         c, d, w = c[0].cpu().numpy().astype(np.float64), d[0, 0].cpu().numpy().astype(np.float64), w[0, 0].cpu().numpy()
+        n_eff.append(effective_cells(w))
         occ_full = None
         if src.ds.has_occluders(split, q):
             f = src.ds.frame(split, q, i)
@@ -106,6 +107,11 @@ def evaluate(
         metrics["per_sequence"][e] = {
             q: summarize(np.array(v)[:, 0], np.array(v)[:, 1], thresholds) for q, v in per_seq[e].items()
         }
+    metrics["weight_spread"] = {  # how many cells the weighted Kabsch effectively uses
+        "cells": int(w.size),
+        "effective_cells_median": float(np.median(n_eff)),
+        "effective_cells_p10": float(np.percentile(n_eff, 10)),
+    }
     if diag_w:
         metrics["weights"] = weight_diagnostics(np.concatenate(diag_w), np.concatenate(diag_occ))
     out = Path(out)

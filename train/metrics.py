@@ -48,6 +48,14 @@ def roc_auc(scores: np.ndarray, positive: np.ndarray) -> float:
     return float((ranks[positive].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
 
 
+def effective_cells(weights: np.ndarray) -> float:
+    """Kish's effective number of cells of a weight map, (sum w)^2 / sum w^2: every cell for
+    uniform weights, 1 when one cell holds all the weight (0 for an all-zero map)."""
+    w = np.asarray(weights, float).ravel()
+    sq = float((w * w).sum())
+    return float(w.sum() ** 2 / sq) if sq > 0 else 0.0
+
+
 def weight_diagnostics(weights: np.ndarray, occluder: np.ndarray) -> dict:
     """Mean predicted weight on occluder vs static cells, and ROC-AUC of (1 - w) for occluders."""
     w, occ = np.asarray(weights, float).ravel(), np.asarray(occluder, bool).ravel()
