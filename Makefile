@@ -17,7 +17,7 @@ demo: setup
 	$(SIM) info $(OUT)/data
 	$(SIM) preview $(OUT)/data --out $(OUT)/preview.png
 	rm -rf $(OUT)/run
-	$(SIM) train configs/train/cpu-frozen.yaml --data $(OUT)/data --out $(OUT)/run --quiet --set steps=3000 --set eval_every=0
+	$(SIM) train configs/train/cpu-frozen.yaml --data $(OUT)/data --out $(OUT)/run --quiet --set steps=3000 --set adapt_blocks=0 --set eval_every=0
 	$(SIM) localize $(OUT)/run --data $(OUT)/data --split train --out $(OUT)/poses_train.txt
 	$(SIM) localize $(OUT)/run --data $(OUT)/data --split test --out $(OUT)/poses_test.txt
 	$(SIM) evaluate $(OUT)/run --data $(OUT)/data --split test --out $(OUT)/report --overlays 2
