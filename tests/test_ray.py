@@ -206,3 +206,37 @@ def test_a_sweep_asking_for_a_gpu_the_cluster_lacks_is_refused(tmp_path):
     )
     assert "EXIT=2" in r.stdout and "has no GPU" in r.stderr, r.stdout[-2000:] + r.stderr[-2000:]
     assert not list(out.glob("runs/*/checkpoint.pt")) and not list(out.glob("datasets/*/*/*/*.meta.json"))
+
+
+def test_a_frozen_encoder_sweep_on_ray_trains_the_frozen_regime_as_local_does(tmp_path):
+    """``--encoder pretrained`` reaches the Ray tasks: the cell trains heads on the shipped
+    encoder, with the numbers of a local run at the same one torch thread per cell."""
+    import csv
+    import json
+
+    import torch
+
+    from simscenes_train.ablate import Sweep
+
+    sweep = REPO / "configs/ablations/sparsity.yaml"
+    local = tmp_path / "local"
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        Sweep(sweep, local, "quick", progress=False, settings=["dense"], variants=["full"], encoder="pretrained").run()
+    finally:
+        torch.set_num_threads(threads)
+    out = tmp_path / "ray"
+    r = _in_loopback_namespace(
+        f"{BIN}/simscenes ablate {sweep} --out {out} --quick --quiet --setting dense --variant full "
+        "--encoder pretrained --engine ray --address 127.0.0.1:6380 --cell-cpus 1 > /dev/null\n",
+        tmp_path,
+    )
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    rows = lambda d: [
+        {k: v for k, v in row.items() if "ms" not in k} for row in csv.DictReader(open(d / "results.csv"))
+    ]  # noqa: E731
+    assert [row["status"] for row in rows(out) if row["setting"] == "dense" and row["variant"] == "full"] == ["ok"]
+    assert rows(out) == rows(local)
+    (cfg,) = [json.loads(p.read_text()) for p in (out / "runs").glob("*/train_config.json")]
+    assert cfg["encoder"] == "pretrained"

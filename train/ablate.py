@@ -108,7 +108,7 @@ class Sweep:
         variants: list[str] | None = None,
         encoder: str = "scratch",
     ):
-        self.path, self.out, self.progress = Path(path), Path(out), progress
+        self.path, self.out, self.progress, self.encoder = Path(path), Path(out), progress, encoder
         self.regime = {}  # the encoder regime, applied to every cell's training (after its variant)
         if encoder != "scratch":
             from .encoder import load_encoder

@@ -12,13 +12,15 @@ from __future__ import annotations
 from simscenes.errors import SweepError
 
 
-def _run_group(path: str, out: str, size: str | None, seeds: list[int], names: list[tuple], threads: int) -> list:
+def _run_group(
+    path: str, out: str, size: str | None, seeds: list[int], encoder: str, names: list[tuple], threads: int
+) -> list:
     import torch
 
     from .ablate import Sweep
 
     torch.set_num_threads(threads)
-    sw = Sweep(path, out, size, progress=False, seeds=seeds)
+    sw = Sweep(path, out, size, progress=False, seeds=seeds, encoder=encoder)
     by = {(s.name, v.name, seed): (s, v, seed) for s, v, seed in sw.cells(seeds)}
     return [sw.run_cell_recorded(*by[tuple(n)]) for n in names]
 
@@ -63,6 +65,7 @@ def run_on_ray(sw, cells: list, address: str | None, cell_cpus: int) -> None:
                 str(sw.out.resolve()),
                 sw.size_name,
                 sw.seeds,
+                sw.encoder,
                 [(a.name, b.name, c) for a, b, c in group],
                 cell_cpus,
             )
