@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import gc
 import os
 import subprocess
 import sys
@@ -32,9 +33,14 @@ def _grads(data, run, rank: int, world: int, store: str):
     objective, terms = forward_losses(tr.net, tr.batch(3), cfg, tr.mean_t, tr.pairs, 1.0, group)
     objective.backward()
     grads = {n: p.grad for n, p in tr.model.named_parameters()}
+    terms = {k: v.item() for k, v in terms.items()}
     if world > 1:
+        # the DDP model goes first: were its reducer to hold the last reference to the gloo group,
+        # freeing it would join gloo's threads with the GIL held while one of them waits for it
+        del tr, objective
+        gc.collect()
         torch.distributed.destroy_process_group()
-    return grads, {k: v.item() for k, v in terms.items()}
+    return grads, terms
 
 
 def _rank(rank, data, tmp, store):

@@ -13,6 +13,7 @@ torchrun yourself (docs/CLUSTER.md). gloo on CPU, nccl on GPU.
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 import uuid
@@ -109,8 +110,11 @@ def from_env(cfg: TrainConfig) -> Group:
 
 
 def finish(group: Group) -> None:
-    """Leave the process group (after the last checkpoint)."""
+    """Leave the process group (after the last checkpoint). Garbage is collected first, so that
+    a DDP model kept alive only by a reference cycle does not outlive the group: its reducer
+    would then free the gloo group with the GIL held and hang joining gloo's threads."""
     if group.world > 1 and dist.is_initialized():
+        gc.collect()
         dist.destroy_process_group()
 
 
