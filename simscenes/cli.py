@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import sys
+import traceback
 from enum import Enum
 from pathlib import Path
 from typing import List, Optional
@@ -291,6 +292,13 @@ def train(
     group = distributed.from_env(cfg)
     try:
         ckpt = Trainer(cfg, data, out, progress=not quiet, group=group).train()
+    except BaseException as err:
+        # the tracebacks' frames hold the trainer, and so the DDP model: free it before its group
+        chained = err
+        while chained is not None:
+            traceback.clear_frames(chained.__traceback__)
+            chained = chained.__cause__ or chained.__context__
+        raise
     finally:
         distributed.finish(group)
     if group.world == 1:  # under torchrun the launcher reports

@@ -150,6 +150,47 @@ def test_kill_9_during_training_resumes_with_identical_losses(tiny_dataset, tmp_
     assert strip(ref) == strip(cut) and len(strip(ref)) == 151  # header + 150 steps, seconds column aside
 
 
+def test_a_full_disk_while_training_is_a_clear_error_and_frees_the_model_before_its_group(
+    tiny_dataset, tmp_path, monkeypatch
+):
+    """The 2nd checkpoint write fails with ENOSPC: a clear error, the 1st checkpoint kept, and the
+    trainer (under torchrun: the DDP model) freed before the process group is left; a re-run
+    resumes from the kept checkpoint."""
+    import gc
+    import weakref
+
+    from simscenes import faults
+    from simscenes_train import distributed
+    from simscenes_train.trainer import Trainer, load_checkpoint
+
+    seen, real_train, real_finish = {}, Trainer.train, distributed.finish
+
+    def train(self, *args, **kwargs):
+        seen["trainer"] = weakref.ref(self)
+        return real_train(self, *args, **kwargs)
+
+    def finish(group):
+        gc.collect()
+        seen["alive_at_finish"] = seen["trainer"]() is not None
+        real_finish(group)
+
+    monkeypatch.setattr(Trainer, "train", train)
+    monkeypatch.setattr(distributed, "finish", finish)
+    monkeypatch.setattr(faults, "_writes", 0)
+    monkeypatch.setenv("SIMSCENES_FAULT", "write:2:enospc")
+    run = tmp_path / "run"
+    cmd = ["train", str(TRAIN_TINY), "--data", str(tiny_dataset), "--out", str(run), "--quiet"]
+    cmd += ["--set", "steps=4", "--set", "ckpt_every=2"]
+    r = CliRunner().invoke(app, cmd)
+    assert r.exit_code == 2 and "no space left" in r.output and "step 4" in r.output, r.output
+    assert seen["alive_at_finish"] is False
+    assert load_checkpoint(run / "checkpoint.pt")["step"] == 2 and not list(run.glob(".*.tmp*"))
+    monkeypatch.delenv("SIMSCENES_FAULT")
+    assert CliRunner().invoke(app, cmd).exit_code == 0
+    assert load_checkpoint(run / "checkpoint.pt")["step"] == 4
+    assert [r.split(",")[0] for r in (run / "losses.csv").read_text().splitlines()[1:]] == ["1", "2", "3", "4"]
+
+
 def test_a_crafted_checkpoint_cannot_run_code(tmp_path):
     import torch
 

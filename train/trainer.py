@@ -9,6 +9,7 @@ same losses as an uninterrupted run (CPU; float tolerance). Per-step losses go t
 from __future__ import annotations
 
 import csv
+import errno
 import json
 import math
 import time
@@ -291,10 +292,18 @@ class Trainer:
         extra = {} if self.ema is None else {"ema": self.ema.state_dict(), "eval_model": self.ema.module.state_dict()}
         if self.scaler.is_enabled():
             extra["scaler"] = self.scaler.state_dict()
-        save_checkpoint(
-            self.ckpt_path, self.model, self.opt, self.step, self.cfg, scene_mean=self.mean.tolist(), **extra,
-            K=self.source.K.tolist(), image_height=self.cfg.image_height,
-        )  # fmt: skip
+        try:
+            save_checkpoint(
+                self.ckpt_path, self.model, self.opt, self.step, self.cfg, scene_mean=self.mean.tolist(), **extra,
+                K=self.source.K.tolist(), image_height=self.cfg.image_height,
+            )  # fmt: skip
+        except OSError as err:
+            if err.errno != errno.ENOSPC:
+                raise
+            raise TrainingError(
+                f"no space left on the device of {self.run} (writing the checkpoint of step {self.step}); the "
+                "checkpoint of an earlier step, if any, is kept: free space and run the same command again to resume"
+            ) from None
 
     def _open_log(self):
         path = self.run / "losses.csv"
