@@ -188,7 +188,7 @@ def test_a_full_disk_while_training_is_a_clear_error_and_frees_the_model_before_
     monkeypatch.delenv("SIMSCENES_FAULT")
     assert CliRunner().invoke(app, cmd).exit_code == 0
     assert load_checkpoint(run / "checkpoint.pt")["step"] == 4
-    assert [r.split(",")[0] for r in (run / "losses.csv").read_text().splitlines()[1:]] == ["1", "2", "3", "4"]
+    assert [line.split(",")[0] for line in (run / "losses.csv").read_text().splitlines()[1:]] == ["1", "2", "3", "4"]
 
 
 def test_a_crafted_checkpoint_cannot_run_code(tmp_path):

@@ -292,18 +292,10 @@ class Trainer:
         extra = {} if self.ema is None else {"ema": self.ema.state_dict(), "eval_model": self.ema.module.state_dict()}
         if self.scaler.is_enabled():
             extra["scaler"] = self.scaler.state_dict()
-        try:
-            save_checkpoint(
-                self.ckpt_path, self.model, self.opt, self.step, self.cfg, scene_mean=self.mean.tolist(), **extra,
-                K=self.source.K.tolist(), image_height=self.cfg.image_height,
-            )  # fmt: skip
-        except OSError as err:
-            if err.errno != errno.ENOSPC:
-                raise
-            raise TrainingError(
-                f"no space left on the device of {self.run} (writing the checkpoint of step {self.step}); the "
-                "checkpoint of an earlier step, if any, is kept: free space and run the same command again to resume"
-            ) from None
+        save_checkpoint(
+            self.ckpt_path, self.model, self.opt, self.step, self.cfg, scene_mean=self.mean.tolist(), **extra,
+            K=self.source.K.tolist(), image_height=self.cfg.image_height,
+        )  # fmt: skip
 
     def _open_log(self):
         path = self.run / "losses.csv"
@@ -378,7 +370,20 @@ class Trainer:
         return terms
 
     def train(self, stop_after: int | None = None) -> Path:
-        """Run until cfg.steps (or ``stop_after`` more steps, for tests of resume)."""
+        """Run until cfg.steps (or ``stop_after`` more steps, for tests of resume). A full disk
+        is a TrainingError; the checkpoints written before it are kept and a re-run resumes."""
+        try:
+            return self._run(stop_after)
+        except OSError as err:
+            if err.errno != errno.ENOSPC:
+                raise
+            writing = f", writing {err.filename}" if err.filename else ""
+            raise TrainingError(
+                f"no space left on the device of {self.run} (at step {self.step}{writing}); the "
+                "checkpoint of an earlier step, if any, is kept: free space and run the same command again to resume"
+            ) from None
+
+    def _run(self, stop_after: int | None) -> Path:
         main = self.group.main
         if main:
             self.run.mkdir(parents=True, exist_ok=True)
