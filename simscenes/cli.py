@@ -150,15 +150,17 @@ def verify(
     path: Path = typer.Argument(..., help="A simscenes dataset folder."),
     deep: bool = typer.Option(False, help="Also decode every file and check the label invariants."),
     repair: bool = typer.Option(False, help="Re-render exactly the damaged frames (byte-identical result)."),
-    workers: int = typer.Option(1, help="Worker processes for checking and repairing."),
+    workers: int = typer.Option(1, help="Worker processes (local) or actors (ray) for checking and repairing."),
+    engine: Engine = typer.Option("local", help="local: this machine's processes; ray: a Ray cluster."),
+    address: Optional[str] = typer.Option(None, help="ray: the cluster to join (auto or HOST:PORT)."),
 ):
     """Check every file against its recorded size and sha256 (exit code 1 when anything is wrong)."""
     from . import integrity
 
-    rep = integrity.verify(path, deep=deep, workers=workers)
+    rep = integrity.verify(path, deep=deep, workers=workers, engine=engine.value, address=address)
     typer.echo(rep.summary())
     if not rep.ok and repair:
-        rep = integrity.repair(path, rep, workers=workers)
+        rep = integrity.repair(path, rep, workers=workers, engine=engine.value, address=address)
         typer.echo(f"after repair: {rep.summary()}")
     if not rep.ok:
         raise typer.Exit(1)

@@ -53,5 +53,10 @@ class DataError(SimscenesError, ValueError):
     """A dataset cannot feed the method as configured (too few frames, a bad image size)."""
 
 
+class EngineError(SimscenesError, RuntimeError):
+    """An execution engine cannot run the work: a cluster that does not answer or refuses this
+    client, a worker process that died, an output folder the workers do not share."""
+
+
 class SweepError(SimscenesError, ValueError):
     """An ablation sweep file or folder is invalid."""

@@ -18,11 +18,12 @@ from tqdm import tqdm
 
 from . import geometry as geo
 from .config import DatasetConfig
-from .engines import make_engine
+from .engines import Engine, Workers, make_engine
 from .errors import GenerationError
 from .integrity import check_frame, manifest_digest
 from .io import files, layout
 from .planning import plan
+from .writer import ChunkWorker
 
 CHUNK = 8  # frames per worker task
 log = logging.getLogger(__name__)
@@ -95,20 +96,24 @@ def generate(
     workers: int | None = None,
     overwrite: bool = False,
     progress: bool = True,
-    engine: str = "local",
+    engine: str | Engine = "local",
     address: str | None = None,
 ) -> Path:
     """Generate (or resume) the dataset for ``cfg`` in ``out``; returns the folder. ``engine``:
-    ``local`` (``workers`` processes, default 1) or ``ray`` (``workers`` actors, default one
-    per cluster CPU; ``address``: the cluster to join, default a Ray instance on this machine)."""
-    import trimesh
-
+    a name, ``local`` (``workers`` processes, default 1) or ``ray`` (``workers`` actors, default
+    one per cluster CPU; ``address``: the cluster to join, default a Ray instance on this
+    machine), or an engine already entered (a sweep's)."""
     if workers is not None and workers < 1:
         raise GenerationError(f"--workers must be >= 1, got {workers}")
-    runner = make_engine(engine, address)
-    if engine == "local":
-        workers = workers or 1
-    out = Path(out)
+    if isinstance(engine, str):
+        with make_engine(engine, address) as eng:  # connects (or refuses) before anything is written
+            return _generate(cfg, Path(out), workers, overwrite, progress, eng)
+    return _generate(cfg, Path(out), workers, overwrite, progress, engine)
+
+
+def _generate(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress: bool, eng: Engine) -> Path:
+    import trimesh
+
     _check_target(out, cfg, overwrite)
     scene, K, plans = plan(cfg)
     out.mkdir(parents=True, exist_ok=True)
@@ -138,17 +143,15 @@ def generate(
         tasks += [(str(out), sp, todo[k : k + CHUNK]) for k in range(0, len(todo), CHUNK)]
     n_todo = sum(len(t[2]) for t in tasks)
     n_all = sum(len(sp.poses) for sp in plans)
-    log.info(
-        "%s: %d sequences, %d frames; %d to render (%d already complete)",
-        out,
-        len(plans),
-        n_all,
-        n_todo,
-        n_all - n_todo,
-    )
+    log.info("%s: %d sequences, %d frames; %d to render (%d already complete)", out, len(plans), n_all, n_todo,
+             n_all - n_todo)  # fmt: skip
+    if tasks:
+        eng.check_shared(out)
     bar = tqdm(total=n_todo, desc="render", unit="frame", disable=not progress)
+    spec = Workers(ChunkWorker, (scene, K, cfg.model_dump(mode="json")), method="render")
     try:
-        runner.run(tasks, (scene, K, cfg.model_dump(mode="json")), workers, bar.update)
+        for done in eng.map(spec, tasks, workers):
+            bar.update(len(done))
     except OSError as err:
         if err.errno != errno.ENOSPC:
             raise

@@ -11,13 +11,13 @@ invariants), and ``repair`` re-renders exactly the damaged frames.
 from __future__ import annotations
 
 import hashlib
-import multiprocessing as mp
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import geometry as geo
+from .engines import Workers, make_engine
 from .errors import DatasetFileError, SimscenesError
 from .hashing import digest
 from .io import files, layout
@@ -121,9 +121,14 @@ def _frame_jobs(root: Path, info: dict):
                 yield (root, split, seq, i, version, occ, (H, W))
 
 
-def _star_check(args):
-    *job, deep = args
-    return job[1:4], check_frame(*job, deep=deep)
+class FrameChecker:
+    """The per-process worker of ``verify``: checks a batch of frames (``check_frame``)."""
+
+    def __init__(self, deep: bool, threads: int | None = None):
+        self.deep = deep
+
+    def check(self, jobs: list) -> list:
+        return [(job[1:4], check_frame(*job, deep=self.deep)) for job in jobs]
 
 
 def manifest_digest(root: Path, info: dict) -> str:
@@ -135,23 +140,27 @@ def manifest_digest(root: Path, info: dict) -> str:
     return digest(metas, 32)
 
 
-def verify(root: str | Path, deep: bool = False, workers: int = 1) -> Report:
-    """Check every frame of a simscenes dataset folder (see ``check_frame``) and its manifest."""
+CHECK_CHUNK = 16  # frames per verify task
+
+
+def verify(
+    root: str | Path, deep: bool = False, workers: int = 1, engine: str = "local", address: str | None = None
+) -> Report:
+    """Check every frame of a simscenes dataset folder (see ``check_frame``) and its manifest,
+    in ``workers`` processes of the execution engine ``engine``."""
     root = Path(root)
     info = files.read_json(root / "dataset.json")
     if info.get("format") != layout.FORMAT_NAME:
         raise DatasetFileError(f"{root}/dataset.json: not a simscenes dataset")
     rep = Report(root)
-    jobs = [(*j, deep) for j in _frame_jobs(root, info)]
-    if workers > 1 and len(jobs) > 1:
-        with mp.get_context("spawn").Pool(workers) as pool:
-            results = pool.map(_star_check, jobs, chunksize=8)
-    else:
-        results = [_star_check(j) for j in jobs]
-    rep.frames = len(results)
-    for key, probs in results:
-        if probs:
-            rep.damaged[tuple(key)] = probs
+    jobs = list(_frame_jobs(root, info))
+    tasks = [(jobs[k : k + CHECK_CHUNK],) for k in range(0, len(jobs), CHECK_CHUNK)]
+    with make_engine(engine, address) as eng:
+        for results in eng.map(Workers(FrameChecker, (deep,), method="check"), tasks, workers):
+            rep.frames += len(results)
+            for key, probs in results:
+                if probs:
+                    rep.damaged[tuple(key)] = probs
     if info.get("status") != "complete":
         rep.dataset.append(f"status is {info.get('status')!r}, not 'complete' (generation did not finish)")
     elif "manifest_digest" in info and not rep.damaged and manifest_digest(root, info) != info["manifest_digest"]:
@@ -159,7 +168,14 @@ def verify(root: str | Path, deep: bool = False, workers: int = 1) -> Report:
     return rep
 
 
-def repair(root: str | Path, report: Report | None = None, workers: int = 1, progress: bool = False) -> Report:
+def repair(
+    root: str | Path,
+    report: Report | None = None,
+    workers: int = 1,
+    progress: bool = False,
+    engine: str = "local",
+    address: str | None = None,
+) -> Report:
     """Re-render exactly the damaged frames (their files are removed first), then verify again.
     Rendering is deterministic, so the folder becomes byte-identical to an undamaged one."""
     from .config import DatasetConfig
@@ -177,5 +193,5 @@ def repair(root: str | Path, report: Report | None = None, workers: int = 1, pro
         for kind in (*layout.frame_files(True, info["format_version"]), *layout.OPTIONAL_FILES):
             layout.frame_path(root, split, seq, i, kind).unlink(missing_ok=True)
     cfg = DatasetConfig.model_validate(info["config"])
-    generate(cfg, root, workers=workers, progress=progress)
-    return verify(root)
+    generate(cfg, root, workers=workers, progress=progress, engine=engine, address=address)
+    return verify(root, workers=workers, engine=engine, address=address)

@@ -4,46 +4,31 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from contextlib import contextmanager
+from pathlib import Path
 
-from ..errors import ConfigError, GenerationError
-from ..writer import ChunkWorker
+from ..errors import ConfigError, EngineError
+from .base import Workers, build_worker, call, close, thread_env
 
-_WORKER: ChunkWorker | None = None  # this process's worker (the pool initializer builds it)
-
-
-def _init(*args) -> None:
-    global _WORKER
-    _WORKER = ChunkWorker(*args)
+_WORKER = None  # this process's worker (the pool initializer builds it)
+_SPEC: Workers | None = None
 
 
-def _render(task):
-    return _WORKER.render(*task)
+def _init(spec: Workers, threads: int) -> None:
+    global _WORKER, _SPEC
+    _SPEC, _WORKER = spec, build_worker(spec, threads)
 
 
-@contextmanager
-def _thread_env(threads: int):
-    """Environment for worker processes started inside the block: every thread pool (llvmpipe,
-    OpenBLAS, OpenMP) sized to ``threads``. Measured: with N workers on N cores, idle BLAS
-    threads spinning after numpy calls doubled each worker's CPU time (docs/RESULTS.md)."""
-    names = ("LP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
-    old = {k: os.environ.get(k) for k in names}
-    os.environ.update({k: str(threads) for k in names})
-    try:
-        yield
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+def _run(task):
+    return call(_WORKER, _SPEC, task)
 
 
 class LocalEngine:
-    """``workers`` = 1: render in this process; more: a spawn pool, one renderer per worker. A
-    worker that dies stops the run with a clear error (its finished frames are kept)."""
+    """``workers`` = 1 (the default): every task in this process, in order; more: a spawn pool,
+    one worker per process, each process's thread pools sized cores / workers. A worker process
+    that dies stops the run with a clear error (what finished is kept)."""
 
     name = "local"
 
@@ -51,30 +36,50 @@ class LocalEngine:
         if address is not None:
             raise ConfigError("--address applies to --engine ray only")
 
-    def run(self, tasks: list, init_args: tuple, workers: int, on_done) -> None:
-        """Render every task ``(root, sequence plan, frame indices)``; ``on_done(n)`` per chunk."""
-        if workers == 1 or len(tasks) <= 1:
-            w = ChunkWorker(*init_args)
+    def __enter__(self) -> LocalEngine:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def resources(self) -> dict[str, float]:
+        import torch
+
+        return {"CPU": float(os.cpu_count() or 1), "GPU": float(torch.cuda.device_count())}
+
+    def check_shared(self, folder: Path) -> None:
+        return None  # one machine: every worker sees this machine's files
+
+    def map(self, spec: Workers, tasks: Sequence[tuple], workers: int | None = None) -> Iterator:
+        if not tasks:
+            return
+        n = min(workers or 1, len(tasks))
+        if n == 1:
+            w = build_worker(spec, None)
             try:
                 for t in tasks:
-                    on_done(len(w.render(*t)))
+                    yield call(w, spec, t)
             finally:
-                w.close()
+                close(w)
             return
-        n = min(workers, len(tasks))
         threads = max(1, (os.cpu_count() or 1) // n)
-        ctx = mp.get_context("spawn")
         # the executor starts its processes when tasks are submitted: keep the environment set
         with (
-            _thread_env(threads),
-            ProcessPoolExecutor(n, mp_context=ctx, initializer=_init, initargs=(*init_args, threads)) as pool,
+            thread_env(threads),
+            ProcessPoolExecutor(
+                n, mp_context=mp.get_context("spawn"), initializer=_init, initargs=(spec, threads)
+            ) as pool,
         ):
+            futures = [pool.submit(_run, t) for t in tasks]
             try:
-                for fut in as_completed([pool.submit(_render, t) for t in tasks]):
-                    on_done(len(fut.result()))
+                for fut in as_completed(futures):
+                    yield fut.result()
             except BrokenProcessPool:
-                raise GenerationError(
-                    "a worker process died (killed, or out of memory); every frame it finished is complete "
-                    "and kept: run the same command again to resume, or use --engine ray, which restarts "
-                    "dead workers"
+                raise EngineError(
+                    "a worker process died (killed, or out of memory); the work it and the others finished is "
+                    "complete and kept: run the same command again to resume, or use --engine ray, which "
+                    "restarts dead workers"
                 ) from None
+            finally:
+                for fut in futures:
+                    fut.cancel()
