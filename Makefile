@@ -13,11 +13,11 @@ $(VENV)/.setup-done: pyproject.toml scripts/setup.sh
 setup: $(VENV)/.setup-done
 
 demo: setup
-	$(SIM) generate configs/scenes/demo.yaml --out $(OUT)/data --overwrite --quiet --workers 2
+	$(SIM) generate demo --out $(OUT)/data --overwrite --quiet --workers 2
 	$(SIM) info $(OUT)/data
 	$(SIM) preview $(OUT)/data --out $(OUT)/preview.png
 	rm -rf $(OUT)/run
-	$(SIM) train configs/train/cpu-frozen.yaml --data $(OUT)/data --out $(OUT)/run --quiet --set steps=3000 --set adapt_blocks=0 --set eval_every=0
+	$(SIM) train cpu-frozen --data $(OUT)/data --out $(OUT)/run --quiet --set steps=3000 --set adapt_blocks=0 --set eval_every=0
 	$(SIM) localize $(OUT)/run --data $(OUT)/data --split train --out $(OUT)/poses_train.txt
 	$(SIM) localize $(OUT)/run --data $(OUT)/data --split test --out $(OUT)/poses_test.txt
 	$(SIM) evaluate $(OUT)/run --data $(OUT)/data --split test --out $(OUT)/report --overlays 2
@@ -25,6 +25,7 @@ demo: setup
 
 test: setup lint
 	$(PY) -m pytest -q tests
+	VENV=$(VENV) bash scripts/check_package.sh
 
 lint: setup
 	$(VENV)/bin/ruff check .

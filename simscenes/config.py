@@ -451,8 +451,13 @@ def _resolve_files(data: dict, base: Path) -> dict:
 
 
 def load_config(path: str | Path | None, overrides: list[str] = (), seed: int | None = None) -> DatasetConfig:
-    """Load a dataset config file (or defaults), apply overrides and an optional seed. Files the
-    config names (meshes, trajectories) are found relative to the config file's folder."""
+    """Load a dataset config file or shipped preset (``indoor``, ``bench/room-rich``; None:
+    defaults), apply overrides and an optional seed. Files the config names (meshes,
+    trajectories) are found relative to the config file's folder."""
+    if path is not None:
+        from .resources import config_path
+
+        path = config_path(path, "scenes")
     data = read_yaml(path) if path is not None else {}
     data = apply_overrides(data, list(overrides))
     data = _resolve_files(data, Path(path).resolve().parent if path is not None else Path.cwd())

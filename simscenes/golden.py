@@ -15,14 +15,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+from .resources import shipped
+
 SCENE = "room-rich"
-CONFIG = ROOT / "configs/bench" / f"{SCENE}.yaml"
-FOLDER = ROOT / "assets/golden" / SCENE
+CONFIG = f"bench/{SCENE}"  # the shipped bench preset
+FOLDER = shipped("assets", "golden", SCENE)
 SIZE_HW = (48, 64)
 OVERRIDES = [f"camera.width={SIZE_HW[1]}", f"camera.height={SIZE_HW[0]}", "render.path.spp=8"]
 BACKENDS = ("raster", "path")
@@ -69,7 +69,13 @@ def compare(ref: dict, new: dict, backend: str) -> list[str]:
     for ids in ("instance", "object"):
         if (ref[ids] != new[ids]).any():
             bad.append(f"{backend}: {int((ref[ids] != new[ids]).sum())} {ids} ids differ")
-    d = np.abs(ref["rgb"].astype(np.int16) - new["rgb"].astype(np.int16))
+    return bad + rgb_differences(ref["rgb"], new["rgb"], backend)
+
+
+def rgb_differences(ref_rgb: np.ndarray, new_rgb: np.ndarray, backend: str) -> list[str]:
+    """RGB of the same frames rendered on two machines, beyond the cross-CPU tolerances."""
+    d = np.abs(ref_rgb.astype(np.int16) - new_rgb.astype(np.int16))
+    bad = []
     if d.mean() > RGB_TOL[backend]:
         bad.append(f"{backend}: RGB differs by {d.mean():.2f} levels on average (tolerance {RGB_TOL[backend]})")
     share = float((d.max(-1) > RGB_PIXEL_LEVELS).mean())

@@ -24,6 +24,7 @@ from simscenes.config import DatasetConfig, _Strict, parse_config, read_yaml
 from simscenes.errors import SweepError
 from simscenes.hashing import digest
 from simscenes.io import files
+from simscenes.resources import config_path
 
 from .config import TrainConfig
 from .estimators import ESTIMATORS
@@ -82,6 +83,7 @@ def _digest(obj) -> str:
 
 
 def load_sweep(path) -> SweepConfig:
+    """A sweep file (its own path, or a shipped sweep's name: ``occlusion``)."""
     cfg = parse_config(SweepConfig, read_yaml(path), str(path))
     for n in [s.name for s in cfg.settings] + [v.name for v in cfg.variants]:
         if "/" in n:
@@ -108,7 +110,7 @@ class Sweep:
         variants: list[str] | None = None,
         encoder: str = "scratch",
     ):
-        self.path, self.out, self.progress, self.encoder = Path(path), Path(out), progress, encoder
+        self.path, self.out, self.progress, self.encoder = config_path(path, "ablations"), Path(out), progress, encoder
         self.regime = {}  # the encoder regime, applied to every cell's training (after its variant)
         if encoder != "scratch":
             from .encoder import load_encoder
@@ -183,7 +185,7 @@ class Sweep:
             parse_config(TrainConfig, tcfg, f"{self.path} [{s.name}/{v.name}] train"),
         )
 
-    def dataset(self, cfg: DatasetConfig, engine: str = "local", address: str | None = None) -> Path:
+    def dataset(self, cfg: DatasetConfig, engine="local") -> Path:
         """The sweep's folder of the dataset ``cfg`` (generated, or resumed, on first use)."""
         from simscenes.generate import generate
 
@@ -192,14 +194,14 @@ class Sweep:
             not (path / "dataset.json").is_file()
             or json.loads((path / "dataset.json").read_text())["status"] != "complete"
         ):
-            generate(cfg, path, progress=False, engine=engine, address=address)
+            generate(cfg, path, progress=False, engine=engine)
         return path
 
     def run_cell(self, s: Setting, v: Variant, seed: int) -> Path:
         from .evaluate import evaluate
         from .trainer import Trainer
 
-        cell = self._cell(s, v, seed)
+        cell = self.cell_dir(s, v, seed)
         if (cell / "metrics.json").is_file():
             return cell
         ds_cfg, ev_cfg, tcfg = self.configs(s, v, seed)
@@ -240,7 +242,7 @@ class Sweep:
 
     def run_cell_recorded(self, s: Setting, v: Variant, seed: int) -> str:
         """``run_cell``, with a crash recorded in the cell's error.txt (the sweep goes on)."""
-        cell = self._cell(s, v, seed)
+        cell = self.cell_dir(s, v, seed)
         try:
             self.run_cell(s, v, seed)
             (cell / "error.txt").unlink(missing_ok=True)
@@ -255,7 +257,7 @@ class Sweep:
         ds_cfg, _, tcfg = self.configs(s, v, seed)
         return self.out / "runs" / _digest([ds_cfg.digest(), tcfg.result_fields(with_steps=True), seed])
 
-    def _cell(self, s: Setting, v: Variant, seed: int) -> Path:
+    def cell_dir(self, s: Setting, v: Variant, seed: int) -> Path:
         return self.out / "cells" / s.name / v.name / f"seed{seed}"
 
     def _eval_stats(self, s: Setting, v: Variant, seed: int) -> dict:
@@ -266,7 +268,7 @@ class Sweep:
     def rows(self) -> list[dict]:
         rows = []
         for s, v, seed in self.cells(self.report_seeds):
-            cell = self._cell(s, v, seed)
+            cell = self.cell_dir(s, v, seed)
             base = {"setting": s.name, "value": s.value, "variant": v.name, "seed": seed}
             if (cell / "metrics.json").is_file():
                 m = json.loads((cell / "metrics.json").read_text())
@@ -379,7 +381,7 @@ class Sweep:
         (steering may reach its target in one sequence and not in another)."""
         per, cov = {}, {}
         for s, v, seed in self.cells(self.report_seeds):
-            cell = self._cell(s, v, seed)
+            cell = self.cell_dir(s, v, seed)
             if not (cell / "metrics.json").is_file():
                 continue
             m = json.loads((cell / "metrics.json").read_text())
@@ -461,7 +463,7 @@ class Sweep:
             for e in v.estimators:
                 errs = []
                 for seed in self.report_seeds:
-                    fcsv = self._cell(last, v, seed) / "frames.csv"
+                    fcsv = self.cell_dir(last, v, seed) / "frames.csv"
                     if fcsv.is_file():
                         with open(fcsv) as f:
                             errs += [float(r["t_err_m"]) for r in csv.DictReader(f) if r["estimator"] == e]

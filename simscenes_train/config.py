@@ -11,6 +11,7 @@ from simscenes.config import _Strict, apply_overrides, file_sha256, parse_config
 from simscenes.hashing import digest
 from simscenes.io.labels import check_policy, parse_sparsity
 from simscenes.io.noise import LabelNoise
+from simscenes.resources import config_path
 
 
 class LossConfig(_Strict):
@@ -37,6 +38,7 @@ LATER_FIELDS = {
     "encoder_path": None,
     "buffer_augmentations": 4,
     "adapt_blocks": 0,
+    "augment_labels": "nearest-cell",
 }
 
 
@@ -53,7 +55,7 @@ class TrainConfig(_Strict):
     width: int = Field(32, ge=4, le=512)
     norm: Literal["none", "batch", "group"] = "none"
     # scratch (the paper) | pretrained: a frozen encoder from `simscenes pretrain`, heads trained on
-    # buffered features | pretrained-finetune: all trained, starting from it (train/encoder.py)
+    # buffered features | pretrained-finetune: all trained, starting from it (simscenes_train/encoder.py)
     encoder: Literal["scratch", "pretrained", "pretrained-finetune"] = "scratch"
     encoder_path: Optional[str] = None  # None: the shipped assets/encoder/simscenes-enc-v1.pt
     buffer_augmentations: int = Field(4, ge=1, le=64)  # frozen encoder: augmented copies buffered per frame
@@ -67,6 +69,10 @@ class TrainConfig(_Strict):
     weight_decay: float = Field(5e-4, ge=0.0)
     lr_schedule: Literal["constant", "cosine"] = "constant"
     rotation_deg: float = Field(30.0, ge=0.0, le=180.0)
+    # labels of rotated frames: nearest-cell (each cell takes the nearest source cell's label, up to
+    # half a cell off its ray) | exact (the label of the dataset pixel the cell's ray comes from,
+    # with that pixel's exact ray; dense labels keep every cell labelled)
+    augment_labels: Literal["nearest-cell", "exact"] = "nearest-cell"
     colour_jitter: float = Field(0.1, ge=0.0, le=1.0)
     ema_decay: float = Field(0.0, ge=0.0, lt=1.0)  # > 0: evaluate and localize with an EMA of the weights
     losses: LossConfig = LossConfig()
@@ -108,5 +114,8 @@ class TrainConfig(_Strict):
 
 
 def load_train_config(path, overrides=()) -> TrainConfig:
+    """A training config file or shipped preset (``cpu-frozen``), with ``--set`` overrides."""
+    if path is not None:
+        path = config_path(path, "train")
     data = read_yaml(path) if path is not None else {}
     return parse_config(TrainConfig, apply_overrides(data, list(overrides)), str(path or "defaults"))

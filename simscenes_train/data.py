@@ -8,7 +8,7 @@ loaded through ``simscenes.load_dataset`` so sparsity and label policy are the s
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -35,13 +35,24 @@ class Sample:
     uv: np.ndarray  # (2, h, w) continuous pixel coords (network-input image) of each cell's ray
     K: np.ndarray  # (3, 3) intrinsics of the network-input image
     T_wc: np.ndarray  # (4, 4)
+    # exact augmentation: the labels at every dataset pixel, coords (3, H, W) and depth (H, W),
+    # and the dataset-to-input downscale factor (None: augmented labels move by nearest cell)
+    full: tuple | None = None
 
 
 class FrameSource:
     """Frames of one split at the network's input size, labels on the output grid."""
 
     def __init__(
-        self, root, split: str, image_height: int, sparsity="dense", labels="observed", seed=0, label_noise=None
+        self,
+        root,
+        split: str,
+        image_height: int,
+        sparsity="dense",
+        labels="observed",
+        seed=0,
+        label_noise=None,
+        exact_augmentation: bool = False,
     ):
         probe = simscenes.load_dataset(root)
         H, W = probe.image_size
@@ -56,6 +67,14 @@ class FrameSource:
             root, split, label_stride=self.stride, sparsity=sparsity, labels=labels, seed=seed, label_noise=label_noise
         )
         self.ds = self.frame_ds.dataset
+        # exact augmentation reads the labels at every pixel: with dense noise-free labels a second
+        # reader at stride 1 (same policy); otherwise the grid's own labelled pixels
+        self.full_ds = None
+        if exact_augmentation:
+            every_pixel = str(sparsity) == "dense" and not label_noise
+            self.full_ds = (
+                simscenes.load_dataset(root, labels=labels, label_stride=1, seed=seed) if every_pixel else self.ds
+            )
         self.split = split
         self.seqs = self.ds.sequences(split)
         if not self.seqs:
@@ -79,6 +98,10 @@ class FrameSource:
         img = ((img.astype(np.float32) / 255.0 - IMAGE_MEAN) / IMAGE_STD).transpose(2, 0, 1)
         sub = np.ix_(self.rows, self.cols)
         K = geo.scale_intrinsics(f.K, 1.0 / self.factor, 1.0 / self.factor)  # per frame (Cambridge focal)
+        full = None
+        if self.full_ds is not None:
+            g = f if self.full_ds is self.ds else self.full_ds.frame(self.split, seq, index)
+            full = (np.ascontiguousarray(g.coords.transpose(2, 0, 1)), g.depth.copy(), self.factor)
         return Sample(
             np.ascontiguousarray(img),
             f.coords[sub].transpose(2, 0, 1).copy(),
@@ -86,6 +109,7 @@ class FrameSource:
             self.uv.copy(),
             K,
             f.T_wc,
+            full,
         )
 
 
@@ -134,7 +158,11 @@ class SequenceSampler:
 
 def rotate_sample(s: Sample, angle_deg: float) -> Sample:
     """In-plane rotation by ``angle_deg`` about the optical axis: T' = T Rz, image warped by the
-    exact induced affine map K Rz^T K^-1, label maps moved by nearest neighbour (invalid outside)."""
+    exact induced affine map A = K Rz^T K^-1. Labels: with ``s.full`` (exact augmentation) each
+    cell takes the label of the dataset pixel its ray comes from (nearest to A^-1 of its centre,
+    unlabelled if that pixel is), and its ray ``uv`` becomes that pixel's centre mapped by A, so
+    label and ray agree exactly; without, each cell takes the label of the nearest source cell
+    (up to half a cell off its ray; measured 6.8 cm median at +-10 deg, docs/RESULTS.md)."""
     a = np.radians(angle_deg)
     Rz = geo.rot_z(a)
     A = s.K @ Rz.T @ np.linalg.inv(s.K)  # input pixel (homog.) -> rotated pixel
@@ -147,27 +175,39 @@ def rotate_sample(s: Sample, angle_deg: float) -> Sample:
         borderMode=cv2.BORDER_CONSTANT,
         borderValue=0.0,
     ).transpose(2, 0, 1)
-    # each output cell takes the label of the source cell nearest to A^-1 (its centre)
     Ainv = np.linalg.inv(A)
     uv = s.uv.reshape(2, -1)
-    src = Ainv[:2, :2] @ uv + Ainv[:2, 2:3]
+    src = Ainv[:2, :2] @ uv + Ainv[:2, 2:3]  # where each output cell's ray comes from (input pixels)
     h, w = s.depth.shape
-    stride = (s.uv[0, 0, 1] - s.uv[0, 0, 0]) if w > 1 else OUTPUT_STRIDE
-    j = np.round((src[0] - s.uv[0, 0, 0]) / stride).astype(int)
-    i = np.round((src[1] - s.uv[1, 0, 0]) / stride).astype(int)
-    inside = (i >= 0) & (i < h) & (j >= 0) & (j < w)
     depth = np.zeros(h * w, np.float32)
     coords = np.full((3, h * w), np.nan, np.float32)
-    depth[inside] = s.depth[i[inside], j[inside]]
-    coords[:, inside] = s.coords[:, i[inside], j[inside]]
+    new_uv = uv.astype(np.float64).copy()
+    if s.full is not None:
+        full_c, full_d, f = s.full
+        H, W = full_d.shape
+        col, row = np.floor(src[0] * f).astype(int), np.floor(src[1] * f).astype(int)
+        inside = (row >= 0) & (row < H) & (col >= 0) & (col < W)
+        inside[inside] &= full_d[row[inside], col[inside]] > 0
+        depth[inside] = full_d[row[inside], col[inside]]
+        coords[:, inside] = full_c[:, row[inside], col[inside]]
+        centre = np.stack([(col + 0.5) / f, (row + 0.5) / f])  # the source pixel's centre, input units
+        new_uv[:, inside] = (A[:2, :2] @ centre + A[:2, 2:3])[:, inside]
+    else:  # each output cell takes the label of the source cell nearest to A^-1 (its centre)
+        stride = (s.uv[0, 0, 1] - s.uv[0, 0, 0]) if w > 1 else OUTPUT_STRIDE
+        j = np.round((src[0] - s.uv[0, 0, 0]) / stride).astype(int)
+        i = np.round((src[1] - s.uv[1, 0, 0]) / stride).astype(int)
+        inside = (i >= 0) & (i < h) & (j >= 0) & (j < w)
+        depth[inside] = s.depth[i[inside], j[inside]]
+        coords[:, inside] = s.coords[:, i[inside], j[inside]]
     T = s.T_wc @ geo.make_pose(Rz, np.zeros(3))
     return Sample(
         np.ascontiguousarray(img, dtype=np.float32),
         coords.reshape(3, h, w),
         depth.reshape(h, w),
-        s.uv.copy(),
+        new_uv.reshape(2, h, w).astype(np.float32),
         s.K.copy(),
         T,
+        s.full,
     )
 
 
@@ -182,7 +222,7 @@ def colour_jitter_draw(rng: np.random.Generator, strength: float):
 
 def colour_jitter(s: Sample, gain: np.ndarray, bias: np.ndarray) -> Sample:
     """The sample with its normalised image scaled by ``gain`` and shifted by ``bias``."""
-    return Sample(s.image * gain + bias, s.coords, s.depth, s.uv, s.K, s.T_wc)
+    return replace(s, image=s.image * gain + bias)
 
 
 def collate(samples: list[Sample]) -> dict[str, torch.Tensor]:

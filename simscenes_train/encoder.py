@@ -17,12 +17,12 @@ import torch
 from simscenes.config import file_sha256
 from simscenes.errors import TrainingError
 from simscenes.io import files
+from simscenes.resources import shipped
 
 from .data import collate, colour_jitter, colour_jitter_draw, rotate_sample
 from .network import ENCODER_PREFIXES
 
-ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_ENCODER = ROOT / "assets/encoder/simscenes-enc-v1.pt"
+DEFAULT_ENCODER = shipped("assets", "encoder", "simscenes-enc-v1.pt")
 
 
 def save_encoder(path: Path, state: dict, width: int, norm: str, meta: dict) -> Path:

@@ -7,12 +7,11 @@ The scenes are indoor and outdoor builds of the shipped scene configs with seeds
 texture styles and lighting varied per scene. Their datasets are generated into ``OUT/scenes/``
 (resumable like any ``generate``); the run checkpoints to ``OUT/checkpoint.pt`` and resumes
 exactly (the batch and augmentation of step s depend only on (seed, s)); at the end it writes
-``OUT/encoder.pt`` and its record ``OUT/encoder.json`` (``train/encoder.py``).
+``OUT/encoder.pt`` and its record ``OUT/encoder.json`` (``simscenes_train/encoder.py``).
 """
 
 from __future__ import annotations
 
-import csv
 import math
 import time
 from pathlib import Path
@@ -27,6 +26,8 @@ from simscenes.config import _Strict, apply_overrides, load_config, parse_config
 from simscenes.errors import TrainingError
 from simscenes.generate import generate
 from simscenes.hashing import digest
+from simscenes.io import files
+from simscenes.resources import config_path
 
 from . import losses as L
 from .data import FrameSource, collate, colour_jitter, colour_jitter_draw, rotate_sample, scene_mean
@@ -34,7 +35,6 @@ from .encoder import save_encoder
 from .network import RelocNet, _Head, encoder_state
 from .trainer import load_checkpoint, save_checkpoint
 
-ROOT = Path(__file__).resolve().parents[1]
 STYLES = ("rich", "rich", "repeated", "plain")  # texture styles, cycled over the scenes
 
 
@@ -67,6 +67,9 @@ class PretrainConfig(_Strict):
 
 
 def load_pretrain_config(path, overrides=()) -> PretrainConfig:
+    """A pretraining config file or shipped preset (``default``), with ``--set`` overrides."""
+    if path is not None:
+        path = config_path(path, "pretrain")
     data = read_yaml(path) if path is not None else {}
     return parse_config(PretrainConfig, apply_overrides(data, list(overrides)), str(path or "defaults"))
 
@@ -82,7 +85,7 @@ def universe(cfg: PretrainConfig) -> list[tuple[str, object]]:
                 f"trajectory.train.frames={u.frames}", "trajectory.test.sequences=1", "trajectory.test.frames=2",
                 f"scene.textures.style={STYLES[k % len(STYLES)]}",
             ]  # fmt: skip
-            out.append((f"{kind}-{seed}", load_config(ROOT / f"configs/scenes/{kind}.yaml", sets, seed)))
+            out.append((f"{kind}-{seed}", load_config(f"scenes/{kind}", sets, seed)))
     if not out:
         raise TrainingError("pretraining needs at least one scene (scenes.indoor + scenes.outdoor >= 1)")
     return out
@@ -173,16 +176,9 @@ class Pretrainer:
         resume; then nothing is written but the checkpoint)."""
         self.out.mkdir(parents=True, exist_ok=True)
         end = self.cfg.steps if stop_after is None else min(self.cfg.steps, self.step + stop_after)
-        log_path = self.out / "losses.csv"
-        rows = []
-        if log_path.exists() and self.step > 0:
-            with open(log_path) as f:
-                rows = [r for r in csv.DictReader(f) if int(r["step"]) <= self.step]
         t0, started = time.perf_counter(), self.step
-        with open(log_path, "w", newline="") as f:
-            log = csv.DictWriter(f, fieldnames=["step", "total", "l3d", "ld", "seconds"])
-            log.writeheader()
-            log.writerows(rows)
+        f, log = files.resume_csv(self.out / "losses.csv", ["step", "total", "l3d", "ld", "seconds"], self.step)
+        with f:
             bar = tqdm(total=self.cfg.steps, initial=self.step, desc="pretrain", disable=not self.progress)
             self.model.train()
             while self.step < end:

@@ -8,9 +8,7 @@ same losses as an uninterrupted run (CPU; float tolerance). Per-step losses go t
 
 from __future__ import annotations
 
-import csv
 import errno
-import json
 import math
 import time
 from pathlib import Path
@@ -30,6 +28,7 @@ from .encoder import FeatureBuffer, frozen_params, frozen_start, load_encoder
 from .network import RelocNet
 
 TERMS = ("l3d", "ld", "pose", "along", "across")
+EVAL_FIELDS = ["step", "train_seconds", "median_t_m", "median_r_deg"]
 
 
 def load_checkpoint(path: Path) -> dict:
@@ -200,7 +199,9 @@ class Trainer:
         self.cfg, self.run, self.progress = cfg, Path(run), progress and self.group.main
         self.device = self.group.device
         noise = cfg.label_noise.model_dump() if cfg.label_noise.active else None
-        self.source = FrameSource(data, "train", cfg.image_height, cfg.sparsity, cfg.labels, cfg.seed, noise)
+        self.source = FrameSource(
+            data, "train", cfg.image_height, cfg.sparsity, cfg.labels, cfg.seed, noise, cfg.augment_labels == "exact"
+        )
         self.sampler = SequenceSampler(
             self.source.lengths, cfg.sequences_per_batch, cfg.frames_per_sequence, cfg.frame_step, cfg.seed
         )
@@ -297,18 +298,6 @@ class Trainer:
             K=self.source.K.tolist(), image_height=self.cfg.image_height,
         )  # fmt: skip
 
-    def _open_log(self):
-        path = self.run / "losses.csv"
-        rows = []
-        if path.exists() and self.step > 0:  # drop rows past the checkpoint (they will be redone)
-            with open(path) as f:
-                rows = [r for r in csv.DictReader(f) if int(r["step"]) <= self.step]
-        f = open(path, "w", newline="")
-        w = csv.DictWriter(f, fieldnames=["step", "total", *TERMS, "seconds"])
-        w.writeheader()
-        w.writerows(rows)
-        return f, w
-
     def _evaluate(self, train_seconds: float) -> None:
         """Median pose error on the test split (weighted Kabsch), appended to eval.csv."""
         from simscenes import geometry as geo
@@ -336,12 +325,10 @@ class Trainer:
                 errs += [geo.pose_errors(Ti, s.T_wc) for Ti, s in zip(T, chunk)]
         self._train_mode()
         e = np.array(errs)
-        path = self.run / "eval.csv"
-        new = not path.exists()
-        with open(path, "a") as f:
-            if new:
-                f.write("step,train_seconds,median_t_m,median_r_deg\n")
-            f.write(f"{self.step},{train_seconds:.1f},{np.median(e[:, 0]):.4f},{np.median(e[:, 1]):.3f}\n")
+        row = {"step": self.step, "train_seconds": f"{train_seconds:.1f}", "median_t_m": f"{np.median(e[:, 0]):.4f}",
+               "median_r_deg": f"{np.median(e[:, 1]):.3f}"}  # fmt: skip
+        self.eval_log[1].writerow(row)
+        self.eval_log[0].flush()
 
     def _train_mode(self) -> None:
         """Training mode; a frozen encoder stays in eval mode (its BatchNorm statistics fixed)."""
@@ -387,8 +374,11 @@ class Trainer:
         main = self.group.main
         if main:
             self.run.mkdir(parents=True, exist_ok=True)
-            (self.run / "train_config.json").write_text(json.dumps(self.cfg.model_dump(mode="json"), indent=1))
-            f, log = self._open_log()
+            files.write_json(self.run / "train_config.json", self.cfg.model_dump(mode="json"), sort_keys=False)
+            # rows past the checkpoint are dropped: the resumed run computes them again
+            f, log = files.resume_csv(self.run / "losses.csv", ["step", "total", *TERMS, "seconds"], self.step)
+            if self.cfg.eval_every:
+                self.eval_log = files.resume_csv(self.run / "eval.csv", EVAL_FIELDS, self.step)
         end = self.cfg.steps if stop_after is None else min(self.cfg.steps, self.step + stop_after)
         bar = tqdm(total=end, initial=self.step, desc="train", disable=not self.progress)
         self._train_mode()
@@ -417,5 +407,7 @@ class Trainer:
         finally:
             if main:
                 f.close()
+                if self.cfg.eval_every:
+                    self.eval_log[0].close()
             bar.close()
         return self.ckpt_path

@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# The package as a user installs it: build the wheel, install it into a fresh venv outside the
+# checkout, and run there (the checkout is never on sys.path): the CLI, a tiny generate + verify,
+# a few steps of the frozen-encoder preset (the encoder read from the installed package), evaluate,
+# and examples/test_opencv_pnp.py through the installed pytest plugin. Run by `make test`.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+REPO=$(pwd)
+VENV=${VENV:-.venv}
+work=$(mktemp -d "${TMPDIR:-/tmp}/simscenes-package.XXXXXX")
+trap 'rm -rf "$work"' EXIT
+PIP="$work/venv/bin/pip --disable-pip-version-check -q"
+
+"$VENV/bin/pip" wheel -q --no-deps --no-build-isolation -w "$work/dist" . >/dev/null
+rm -rf build simscenes.egg-info
+wheel=$(ls "$work"/dist/simscenes-*.whl)
+echo "package: $(basename "$wheel"), $(du -k "$wheel" | cut -f1) KB"
+python3 -m venv "$work/venv"
+$PIP install "torch==2.13.0" || $PIP install torch
+$PIP install "$wheel" pytest
+$PIP install --no-deps "PyOpenGL==3.1.10"
+
+cd "$work"  # outside the checkout: only the installed package can be imported
+S="$work/venv/bin/simscenes"
+"$work/venv/bin/python" - "$REPO" <<'EOF'
+import sys, simscenes, simscenes_train
+for m in (simscenes, simscenes_train):
+    assert not m.__file__.startswith(sys.argv[1]), f"{m.__name__} imported from the checkout: {m.__file__}"
+EOF
+"$S" --help >/dev/null
+"$S" generate tiny --out ds --quiet
+"$S" verify ds
+"$S" train cpu-frozen --data ds --out run --quiet --set steps=4 --set image_height=32 \
+  --set frames_per_sequence=3 --set frame_step=1 --set buffer_augmentations=1 --set eval_every=0 --set ckpt_every=4
+"$S" evaluate run --data ds --out eval --estimator kabsch-weighted >/dev/null
+test -s eval/metrics.json
+cp "$REPO/examples/test_opencv_pnp.py" .
+"$work/venv/bin/python" -m pytest -q -o cache_dir="$work/pytest-cache" test_opencv_pnp.py
+echo "package check ok: installed wheel runs the CLI, training on the shipped encoder, and the pytest plugin"
