@@ -74,14 +74,15 @@ def render(
     K: np.ndarray | None = None,
     size: tuple[int, int] | None = None,
     renderer: str = "raster",
-    lighting: SequenceLighting | None = None,
+    lighting: SequenceLighting | dict | None = None,
     t: float = 0.0,
 ) -> list[Frame]:
     """Frames (RGB, depth, coordinates, instances, occluder mask, T_wc, K) at camera-to-world
     poses ``T_wc_N44`` (N, 4, 4) for intrinsics K (3, 3; default: the config's camera) and image
     size (H, W) (default: the config's). ``lighting``: time of day, lamp state and exposure
-    (default: noon, lamps on); ``t``: scene time in seconds. Labels are dense (every pixel with
-    a surface); ``Frame.depth`` equals ``Frame.observed_depth``."""
+    (default: noon, lamps on), a ``SequenceLighting`` or the dict ``dataset.json`` stores per
+    sequence (``ds.meta["splits"][split][seq]["lighting"]``); ``t``: scene time in seconds.
+    Labels are dense (every pixel with a surface); ``Frame.depth`` equals ``Frame.observed_depth``."""
     ks = scene if isinstance(scene, KnownScene) else build_scene(scene)
     T_N44 = np.asarray(T_wc_N44, dtype=np.float64).reshape(-1, 4, 4)
     K = camera_K(ks.cfg) if K is None else np.asarray(K, dtype=np.float64)
@@ -91,7 +92,7 @@ def render(
     for i, T in enumerate(T_N44):
         geo.check_pose(T, 1e-6, f"T_wc_N44[{i}]")
     fr = ks.renderer(renderer, K, size)
-    light = lighting or SequenceLighting(0.5)
+    light = SequenceLighting(0.5) if lighting is None else SequenceLighting.coerce(lighting)
     sp = SequencePlan(
         "memory", "memory", T_N44, np.full(len(T_N44), float(t)), light.time_of_day, -1, list(ks.scene.dynamic), light
     )

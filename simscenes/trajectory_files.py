@@ -24,6 +24,7 @@ from scipy.spatial.transform import Rotation
 
 from . import geometry as geo
 from .errors import TrajectoryError
+from .io import files
 
 _FRAME = re.compile(r"frame-(\d+)\.pose\.txt$")
 
@@ -140,4 +141,4 @@ def write_tum(path: Path, poses: np.ndarray, timestamps: np.ndarray) -> None:
     q = Rotation.from_matrix(poses[:, :3, :3]).as_quat()
     lines = ["# timestamp tx ty tz qx qy qz qw (camera-to-world, OpenCV camera)"]
     lines += [f"{t:.6f} " + " ".join(f"{v:.9f}" for v in (*T[:3, 3], *qi)) for t, T, qi in zip(timestamps, poses, q)]
-    path.write_text("\n".join(lines) + "\n")
+    files.atomic_write_text(path, "\n".join(lines) + "\n")

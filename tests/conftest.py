@@ -2,12 +2,21 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from simscenes.config import load_config
 from simscenes.generate import generate
+
+# Property-based tests run derandomized by default (the same examples on every run and machine,
+# no example database written): a failure in CI is reproducible. HYPOTHESIS_PROFILE=explore
+# draws fresh examples and keeps a database in .hypothesis/ (ignored by git).
+settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = REPO / "configs/scenes/tiny.yaml"
@@ -43,6 +52,21 @@ def occluded_dataset(tmp_path_factory):
     cfg = occluded_config()
     generate(cfg, out, progress=False)
     return out
+
+
+#: Poses planned on another machine differ in the last bits (numpy's SIMD paths differ by CPU:
+#: 1.1e-16 to 3.3e-16 seen on entries of magnitude <= 8): allow a few ulp of each entry.
+POSE_ULPS = 4
+
+
+def assert_poses_close(a, b, ulps: int = POSE_ULPS) -> None:
+    """Two stacks of 4x4 poses equal to ``ulps`` units in the last place of each entry."""
+    import numpy as np
+
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    tol = ulps * np.spacing(np.maximum(np.abs(a), np.abs(b)))
+    bad = np.abs(a - b) > tol
+    assert not bad.any(), f"{int(bad.sum())} entries differ by more than {ulps} ulp (max {np.abs(a - b).max():.2e})"
 
 
 def assert_figure_png(path, size_in, dpi, min_colours=50):

@@ -6,10 +6,11 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import REPO, TINY, assert_figure_png, tiny_config
+from conftest import REPO, TINY, assert_figure_png, assert_poses_close, tiny_config
 
 import simscenes
 from simscenes import geometry as geo
+from simscenes import golden
 from simscenes.generate import GenerationError, generate
 from simscenes.io.files import DatasetFileError
 from simscenes.io.layout import frame_path
@@ -149,7 +150,8 @@ def test_cli_info_and_preview(tiny_dataset, tmp_path):
 def test_version_1_datasets_read_and_match_version_2(tmp_path):
     """The v1 fixture (coords and whole static labels stored) reads, and a v2 dataset of the same
     config (coords derived from depth, static depth stored behind occluders) holds the same labels:
-    RGB, instances and poses exactly, depth and coordinates to float32 rounding."""
+    instances exactly; poses to a few ulp and RGB within the golden frames' tolerances (the fixture
+    was made on another CPU); depth and coordinates to float32 rounding."""
     v1 = simscenes.load_dataset(FIXTURES / "v1-tiny-occ", labels="static_map")
     assert v1.version == 1 and (FIXTURES / "v1-tiny-occ/train/seq-00/frame-000000.coords.exr").is_file()
     out = generate(tiny_config("occluders.count=2", "occluders.splits=both"), tmp_path / "v2", progress=False)
@@ -158,10 +160,11 @@ def test_version_1_datasets_read_and_match_version_2(tmp_path):
     behind = 0
     for s in v1.splits():
         for q in v1.sequences(s):
-            assert np.array_equal(v1.poses(s, q), v2.poses(s, q))
+            assert_poses_close(v1.poses(s, q), v2.poses(s, q))
             for i in range(v1.num_frames(s, q)):
                 a, b = v1.frame(s, q, i), v2.frame(s, q, i)
-                assert np.array_equal(a.rgb, b.rgb) and np.array_equal(a.instance, b.instance)
+                assert golden.rgb_differences(a.rgb, b.rgb, "raster") == []
+                assert np.array_equal(a.instance, b.instance)
                 v = a.observed_depth > 0
                 assert np.array_equal(v, b.observed_depth > 0)
                 np.testing.assert_allclose(b.observed_depth[v], a.observed_depth[v], rtol=2e-6)

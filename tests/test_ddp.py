@@ -80,7 +80,7 @@ def test_two_processes_match_one_and_resume_after_rank_0_is_killed_with_any_proc
     one, two = tmp_path / "one", tmp_path / "two"
     assert _train(tiny_dataset, one).returncode == 0
     # rank 0 is killed (SIGKILL) while writing its 2nd checkpoint (step 4); torchrun stops rank 1
-    r = _train(tiny_dataset, two, "--nproc", "2", env={**os.environ, "SIMSCENES_FAULT": "write:2:kill"})
+    r = _train(tiny_dataset, two, "--nproc", "2", env={**os.environ, "SIMSCENES_FAULT": "write:2:kill:checkpoint.pt"})
     assert r.returncode == 2 and "rank 0" in r.stderr and "Traceback" not in r.stderr.splitlines()[-1], r.stderr
     assert load_checkpoint(two / "checkpoint.pt")["step"] == 2
     r = _train(tiny_dataset, two, "--set", "steps=4")  # resumed from step 2 by one process, to step 4
@@ -89,7 +89,13 @@ def test_two_processes_match_one_and_resume_after_rank_0_is_killed_with_any_proc
     assert r.returncode == 0, r.stderr[-3000:]
     a, b = _losses(one), _losses(two)
     assert a.shape == b.shape == (6, 7) and (a[:, 0] == np.arange(1, 7)).all()
-    np.testing.assert_allclose(b, a, rtol=2e-3)
+    # The first step's gradient is compared per parameter by the test above. The logged losses carry
+    # the float noise of the training trajectory itself (reduction order, amplified by the relative
+    # terms' small differences of nearly equal poses). Measured on the 2-core VM, 2026-12-17
+    # (benchmarks/ddp_spread.py, 5 seeds x 1 and 2 threads): 1 vs 2 processes differ by up to 0.25%,
+    # one process run with 1 vs 2 threads by up to 0.36% (the same noise without DDP); CI once saw
+    # 0.30%. Bound: 1%, about 3x the largest spread seen.
+    np.testing.assert_allclose(b, a, rtol=1e-2)
     flat = lambda sd: torch.cat([v.flatten().float() for v in sd.values()])  # noqa: E731
     p0 = flat(load_checkpoint(one / "checkpoint.pt")["model"])
     p1 = flat(load_checkpoint(two / "checkpoint.pt")["model"])

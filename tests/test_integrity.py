@@ -142,7 +142,7 @@ def test_kill_9_during_training_resumes_with_identical_losses(tiny_dataset, tmp_
     assert subprocess.run(cmd(ref), capture_output=True, timeout=600).returncode == 0
     # the 2nd checkpoint write (step 100 of 150) is killed between writing and renaming it
     r = subprocess.run(
-        cmd(cut), env={**os.environ, "SIMSCENES_FAULT": "write:2:kill"}, capture_output=True, timeout=600
+        cmd(cut), env={**os.environ, "SIMSCENES_FAULT": "write:2:kill:checkpoint.pt"}, capture_output=True, timeout=600
     )
     assert r.returncode == -9
     assert subprocess.run(cmd(cut), capture_output=True, timeout=600).returncode == 0
@@ -177,7 +177,7 @@ def test_a_full_disk_while_training_is_a_clear_error_and_frees_the_model_before_
     monkeypatch.setattr(Trainer, "train", train)
     monkeypatch.setattr(distributed, "finish", finish)
     monkeypatch.setattr(faults, "_writes", 0)
-    monkeypatch.setenv("SIMSCENES_FAULT", "write:2:enospc")
+    monkeypatch.setenv("SIMSCENES_FAULT", "write:2:enospc:checkpoint.pt")
     run = tmp_path / "run"
     cmd = ["train", str(TRAIN_TINY), "--data", str(tiny_dataset), "--out", str(run), "--quiet"]
     cmd += ["--set", "steps=4", "--set", "ckpt_every=2"]

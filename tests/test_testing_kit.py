@@ -15,7 +15,7 @@ from conftest import REPO, TINY
 import simscenes
 from simscenes import geometry as geo
 from simscenes.config import DatasetConfig, load_config, parse_config
-from simscenes.errors import DataError, GeometryError
+from simscenes.errors import ConfigError, DataError, GeometryError
 from simscenes.renderers.lighting import SequenceLighting
 from simscenes.testing import correspondences, random_case
 
@@ -46,6 +46,20 @@ def test_in_memory_render_at_another_camera_and_bad_input(simscenes_scene):
         simscenes.render(simscenes_scene, np.eye(4)[None] * 2)
     with pytest.raises(GeometryError, match="pinhole"):
         simscenes.render(simscenes_scene, T[None], np.zeros((3, 3)))
+
+
+def test_render_takes_the_lighting_dataset_json_stores_and_names_a_bad_one(tiny_dataset, simscenes_scene):
+    """A sequence's stored lighting (``dataset.json``, a dict) renders that sequence's frames
+    again, as ``simscenes.SequenceLighting`` does; anything else is a clear error."""
+    ds = simscenes.load_dataset(tiny_dataset)
+    light = ds.meta["splits"]["test"]["seq-00"]["lighting"]
+    g = ds.frame("test", "seq-00", 0)
+    for given in (light, simscenes.SequenceLighting(**light)):
+        (f,) = simscenes.render(simscenes_scene, g.T_wc[None], ds.K, ds.image_size, lighting=given)
+        assert np.array_equal(f.rgb, g.rgb) and np.array_equal(f.depth, g.depth)
+    for bad in ({"time_of_day": 0.5, "sun": 1}, {"lamp_factor": 1.0}, {"time_of_day": "noon"}, 0.5):
+        with pytest.raises(ConfigError, match="lighting must be a SequenceLighting or a dict"):
+            simscenes.render(simscenes_scene, g.T_wc[None], lighting=bad)
 
 
 def test_plugin_scene_is_the_shipped_tiny_config():

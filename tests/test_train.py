@@ -1,6 +1,7 @@
 """The method: losses at ground truth, pair counts, sampler, augmentation, learning, resume."""
 
 import csv
+import json
 
 import numpy as np
 import pytest
@@ -85,6 +86,28 @@ def test_rotation_augmentation_keeps_labels_consistent(tiny_dataset):
     np.testing.assert_allclose(uv, src_uv @ A[:2, :2].T + A[:2, 2], atol=1e-4)
 
 
+def test_exact_rotation_augmentation_puts_every_label_on_its_cells_ray(tiny_dataset):
+    """augment_labels: exact: each rotated cell's label is the 3D point of the dataset pixel its
+    ray comes from, and its uv is that point's projection in the rotated camera (to float
+    rounding), within a pixel's diagonal of the cell centre; dense labels keep every cell inside
+    the image labelled. Nearest-cell labels are off by up to half a cell (the test above)."""
+    src = FrameSource(tiny_dataset, "train", 32, exact_augmentation=True)
+    s = src.load("seq-01", 2)
+    r = rotate_sample(s, 25.0)
+    v = r.depth > 0
+    uv, z = geo.project(r.K, r.T_wc, r.coords.reshape(3, -1).T[v.ravel()])
+    np.testing.assert_allclose(uv, r.uv.reshape(2, -1).T[v.ravel()], atol=2e-3)
+    np.testing.assert_allclose(z, r.depth[v], rtol=1e-5)
+    assert np.abs(r.uv - s.uv).max(axis=0)[v].max() <= np.sqrt(2) / 2 + 1e-4  # within half a pixel diagonal
+    near = rotate_sample(FrameSource(tiny_dataset, "train", 32).load("seq-01", 2), 25.0)
+    assert v.sum() >= (near.depth > 0).sum() - 2  # (borders differ by the sub-cell source position)
+    uv_near, _ = geo.project(near.K, near.T_wc, near.coords.reshape(3, -1).T[(near.depth > 0).ravel()])
+    assert np.abs(uv_near - near.uv.reshape(2, -1).T[(near.depth > 0).ravel()]).max() > 1.0  # the old error
+    # a sparse spec: only the grid's labelled pixels exist at full resolution, so few survive
+    sparse = FrameSource(tiny_dataset, "train", 32, sparsity="count:5", exact_augmentation=True).load("seq-01", 2)
+    assert (rotate_sample(sparse, 25.0).depth > 0).sum() <= (sparse.depth > 0).sum()
+
+
 def test_learning_reduces_training_error_5x(tiny_dataset, tmp_path):
     cfg = load_train_config(TINY)
     tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
@@ -113,6 +136,26 @@ def test_exact_resume(tiny_dataset, tmp_path):
     a, b = rows(tmp_path / "full"), rows(tmp_path / "cut")
     assert [s for s, _ in b] == list(range(1, 31))
     np.testing.assert_allclose([v for _, v in b], [v for _, v in a], rtol=1e-5)
+
+
+def test_resume_keeps_the_logs_up_to_the_checkpoint_and_drops_a_torn_line(tiny_dataset, tmp_path):
+    """losses.csv and eval.csv are cut back to the checkpoint (atomically) and a line torn by a
+    kill is dropped; the resumed run appends the rest, once each."""
+    cfg = load_train_config(TINY, ["steps=12", "ckpt_every=4", "eval_every=3"])
+    run = tmp_path / "run"
+    Trainer(cfg, tiny_dataset, run, progress=False).train(stop_after=6)  # last checkpoint: step 6
+    with open(run / "losses.csv", "a") as f:  # rows past the checkpoint, the last one torn by a kill
+        f.write("7,9,9,9,9,9,9,1.0\n8,0.5,0.1")
+    with open(run / "eval.csv", "a") as f:
+        f.write("9,1.0,99.0,99.0\n")
+    Trainer(cfg, tiny_dataset, run, progress=False).train()
+    with open(run / "losses.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["step"]) for r in rows] == list(range(1, 13)) and float(rows[6]["total"]) != 9
+    with open(run / "eval.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["step"]) for r in rows] == [3, 6, 9, 12] and float(rows[2]["median_t_m"]) != 99
+    assert json.loads((run / "train_config.json").read_text())["steps"] == 12
 
 
 def test_ema_weights_resume_exactly_and_are_what_localize_uses(tiny_dataset, tmp_path):

@@ -88,6 +88,23 @@ def write_csv(path: str | Path, rows: list[dict], fieldnames: list[str]) -> None
         w.writerows(rows)
 
 
+def resume_csv(path: str | Path, fieldnames: list[str], keep_until: int):
+    """An append-only CSV log (a ``step`` column first) resumed at step ``keep_until``: its rows
+    up to that step are rewritten atomically (rows past it, which a resumed run redoes, and a
+    line torn by a kill are dropped), then it is opened for appending. Returns (file, writer)."""
+    path = Path(path)
+    rows = []
+    if path.is_file() and keep_until > 0:
+        with open(path, newline="") as f:
+            for r in csv.DictReader(f):
+                complete = all(r.get(k) not in (None, "") for k in fieldnames)
+                if complete and r["step"].isdigit() and int(r["step"]) <= keep_until:
+                    rows.append({k: r[k] for k in fieldnames})
+    write_csv(path, rows, fieldnames)
+    f = open(path, "a", newline="")
+    return f, csv.DictWriter(f, fieldnames=fieldnames)
+
+
 def inside(root: Path, name: str, source: str) -> Path:
     """``root / name`` for a path named inside a dataset file (``source``: which file and line);
     ``DatasetFileError`` when it would leave ``root`` (absolute, ``..``, or a link out of it)."""

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ConfigError
+
 
 def sun_height(time_of_day: float) -> float:
     """sin(elevation) of the sun, in (0.45, 1]."""
@@ -54,6 +56,24 @@ class SequenceLighting:
 
     def as_dict(self) -> dict:
         return {"time_of_day": self.time_of_day, "lamp_factor": self.lamp_factor, "exposure_ev": self.exposure_ev}
+
+    @classmethod
+    def coerce(cls, value) -> SequenceLighting:
+        """A ``SequenceLighting`` as given, or from the dict ``dataset.json`` stores per sequence
+        (``as_dict``'s keys; ``time_of_day`` required, the others default). Anything else is a
+        ``ConfigError`` saying what to pass."""
+        if isinstance(value, cls):
+            return value
+        keys = ("time_of_day", "lamp_factor", "exposure_ev")
+        if isinstance(value, dict) and "time_of_day" in value and set(value) <= set(keys):
+            try:
+                return cls(**{k: float(v) for k, v in value.items()})
+            except (TypeError, ValueError):
+                pass
+        raise ConfigError(
+            f"lighting must be a SequenceLighting or a dict with keys {list(keys)} (time_of_day required, "
+            f"numbers), as dataset.json stores per sequence; got {value!r}"
+        )
 
 
 def draw_lighting(time_of_day: float, render_cfg, rng: np.random.Generator) -> SequenceLighting:
