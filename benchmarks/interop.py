@@ -34,8 +34,8 @@ import numpy as np
 import simscenes
 from simscenes import geometry as geo
 from simscenes.config import load_config
+from simscenes.export import export
 from simscenes.generate import generate
-from simscenes.io.export import export
 from simscenes.io.formats.sevenscenes import D2RGB
 
 REPO = Path(__file__).resolve().parents[1]

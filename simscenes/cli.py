@@ -19,7 +19,7 @@ from typer.core import TyperGroup
 
 from .engines import ENGINES
 from .errors import ConfigError, SimscenesError
-from .io.export import CALIBRATIONS, EXPORT_FORMATS
+from .export import CALIBRATIONS, EXPORT_FORMATS
 from .io.formats import FORMATS
 from .io.labels import LABEL_POLICIES
 
@@ -191,9 +191,9 @@ def export(
     quiet: bool = typer.Option(False, help="No progress bar."),
 ):
     """Write a dataset in the 7Scenes or DSAC*/ACE layout, as those tools' own loaders read it."""
+    from .export import DepthCamera
+    from .export import export as run
     from .io import files
-    from .io.export import DepthCamera
-    from .io.export import export as run
 
     T = None if depth_extrinsic is None else files.read_pose(depth_extrinsic, tol=1e-6)
     rig = DepthCamera.kinect(depth_focal, T)
@@ -225,8 +225,8 @@ def export_scene(
 ):
     """Freeze a scene: its geometry and textures as GLB (Blender, MeshLab, `scene.kind: mesh`)."""
     from .config import DatasetConfig, load_config, parse_config
+    from .export import export_scene as run
     from .io.formats import load_dataset
-    from .io.scene_export import export_scene as run
 
     if source.is_dir():
         ds = load_dataset(source)

@@ -17,7 +17,9 @@ from .errors import ConfigError
 from .hashing import digest
 
 
-class _Strict(BaseModel):
+class Strict(BaseModel):
+    """Base of every config model: unknown keys are errors, assignments are validated."""
+
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
 
@@ -31,7 +33,7 @@ CAMERA_PRESETS = {
 }
 
 
-class CameraConfig(_Strict):
+class CameraConfig(Strict):
     """Pinhole camera. Either ``fov_y_deg`` or explicit ``fx, fy, cx, cy`` (pixels), or a
     ``preset`` (``7scenes``, ``12scenes``, ``cambridge``) that sets width, height and K (replacing
     ``width``, ``height`` and ``fov_y_deg`` from the same file)."""
@@ -80,7 +82,7 @@ class CameraConfig(_Strict):
         return self
 
 
-class TextureConfig(_Strict):
+class TextureConfig(Strict):
     """Appearance knobs. ``style``: rich (non-repeating procedural), plain (texture-less), repeated."""
 
     style: Literal["rich", "plain", "repeated"] = "rich"
@@ -89,7 +91,7 @@ class TextureConfig(_Strict):
     repeat_tile_m: float = Field(0.5, gt=0.0)
 
 
-class IndoorConfig(_Strict):
+class IndoorConfig(Strict):
     """Rooms in a row along x, joined by doors. Sizes in metres."""
 
     rooms: int = Field(1, ge=1, le=6)
@@ -113,7 +115,7 @@ class IndoorConfig(_Strict):
         return self
 
 
-class OutdoorConfig(_Strict):
+class OutdoorConfig(Strict):
     """A street between facades. Sizes in metres."""
 
     street_length: float = Field(60.0, ge=10.0, le=1000.0)
@@ -150,7 +152,7 @@ def _check_recorded(kind: str, path: str, recorded: str | None, actual: str) -> 
     return actual
 
 
-class MeshConfig(_Strict):
+class MeshConfig(Strict):
     """A scene from a mesh file (GLB/glTF, OBJ, PLY) loaded with trimesh. ``path`` is relative to
     the config file; ``sha256`` is filled on load (and checked when given), and identifies the
     scene in the dataset's digest instead of the path."""
@@ -184,7 +186,7 @@ class MeshConfig(_Strict):
         return self
 
 
-class SceneConfig(_Strict):
+class SceneConfig(Strict):
     kind: Literal["indoor", "outdoor", "mesh"] = "indoor"
     indoor: IndoorConfig = IndoorConfig()
     outdoor: OutdoorConfig = OutdoorConfig()
@@ -198,12 +200,12 @@ class SceneConfig(_Strict):
         return self
 
 
-class SplitConfig(_Strict):
+class SplitConfig(Strict):
     sequences: int = Field(2, ge=1, le=1000)
     frames: int = Field(16, ge=1, le=100000)
 
 
-class GivenTrajectories(_Strict):
+class GivenTrajectories(Strict):
     """Camera paths read from files instead of planned: each entry of ``train`` / ``test`` is one
     sequence, a 7-Scenes sequence folder (``frame-*.pose.txt``), a TUM file (``timestamp tx ty tz
     qx qy qz qw``) or a text file of camera-to-world matrices (16 numbers a line, row-major).
@@ -242,7 +244,7 @@ class GivenTrajectories(_Strict):
         return self
 
 
-class TrajectoryConfig(_Strict):
+class TrajectoryConfig(Strict):
     """Camera paths: smooth splines through control points, looking ahead with a smooth offset,
     or given in files (``from``)."""
 
@@ -274,7 +276,7 @@ class TrajectoryConfig(_Strict):
         return self
 
 
-class OccluderConfig(_Strict):
+class OccluderConfig(Strict):
     """Dynamic occluders (not part of the static map)."""
 
     count: int = Field(0, ge=0, le=64)
@@ -299,7 +301,7 @@ class OccluderConfig(_Strict):
         return self
 
 
-class PathConfig(_Strict):
+class PathConfig(Strict):
     """Path tracing with mitsuba (``render.renderer: path``). Light levels are linear radiance
     scales; per-sequence lamp states are drawn from the dataset seed."""
 
@@ -321,7 +323,7 @@ class PathConfig(_Strict):
         return self
 
 
-class SensorConfig(_Strict):
+class SensorConfig(Strict):
     """Camera realism for RGB only (labels stay exact at pixel centres); all off by default."""
 
     noise_std: float = Field(0.0, ge=0.0, le=0.5)  # signal-dependent Gaussian noise, linear units
@@ -330,7 +332,7 @@ class SensorConfig(_Strict):
     motion_blur_samples: int = Field(4, ge=2, le=64)  # sub-frame renders averaged when blurring
 
 
-class RenderConfig(_Strict):
+class RenderConfig(Strict):
     renderer: str = "raster"  # an RGB backend of simscenes.renderers.registry.RGB_BACKENDS
     ambient: float = Field(0.35, ge=0.0, le=2.0)  # raster only
     mitsuba_variant: Literal["auto", "llvm_ad_rgb", "scalar_rgb", "cuda_ad_rgb"] = "auto"
@@ -347,7 +349,7 @@ class RenderConfig(_Strict):
         return name
 
 
-class OutputConfig(_Strict):
+class OutputConfig(Strict):
     """How frames are encoded on disk; every choice is lossless (float32 and 8/16-bit exact),
     so it is not part of the dataset's digest. Defaults measured in docs/RESULTS.md."""
 
@@ -355,7 +357,7 @@ class OutputConfig(_Strict):
     png_compression: int = Field(1, ge=0, le=9)  # zlib level of colour and instance PNGs (RLE strategy)
 
 
-class DatasetConfig(_Strict):
+class DatasetConfig(Strict):
     """Top-level generation config."""
 
     name: str = "simscenes"

@@ -16,14 +16,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from . import geometry as geo
 from .config import DatasetConfig
 from .engines import Engine, Workers, make_engine
 from .errors import GenerationError
-from .integrity import check_frame, manifest_digest
-from .io import files, layout
+from .io import files
+from .io.formats.simscenes import layout, manifest, writer
 from .planning import plan
-from .writer import ChunkWorker
+from .renderers import FrameRenderer
 
 CHUNK = 8  # frames per worker task
 log = logging.getLogger(__name__)
@@ -57,39 +56,6 @@ def _check_target(out: Path, cfg: DatasetConfig, overwrite: bool) -> None:
         raise GenerationError(f"{out} exists, is not empty and holds no dataset.json; choose an empty folder")
 
 
-def _dataset_json(cfg, K, plans, status, stats=None, objects=None) -> dict:
-    splits: dict = {s: {} for s in layout.SPLITS}
-    for sp in plans:
-        splits[sp.split][sp.name] = {
-            "frames": len(sp.poses),
-            "time_of_day": sp.time_of_day,
-            "source_plan": sp.source_plan,
-            "occluders": [{"instance_id": o.instance_id, "kind": o.kind} for o in sp.occluders],
-            "lighting": sp.lighting.as_dict(),
-            "fps": cfg.trajectory.fps / cfg.trajectory.frame_step,
-        }
-    d = {
-        "format": layout.FORMAT_NAME,
-        "format_version": layout.FORMAT_VERSION,
-        "status": status,
-        "conventions": geo.CONVENTIONS,
-        "name": cfg.name,
-        "seed": cfg.seed,
-        "config_digest": cfg.digest(),
-        "config": cfg.model_dump(mode="json"),
-        "K": np.asarray(K).tolist(),
-        "image_size": {"height": cfg.camera.height, "width": cfg.camera.width},
-        "instance_ids": {"static": 0, "occluders": "1..count per sequence", "no_surface": 65535},
-        "scene_mesh": "scene/static.ply",
-        "splits": splits,
-    }
-    if objects:  # object.png value k + 1 is the k-th name
-        d["objects"] = objects
-    if stats is not None:
-        d["stats"] = stats
-    return d
-
-
 def generate(
     cfg: DatasetConfig,
     out: str | Path,
@@ -120,7 +86,7 @@ def _generate(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress:
     if files.remove_stale_temporaries(out):
         log.info("%s: removed temporary files of an interrupted run", out)
     objects = [m.name for m in scene.static] if scene.objects else None
-    files.write_json(out / "dataset.json", _dataset_json(cfg, K, plans, "in_progress", objects=objects))
+    files.write_json(out / "dataset.json", writer.dataset_json(cfg, K, plans, "in_progress", objects=objects))
     (out / "scene").mkdir(exist_ok=True)
     verts, faces = scene.static_merged()
     files.atomic_write_bytes(
@@ -138,7 +104,9 @@ def _generate(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress:
         size = (cfg.camera.height, cfg.camera.width)
         # a frame counts as done only if all its files are there and match meta.json's records
         todo = [
-            i for i in range(len(sp.poses)) if check_frame(out, sp.split, sp.name, i, layout.FORMAT_VERSION, occ, size)
+            i
+            for i in range(len(sp.poses))
+            if manifest.check_frame(out, sp.split, sp.name, i, layout.FORMAT_VERSION, occ, size)
         ]
         tasks += [(str(out), sp, todo[k : k + CHUNK]) for k in range(0, len(todo), CHUNK)]
     n_todo = sum(len(t[2]) for t in tasks)
@@ -163,31 +131,34 @@ def _generate(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress:
         bar.close()
     if files.remove_stale_temporaries(out):  # writers killed mid-file (their chunks were retried)
         log.info("%s: removed temporary files of workers that died", out)
-    stats = _stats(out, plans)
-    info = _dataset_json(cfg, K, plans, "complete", stats, objects)
-    info["manifest_digest"] = manifest_digest(out, info)
+    stats = writer.stats(out, plans)
+    info = writer.dataset_json(cfg, K, plans, "complete", stats, objects)
+    info["manifest_digest"] = manifest.manifest_digest(out, info)
     files.write_json(out / "dataset.json", info)
     return out
 
 
-def _stats(out: Path, plans) -> dict:
-    cov, valid, dmin, dmax = {s: [] for s in layout.SPLITS}, {s: [] for s in layout.SPLITS}, [], []
-    per_seq = {}
-    for sp in plans:
-        c = []
-        for i in range(len(sp.poses)):
-            m = files.read_json(layout.frame_path(out, sp.split, sp.name, i, layout.META_FILE))
-            c.append(m["occluder_coverage"])
-            valid[sp.split].append(m["valid_fraction"])
-            if m["valid_fraction"] > 0:
-                dmin.append(m["depth_min"])
-                dmax.append(m["depth_max"])
-        cov[sp.split] += c
-        per_seq[f"{sp.split}/{sp.name}"] = {"occluder_coverage": c}
-    return {
-        "frames": {s: len(valid[s]) for s in layout.SPLITS},
-        "labelled_fraction": {s: float(np.mean(v)) if v else 0.0 for s, v in valid.items()},
-        "occluder_coverage_mean": {s: float(np.mean(v)) if v else 0.0 for s, v in cov.items()},
-        "depth_range": [float(min(dmin)) if dmin else 0.0, float(max(dmax)) if dmax else 0.0],
-        "per_sequence": per_seq,
-    }
+class ChunkWorker:
+    """One renderer per process (GL context, mitsuba scenes, compiled kernels), reused for every
+    chunk it is given; ``threads``: the ray caster's thread count (results do not depend on it)."""
+
+    def __init__(self, scene, K: np.ndarray, cfg_json: dict, threads: int | None = None):
+        self.renderer = FrameRenderer(scene, K, DatasetConfig.model_validate(cfg_json))
+        if threads:
+            import drjit as dr
+
+            dr.set_thread_count(threads)
+
+    def render(self, root: str, sp, indices: list[int]) -> list[int]:
+        """Render and write frames ``indices`` of sequence ``sp`` into dataset folder ``root``."""
+        for i in indices:
+            rgb, gt = self.renderer.render(sp, i)
+            writer.write_frame(Path(root), sp, i, rgb, gt, self.renderer.cfg.output)
+        return indices
+
+    def sees(self, path: str) -> bool:
+        """Whether this process sees ``path`` (checks that the output folder is shared)."""
+        return Path(path).is_file()
+
+    def close(self) -> None:
+        self.renderer.close()

@@ -61,7 +61,7 @@ def _source_digest() -> str:
 
 @pytest.fixture(scope="session")
 def simscenes_scene():
-    from simscenes.memory import build_scene
+    from simscenes.in_memory import build_scene
 
     with build_scene(TINY) as scene:
         yield scene
@@ -69,7 +69,7 @@ def simscenes_scene():
 
 @pytest.fixture
 def simscenes_frames(simscenes_scene, request):
-    from simscenes.memory import render
+    from simscenes.in_memory import render
 
     poses = simscenes_scene.plans[0].poses[:4]
     return render(simscenes_scene, poses, renderer=_renderer(request))

@@ -22,6 +22,11 @@ def occluder_mask(instance_HW: np.ndarray) -> np.ndarray:
     return (instance_HW != STATIC_ID) & (instance_HW != NO_SURFACE)
 
 
+def occluder_coverage(instance_HW: np.ndarray) -> float:
+    """Share of pixels showing an occluder (instance id not static and not 'no surface')."""
+    return float(occluder_mask(instance_HW).mean())
+
+
 @dataclass
 class Mesh:
     """Triangle mesh with per-vertex UVs and one RGB texture (uint8, H x W x 3)."""

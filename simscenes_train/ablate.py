@@ -20,7 +20,7 @@ import numpy as np
 from pydantic import Field, model_validator
 from tqdm import tqdm
 
-from simscenes.config import DatasetConfig, _Strict, parse_config, read_yaml
+from simscenes.config import DatasetConfig, Strict, parse_config, read_yaml
 from simscenes.errors import SweepError
 from simscenes.hashing import digest
 from simscenes.io import files
@@ -30,7 +30,7 @@ from .config import TrainConfig
 from .estimators import ESTIMATORS
 
 
-class Setting(_Strict):
+class Setting(Strict):
     name: str
     value: float  # x-axis position in plots
     dataset: dict = {}  # overrides of the training (and evaluation) dataset config
@@ -38,7 +38,7 @@ class Setting(_Strict):
     train: dict = {}
 
 
-class Variant(_Strict):
+class Variant(Strict):
     name: str
     dataset: dict = {}
     train: dict = {}
@@ -52,13 +52,13 @@ class Variant(_Strict):
         return self
 
 
-class Size(_Strict):
+class Size(Strict):
     dataset: dict = {}
     train: dict = {}
     seeds: Optional[list[int]] = None
 
 
-class SweepConfig(_Strict):
+class SweepConfig(Strict):
     name: str
     scene: str  # dataset YAML, relative to the sweep file
     train: str  # training YAML, relative to the sweep file

@@ -7,14 +7,14 @@ from typing import Literal, Optional
 
 from pydantic import Field, model_validator
 
-from simscenes.config import _Strict, apply_overrides, file_sha256, parse_config, read_yaml
+from simscenes.config import Strict, apply_overrides, file_sha256, parse_config, read_yaml
 from simscenes.hashing import digest
 from simscenes.io.labels import check_policy, parse_sparsity
 from simscenes.io.noise import LabelNoise
 from simscenes.resources import config_path
 
 
-class LossConfig(_Strict):
+class LossConfig(Strict):
     """Weight of each term; 0 switches it off (the paper uses 1 for all)."""
 
     l3d: float = Field(1.0, ge=0.0)
@@ -42,7 +42,7 @@ LATER_FIELDS = {
 }
 
 
-class TrainConfig(_Strict):
+class TrainConfig(Strict):
     seed: int = Field(0, ge=0)
     steps: int = Field(1000, ge=1)
     image_height: int = Field(120, ge=8)

@@ -44,7 +44,9 @@ class _Residual(nn.Module):
         return self.act(x + self.body(x))
 
 
-class _Head(nn.Module):
+class Head(nn.Module):
+    """A per-cell head: two 1x1 conv layers with ReLU, then a linear 1x1 conv to ``cout`` channels."""
+
     def __init__(self, c, cout):
         super().__init__()
         self.body = nn.Sequential(_conv(c, c, 1), _conv(c, c, 1), nn.Conv2d(c, cout, 1))
@@ -68,9 +70,9 @@ class RelocNet(nn.Module):
             _conv(4 * w, 8 * w, 3, 2, norm),
         )
         self.blocks = nn.Sequential(*[_Residual(8 * w, norm) for _ in range(3)])
-        self.coords = _Head(8 * w, 3)
-        self.depth = _Head(8 * w, 1)
-        self.weights = _Head(8 * w, 1)
+        self.coords = Head(8 * w, 3)
+        self.depth = Head(8 * w, 1)
+        self.weights = Head(8 * w, 1)
         with torch.no_grad():  # start depth near the scene's typical depth, weights at 0.5
             self.depth.body[-1].bias.fill_(float(torch.log(torch.expm1(torch.tensor(depth_init)))))
             self.depth.body[-1].weight.mul_(0.1)

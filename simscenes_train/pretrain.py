@@ -22,7 +22,7 @@ import torch
 from pydantic import Field
 from tqdm import tqdm
 
-from simscenes.config import _Strict, apply_overrides, load_config, parse_config, read_yaml
+from simscenes.config import Strict, apply_overrides, load_config, parse_config, read_yaml
 from simscenes.errors import TrainingError
 from simscenes.generate import generate
 from simscenes.hashing import digest
@@ -32,13 +32,13 @@ from simscenes.resources import config_path
 from . import losses as L
 from .data import FrameSource, collate, colour_jitter, colour_jitter_draw, rotate_sample, scene_mean
 from .encoder import save_encoder
-from .network import RelocNet, _Head, encoder_state
+from .network import Head, RelocNet, encoder_state
 from .trainer import load_checkpoint, save_checkpoint
 
 STYLES = ("rich", "rich", "repeated", "plain")  # texture styles, cycled over the scenes
 
 
-class SceneUniverse(_Strict):
+class SceneUniverse(Strict):
     indoor: int = Field(8, ge=0)
     outdoor: int = Field(4, ge=0)
     seed_base: int = Field(1_000_000, ge=1000)  # shipped configs and sweeps use seeds < 1000
@@ -48,7 +48,7 @@ class SceneUniverse(_Strict):
     height: int = Field(120, ge=16)
 
 
-class PretrainConfig(_Strict):
+class PretrainConfig(Strict):
     seed: int = Field(0, ge=0)
     scenes: SceneUniverse = SceneUniverse()
     width: int = Field(16, ge=4, le=512)
@@ -98,8 +98,8 @@ class PretrainNet(torch.nn.Module):
         super().__init__()
         self.net = RelocNet(width, 2.0, norm)
         c = 8 * width
-        self.coords = torch.nn.ModuleList([_Head(c, 3) for _ in depth_init])
-        self.depth = torch.nn.ModuleList([_Head(c, 1) for _ in depth_init])
+        self.coords = torch.nn.ModuleList([Head(c, 3) for _ in depth_init])
+        self.depth = torch.nn.ModuleList([Head(c, 1) for _ in depth_init])
         with torch.no_grad():
             for head, d in zip(self.depth, depth_init):
                 head.body[-1].bias.fill_(float(math.log(math.expm1(d))))

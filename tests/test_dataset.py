@@ -13,7 +13,7 @@ from simscenes import geometry as geo
 from simscenes import golden
 from simscenes.generate import GenerationError, generate
 from simscenes.io.files import DatasetFileError
-from simscenes.io.layout import frame_path
+from simscenes.io.formats.simscenes.layout import frame_path
 from simscenes.trajectory import TrajectoryError
 
 FIXTURES = REPO / "tests/fixtures"

@@ -11,8 +11,8 @@ from conftest import REPO, tiny_config
 import simscenes
 from simscenes import geometry as geo
 from simscenes.errors import ConfigError, ExportError
+from simscenes.export import export
 from simscenes.io import files
-from simscenes.io.export import export
 from simscenes.io.formats import detect_format
 from simscenes.io.formats.cambridge import output_size
 from simscenes.io.formats.sevenscenes import D2RGB
@@ -468,7 +468,7 @@ def test_7scenes_export_refuses_other_cameras_and_resamples_them(tiny_dataset, t
     f = b.frame("train", "seq-01", 2)
     assert (f.depth > 0).mean() > 0.7 and f.rgb.std() > 5  # seq-01 of the export is train/seq-00
     # the labels registered from the depth camera agree with a direct cast at the RGB camera
-    from simscenes.rerender import Rerenderer
+    from simscenes.export.rerender import Rerenderer
 
     with Rerenderer(simscenes.load_dataset(tiny_dataset)) as rr:
         gt = rr.labels("train", "seq-00", 2, b.K, (480, 640), f.T_wc)

@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 import simscenes
 from simscenes.config import DatasetConfig, apply_overrides, parse_config, read_yaml
 from simscenes.errors import ConfigError, DatasetFileError
-from simscenes.io.export import export
+from simscenes.export import export
 
 FIELDS = [
     "scene",

@@ -18,7 +18,7 @@ from simscenes import integrity
 from simscenes.cli import app
 from simscenes.errors import DatasetFileError, TrainingError
 from simscenes.io import files
-from simscenes.io.layout import frame_path
+from simscenes.io.formats.simscenes.layout import frame_path
 
 SIM = [sys.executable, "-m", "simscenes.cli"]
 TRAIN_TINY = REPO / "configs/train/tiny.yaml"

@@ -13,7 +13,7 @@ from simscenes import geometry as geo
 from simscenes.config import ConfigError, load_config
 from simscenes.generate import generate
 from simscenes.io import files
-from simscenes.io.layout import frame_path
+from simscenes.io.formats.simscenes.layout import frame_path
 from simscenes.planning import SequencePlan, plan
 from simscenes.renderers import FrameRenderer, GroundTruthCaster, PathRenderer
 from simscenes.renderers.frame import shutter_samples

@@ -14,7 +14,7 @@ from simscenes.errors import ConfigError, DatasetFileError, SimscenesError
 from simscenes.generate import generate
 from simscenes.io import files
 from simscenes.io.formats import READERS, detect_format
-from simscenes.io.layout import frame_path
+from simscenes.io.formats.simscenes.layout import frame_path
 from simscenes.renderers import registry
 
 

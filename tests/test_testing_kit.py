@@ -99,7 +99,7 @@ def test_random_case_is_exact_and_seeded():
 
 
 def test_frame_dataset_with_workers_yields_the_same_tensors(tiny_dataset, tmp_path):
-    from simscenes.io.export import export
+    from simscenes.export import export
     from simscenes.torch import FrameDataset
 
     for root in (tiny_dataset, export(tiny_dataset, "dsac", tmp_path / "d", calibration="matrix")):

@@ -131,6 +131,10 @@ class Dataset:
         self._check_seq(split, seq)
         return self.K.copy()
 
+    def raw(self, split: str, seq: str, index: int) -> RawFrame:
+        """One frame's raw arrays as its files hold them: no label policy, sparsity or noise."""
+        return self._read(split, seq, index)
+
     def _read(self, split: str, seq: str, index: int) -> RawFrame:
         raise NotImplementedError
 

@@ -9,7 +9,7 @@ its Cambridge labels.
 3. triangulation **with the known poses** (`pycolmap.triangulate_points`, frames fixed: no bundle
    adjustment of the poses), COLMAP's filters (track length >= 2, reprojection error, angle);
 4. per frame, the points it observes are projected with its pose and z-buffered per stride cell
-   (``common.sparse_labels``, as the Cambridge reader does): depth and coordinates are the
+   (``registration.sparse_labels``, as the Cambridge reader does): depth and coordinates are the
    point's, not the exact surface's, so the labels carry real SfM error.
 
 The model is cached in ``DATASET/sfm/KEY/`` (KEY: the options and the dataset's digest) and
@@ -31,7 +31,7 @@ from .. import geometry as geo
 from ..errors import DataError
 from ..hashing import digest
 from . import files
-from .formats.common import sparse_labels
+from .registration import sparse_labels
 
 EXHAUSTIVE_MAX = 200
 SEQUENTIAL_OVERLAP = 10
@@ -113,7 +113,7 @@ def reconstruct(ds, opts: SfmOptions) -> tuple[SfmModel, dict]:
         name_of = {}
         for q, i in frames:  # the RGB of each frame as PNG (any reader's format), one flat folder
             name = f"{q}__{i:06d}.png"
-            files.write_png(image_dir / name, ds._read("train", q, i).rgb, 1)  # raw: no labels needed
+            files.write_png(image_dir / name, ds.raw("train", q, i).rgb, 1)  # raw: no labels needed
             name_of[name] = (q, i)
         db = work / "database.db"
         pycolmap.set_random_seed(opts.seed)

@@ -15,16 +15,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import OccluderError
-from ..scene import DynamicObject, KeyframePath, Scene, occluder_mask
+from ..scene import DynamicObject, KeyframePath, Scene, occluder_coverage
 from .primitives import box_quads, mesh_from_quads, prism_quads
 
 CAMERA_MARGIN = 0.4  # metres kept between an occluder's footprint and the camera
 BEARINGS = (0.0, 0.15, -0.15, 0.3, -0.3, 0.5, -0.5, 0.7, -0.7)  # radians tried around the preferred one
-
-
-def occluder_coverage(instance) -> float:
-    """Share of pixels showing an occluder (instance id not static and not 'no surface')."""
-    return float(occluder_mask(instance).mean())
 
 
 def _occluder_mesh(kind: str, size: float, rng, tex_cfg, name: str):

@@ -23,7 +23,8 @@ import numpy as np
 from ... import geometry as geo
 from .. import files
 from ..dataset import Dataset, RawFrame, static_instance
-from .common import read_rgb, resize_rgb, sparse_labels
+from ..registration import sparse_labels
+from .common import read_rgb, resize_rgb
 
 LIST_FILES = {"train": "dataset_train.txt", "test": "dataset_test.txt"}
 NVM = "reconstruction.nvm"

@@ -18,7 +18,8 @@ import numpy as np
 from ... import geometry as geo
 from .. import files
 from ..dataset import Dataset, RawFrame, static_instance
-from .common import depth_labels, frame_key, no_labels, read_rgb, read_sidecar, scene_kind_from_centres, sequence_of
+from ..registration import depth_labels, no_labels
+from .common import frame_key, read_rgb, read_sidecar, scene_kind_from_centres, sequence_of
 
 SPLIT_DIRS = {"train": ("train", "training"), "test": ("test",)}
 

@@ -27,7 +27,8 @@ import numpy as np
 from ... import geometry as geo
 from .. import files
 from ..dataset import Dataset, RawFrame, static_instance
-from .common import depth_labels, no_labels, points_to_labels, read_rgb, read_sidecar, register_depth
+from ..registration import depth_labels, no_labels, points_to_labels, register_depth
+from .common import read_rgb, read_sidecar
 
 RGB_F, DEPTH_F = 525.0, 585.0
 # depth sensor -> RGB sensor (points), as in ACE datasets/setup_7scenes.py

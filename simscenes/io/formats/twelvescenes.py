@@ -19,7 +19,8 @@ import numpy as np
 from ... import geometry as geo
 from .. import files
 from ..dataset import Dataset, RawFrame, static_instance
-from .common import no_labels, points_to_labels, read_rgb, register_depth
+from ..registration import no_labels, points_to_labels, register_depth
+from .common import read_rgb
 
 _SPLIT = re.compile(r"^(sequence\d+)\s*\[frames=(\d+)\]\s*\[start=(\d+)\s*;\s*end=(\d+)\]")
 INFO_KEYS = (

@@ -17,11 +17,11 @@ import yaml
 
 from ..config import DatasetConfig
 from ..errors import ExportError
+from ..io import files
 from ..scene import Scene
 from ..scenegen.mesh import Y_UP_TO_Z_UP
 from ..trajectory import apply_similarity
 from ..trajectory_files import write_tum
-from . import files
 
 #: scene frame (z up) -> GLB frame (y up)
 TO_GLB = np.eye(4)

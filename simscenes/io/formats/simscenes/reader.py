@@ -6,10 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ... import geometry as geo
-from ...scene import occluder_mask
-from .. import files, layout
-from ..dataset import Dataset, RawFrame
+from .... import geometry as geo
+from ....scene import occluder_mask
+from ... import files
+from ...dataset import Dataset, RawFrame
+from . import layout
 
 
 class SimscenesDataset(Dataset):

@@ -33,10 +33,10 @@ import numpy as np
 
 from .. import geometry as geo
 from ..errors import ConfigError, ExportError
-from . import files
-from .formats import load_dataset
-from .formats.common import SIDECAR
-from .formats.sevenscenes import D2RGB, DEPTH_F, RGB_F
+from ..io import files
+from ..io.formats import load_dataset
+from ..io.formats.common import SIDECAR
+from ..io.formats.sevenscenes import D2RGB, DEPTH_F, RGB_F
 
 EXPORT_FORMATS = ("7scenes", "dsac")
 CALIBRATIONS = ("focal", "matrix")
@@ -130,7 +130,7 @@ class _Writer:
         return self._poses[(s, q)][i]
 
     def _rerenderer(self):
-        from ..rerender import Rerenderer
+        from .rerender import Rerenderer
 
         if self.rerender is None:
             self.rerender = Rerenderer(self.ds)

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import DatasetConfig
-from .errors import ExportError
-from .memory import KnownScene
-from .renderers.gt import GroundTruth
+from ..config import DatasetConfig
+from ..errors import ExportError
+from ..in_memory import KnownScene
+from ..renderers.gt import GroundTruth
 
 
 class Rerenderer(KnownScene):

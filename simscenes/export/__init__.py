@@ -1,0 +1,10 @@
+"""Writing what simscenes made in other tools' layouts: datasets as DSAC*/ACE or raw 7-Scenes
+folders (``datasets``; ``rerender`` renders frames again at a camera those tools describe) and a
+scene as GLB with its trajectories (``scene``). Exporters sit above rendering: they re-plan and
+render; ``io`` (the readers and the simscenes format) never renders.
+"""
+
+from .datasets import CALIBRATIONS, EXPORT_FORMATS, DepthCamera, export
+from .scene import export_scene
+
+__all__ = ["CALIBRATIONS", "EXPORT_FORMATS", "DepthCamera", "export", "export_scene"]
