@@ -57,7 +57,9 @@ def diagnose_split(loc: Localizer, data, split: str, max_frames: int | None) -> 
     if max_frames and len(frames) > max_frames:
         frames = [frames[k] for k in np.linspace(0, len(frames) - 1, max_frames).round().astype(int)]
     c_err, d_err, d_rel, n_eff = [], [], [], []
-    poses = {k: [] for k in [*ESTIMATORS, "exact-depth", "exact-coords", "oracle-weights"]}
+    subs = ["exact-depth", "exact-coords", "oracle-weights"]
+    subs += ["oracle-weights exact-depth", "oracle-weights exact-coords"]
+    poses = {k: [] for k in [*ESTIMATORS, *subs]}
     for q, i in frames:
         s = src.load(q, i)
         c, d, w = loc.predict(collate([s]))
@@ -77,13 +79,18 @@ def diagnose_split(loc: Localizer, data, split: str, max_frames: int | None) -> 
         # one error source replaced by the truth (cells without a label keep the prediction)
         d_exact = np.where(valid, gt_d, d)
         c_exact = np.where(valid[None], np.nan_to_num(gt_c), c)
-        poses["exact-depth"].append(geo.pose_errors(kabsch(c, d_exact, w, uv, K), s.T_wc))
-        poses["exact-coords"].append(geo.pose_errors(kabsch(c_exact, d, w, uv, K), s.T_wc))
-        y = _cam_points(d, uv, K)  # (N,3) camera points of the predicted depth
-        x_true = y @ s.T_wc[:3, :3].T + s.T_wc[:3, 3]
-        r = np.linalg.norm(c.reshape(3, -1).T - x_true, axis=1)
-        w_or = (1.0 / np.maximum(r, ORACLE_FLOOR_M) ** 2).reshape(w.shape)
-        poses["oracle-weights"].append(geo.pose_errors(kabsch(c, d, w_or, uv, K), s.T_wc))
+        both = kabsch(c_exact, d_exact, np.where(valid, 1.0, 1e-9), uv, K)
+        assert geo.pose_errors(both, s.T_wc)[0] < 1e-3, "exact maps must give the exact pose"
+        for name, cc, dd in (("", c, d), ("exact-depth", c, d_exact), ("exact-coords", c_exact, d)):
+            if name:  # the predicted weights, then each pair's own oracle weights
+                poses[name].append(geo.pose_errors(kabsch(cc, dd, w, uv, K), s.T_wc))
+            y = _cam_points(dd, uv, K)  # (N,3) camera points of this depth
+            x_true = y @ s.T_wc[:3, :3].T + s.T_wc[:3, 3]
+            r = np.linalg.norm(cc.reshape(3, -1).T - x_true, axis=1)  # each cell's residual at the true pose
+            w_or = (1.0 / np.maximum(r, ORACLE_FLOOR_M) ** 2).reshape(w.shape)
+            poses["oracle-weights" + (f" {name}" if name else "")].append(
+                geo.pose_errors(kabsch(cc, dd, w_or, uv, K), s.T_wc)
+            )
     ce, de, dr = np.concatenate(c_err), np.concatenate(d_err), np.concatenate(d_rel)
     return {
         "frames": len(frames),
@@ -106,14 +113,16 @@ def row(name: str, split: str, r: dict) -> str:
         f"| {name} | {split} | {r['coord_err_m']['median']:.3f} / {r['coord_err_m']['p90']:.3f} | "
         f"{r['depth_err_m']['median']:.3f} / {r['depth_err_m']['p90']:.3f} ({100 * r['depth_rel']['median']:.1f}%) | "
         f"{r['effective_cells_median']:.0f} of {r['cells']} | {tr('kabsch-weighted')} | {tr('kabsch-uniform')} | "
-        f"{tr('pnp-poselib')} | {tr('exact-depth')} | {tr('exact-coords')} | {tr('oracle-weights')} |"
+        f"{tr('pnp-poselib')} | {tr('exact-depth')} | {tr('exact-coords')} | {tr('oracle-weights')} | "
+        f"{tr('oracle-weights exact-depth')} | {tr('oracle-weights exact-coords')} |"
     )
 
 
 HEADER = (
     "| run | split | coord err m (median / p90) | depth err m (median / p90, rel.) | effective cells | "
-    "weighted Kabsch t / r | uniform | poselib | exact depth | exact coords | oracle weights |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|"
+    "weighted Kabsch t / r | uniform | poselib | exact depth | exact coords | oracle weights | "
+    "oracle w., exact depth | oracle w., exact coords |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 

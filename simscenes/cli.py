@@ -22,6 +22,9 @@ from .errors import ConfigError, SimscenesError
 from .export import CALIBRATIONS, EXPORT_FORMATS
 from .io.formats import FORMATS
 from .io.labels import LABEL_POLICIES
+from .io.sparsity import MODES, spec_help
+
+METHODS = ("scr-paper", "sift-pnp")  # listed in --help (simscenes_train.methods.METHODS; not imported at start-up)
 
 
 class _Commands(TyperGroup):
@@ -54,10 +57,7 @@ app = typer.Typer(
     help="Synthetic scenes with exact ground truth for camera relocalization.",
 )
 
-SPARSITY_HELP = (
-    "Sparsity spec: dense, fraction:F, count:N, stride:S, keypoints:orb, tracks:orb[:MIN_VIEWS], sfm[:F], "
-    "sfm-exact[:F]."
-)
+SPARSITY_HELP = spec_help()
 
 
 @app.callback()
@@ -139,10 +139,9 @@ def info(
                 f"{np.mean(cov):.4f} (min {min(cov):.4f}, max {max(cov):.4f})"
             )
         typer.echo(line)
-    if ds.sparsity.mode in ("sfm", "sfm-exact"):
-        from .io import sfm
-
-        typer.echo(sfm.describe(sfm.report(ds, ds.sfm_model())))
+    about = MODES[ds.sparsity.mode].describe(ds)  # a mode's state (sfm: the reconstruction)
+    if about:
+        typer.echo(about)
 
 
 @app.command()
@@ -339,26 +338,55 @@ def localize(
 
 @app.command()
 def evaluate(
-    run: Path = typer.Argument(..., help="Run folder with checkpoint.pt."),
+    run: Optional[Path] = typer.Argument(None, help="Run folder with checkpoint.pt (our network)."),
     data: Path = typer.Option(..., "--data", help="Dataset folder."),
     split: Split = typer.Option("test", help="Split to evaluate."),
     out: Path = typer.Option(..., "--out", help="Folder for metrics.json and frames.csv."),
     estimator: List[str] = typer.Option(
         [], "--estimator", help="Estimators (default: all): kabsch-weighted, kabsch-uniform, pnp-ransac, pnp-poselib."
     ),
+    poses: Optional[Path] = typer.Option(
+        None, "--poses", help="Judge this poses file (any method's, see `localize`) instead of a run."
+    ),
     device: Device = typer.Option("auto", help="Where the network runs."),
     overlays: int = typer.Option(0, help="Also write weights.png: weight heat maps over RGB for this many frames."),
 ):
-    """Median/mean errors, recalls, failures and ms/frame for each pose estimator."""
+    """Median/mean errors, recalls, failures and ms/frame of each pose estimator on a run's
+    predictions, or of any method's poses file (--poses)."""
     from simscenes_train.estimators import ESTIMATORS
     from simscenes_train.evaluate import evaluate as run_eval
+    from simscenes_train.evaluate import evaluate_poses
 
-    m = run_eval(run, data, split.value, out, tuple(estimator) or tuple(ESTIMATORS), device.value, overlays=overlays)
+    if (run is None) == (poses is None):
+        raise ConfigError("give a run folder or --poses FILE (one of the two)")
+    if poses is not None:
+        m = evaluate_poses(poses, data, split.value, out)
+    else:
+        m = run_eval(
+            run, data, split.value, out, tuple(estimator) or tuple(ESTIMATORS), device.value, overlays=overlays
+        )
     for name, v in m["estimators"].items():
         typer.echo(
             f"{name:<16} median {v['median_t_m']:.3f} m {v['median_r_deg']:.2f} deg  failures {v['failures']}  "
             f"{v['ms_per_frame']:.1f} ms/frame  recall {v['recall']}"
         )
+
+
+@app.command("convert-poses")
+def convert_poses(
+    log: Path = typer.Argument(
+        ..., help="A pose log of DSAC*'s test.py or ACE's test_ace.py (poses_SCENE_SESSION.txt)."
+    ),
+    data: Path = typer.Option(..., "--data", help="The exported folder the tool localized (dsac or 7scenes layout)."),
+    out: Path = typer.Option(..., "--out", help="simscenes poses file to write."),
+    split: Split = typer.Option("test", help="The split the log covers."),
+):
+    """Turn DSAC*'s or ACE's pose log (file name, world-to-camera quaternion and translation) into
+    a simscenes poses file, naming frames as the export did."""
+    from simscenes_train.poses import from_dsac_log
+
+    rows = from_dsac_log(log, data, split.value, out)
+    typer.echo(f"wrote {out}: {rows} frames")
 
 
 @app.command()
@@ -383,9 +411,14 @@ def ablate(
         "scratch",
         help="Every cell's encoder: scratch (the paper), or the shipped pretrained one (frozen or finetuned).",
     ),
+    methods: Optional[str] = typer.Option(
+        None,
+        help="Comma-separated methods (default: the sweep's `methods`, scr-paper): built-in "
+        f"({', '.join(METHODS)}), a stanza of the sweep, or a YAML file holding a command stanza.",
+    ),
     quiet: bool = typer.Option(False, help="No progress bar."),
 ):
-    """Train and evaluate every setting x variant x seed; write results.csv, results.md, plots.png."""
+    """Fit, localize and judge every method x setting x variant x seed; write results.csv, results.md, plots.png."""
     from simscenes_train.ablate import Sweep
 
     if quick and size not in (None, "quick"):
@@ -399,17 +432,19 @@ def ablate(
         settings=setting or None,
         variants=variant or None,
         encoder=encoder.value,
+        methods=[m.strip() for m in methods.split(",") if m.strip()] if methods else None,
     ).run(engine=engine.value, address=address, cell_cpus=cell_cpus)
     typer.echo(rep["markdown"])
     cells = {
-        st: {(r["setting"], r["variant"], r["seed"]) for r in rep["rows"] if r["status"] == st}
+        st: {(r["method"], r["setting"], r["variant"], r["seed"]) for r in rep["rows"] if r["status"] == st}
         for st in ("crashed", "missing")
     }
     if cells["crashed"]:
         typer.secho(f"{len(cells['crashed'])} cell(s) crashed; see error.txt under {out}/cells", fg=typer.colors.YELLOW)
     if cells["missing"]:
         typer.echo(
-            f"{len(cells['missing'])} cell(s) not run yet (left out by --seed/--setting/--variant or interrupted)"
+            f"{len(cells['missing'])} cell(s) not run yet (left out by --seed/--setting/--variant/--methods or "
+            "interrupted)"
         )
 
 

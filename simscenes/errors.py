@@ -58,5 +58,10 @@ class EngineError(SimscenesError, RuntimeError):
     client, a worker process that died, an output folder the workers do not share."""
 
 
+class MethodError(SimscenesError, RuntimeError):
+    """A relocalization method failed on a cell: an external command that crashed or ran past its
+    timeout, or a malformed poses file (the message holds the command's last lines)."""
+
+
 class SweepError(SimscenesError, ValueError):
     """An ablation sweep file or folder is invalid."""

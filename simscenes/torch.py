@@ -45,8 +45,9 @@ class FrameDataset(torch.utils.data.Dataset):
         format: str = "auto",
         label_noise: dict | None = None,
     ):
-        if isinstance(path_or_dataset, Dataset):
-            ds = path_or_dataset
+        given = path_or_dataset if isinstance(path_or_dataset, Dataset) else None
+        if given is not None:  # this reader is used here; DataLoader workers open their own
+            ds = given
             self.root, format = ds.root, ds.format
             sparsity, labels, label_stride, seed = str(ds.sparsity), ds.labels, ds.label_stride, ds.seed
             label_noise = None if ds.label_noise is None else ds.label_noise.model_dump()
@@ -61,7 +62,7 @@ class FrameDataset(torch.utils.data.Dataset):
             "label_noise": label_noise,
         }
         self.split, self.transforms = split, transforms
-        self._ds = None
+        self._ds = given
         ds = self.dataset
         if split not in ds.splits():
             raise DataError(f"{self.root}: no split {split!r}; has {ds.splits()}")

@@ -5,25 +5,31 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal, Optional
 
-from pydantic import Field, model_validator
+from pydantic import Field, create_model, model_validator
 
 from simscenes.config import Strict, apply_overrides, file_sha256, parse_config, read_yaml
 from simscenes.hashing import digest
-from simscenes.io.labels import check_policy, parse_sparsity
+from simscenes.io.labels import check_policy
 from simscenes.io.noise import LabelNoise
+from simscenes.io.sparsity import parse_sparsity
 from simscenes.resources import config_path
 
+from .terms import TERMS
 
-class LossConfig(Strict):
-    """Weight of each term; 0 switches it off (the paper uses 1 for all)."""
 
-    l3d: float = Field(1.0, ge=0.0)
-    ld: float = Field(1.0, ge=0.0)
-    pose: float = Field(1.0, ge=0.0)
-    along: float = Field(1.0, ge=0.0)
-    across: float = Field(1.0, ge=0.0)
-    relative_reduction: Literal["sum", "mean"] = "sum"
-    pose_warmup_steps: int = Field(0, ge=0)  # pose/relative weights ramp linearly from 0
+class _LossOptions(Strict):
+    relative_reduction: Literal["sum", "mean"] = "sum"  # the along / across terms over their pairs
+    pose_warmup_steps: int = Field(0, ge=0)  # pose terms' weights ramp linearly from 0
+
+
+#: Weight of each term of ``terms.TERMS`` (0 switches it off; the paper uses 1 for all), plus
+#: the options the terms share.
+LossConfig = create_model(
+    "LossConfig",
+    __base__=_LossOptions,
+    __doc__="Weight of each loss term (0 switches it off), the relative terms' reduction, the pose warm-up.",
+    **{name: (float, Field(t.default_weight, ge=0.0)) for name, t in TERMS.items()},
+)
 
 
 #: Fields that change how a run is logged, checkpointed or placed, not what it computes.

@@ -40,6 +40,42 @@ class Sample:
     full: tuple | None = None
 
 
+@dataclass(frozen=True)
+class InputGrid:
+    """How a dataset image of size (H, W) becomes the network input of height ``image_height``: the
+    integer downscale ``factor``, the input size, the label grid (stride ``8 * factor`` in dataset
+    pixels: ``rows``, ``cols`` of its cell-centre pixels) and each cell's ray, the exact centre of
+    its label pixel in input pixel units (``uv`` (2, h, w))."""
+
+    factor: int
+    in_hw: tuple[int, int]
+    rows: np.ndarray
+    cols: np.ndarray
+    uv: np.ndarray
+
+    @classmethod
+    def of(cls, H: int, W: int, image_height: int) -> InputGrid:
+        if H % image_height:
+            raise DataError(f"dataset height {H} is not an integer multiple of image_height {image_height}")
+        f = H // image_height
+        if W % f or (W // f) % OUTPUT_STRIDE or image_height % OUTPUT_STRIDE:
+            raise DataError(f"input size {W // f}x{image_height} must be a multiple of {OUTPUT_STRIDE}")
+        rows, cols = geo.label_grid_indices(H, W, OUTPUT_STRIDE * f)
+        uv = (geo.pixel_centres(H, W, OUTPUT_STRIDE * f) / f).transpose(2, 0, 1).astype(np.float32)
+        return cls(f, (image_height, W // f), rows, cols, uv)
+
+    def image(self, rgb_HW3: np.ndarray) -> np.ndarray:
+        """The network input (3, h, w) float32, normalised, from an RGB image of the dataset's size."""
+        img = rgb_HW3
+        if self.factor > 1:
+            img = cv2.resize(img, (self.in_hw[1], self.in_hw[0]), interpolation=cv2.INTER_AREA)
+        return np.ascontiguousarray(((img.astype(np.float32) / 255.0 - IMAGE_MEAN) / IMAGE_STD).transpose(2, 0, 1))
+
+    def K(self, K_dataset: np.ndarray) -> np.ndarray:
+        """Intrinsics of the network-input image."""
+        return geo.scale_intrinsics(K_dataset, 1.0 / self.factor, 1.0 / self.factor)
+
+
 class FrameSource:
     """Frames of one split at the network's input size, labels on the output grid."""
 
@@ -54,19 +90,14 @@ class FrameSource:
         label_noise=None,
         exact_augmentation: bool = False,
     ):
-        probe = simscenes.load_dataset(root)
-        H, W = probe.image_size
-        if H % image_height:
-            raise DataError(f"dataset height {H} is not an integer multiple of image_height {image_height}")
-        self.factor = H // image_height
-        if W % self.factor or (W // self.factor) % OUTPUT_STRIDE or image_height % OUTPUT_STRIDE:
-            raise DataError(f"input size {W // self.factor}x{image_height} must be a multiple of {OUTPUT_STRIDE}")
+        # one reader: its image size gives the label grid, whose stride it then applies (set before
+        # any frame is read); the frames come through the public torch Dataset over that reader
+        self.ds = simscenes.load_dataset(root, sparsity=sparsity, labels=labels, seed=seed, label_noise=label_noise)
+        self.grid = InputGrid.of(*self.ds.image_size, image_height)
+        self.factor = self.grid.factor
         self.stride = OUTPUT_STRIDE * self.factor  # label grid stride in dataset pixels
-        # the frames and their labels come through the public torch Dataset's reader
-        self.frame_ds = FrameDataset(
-            root, split, label_stride=self.stride, sparsity=sparsity, labels=labels, seed=seed, label_noise=label_noise
-        )
-        self.ds = self.frame_ds.dataset
+        self.ds.label_stride = self.stride
+        self.frame_ds = FrameDataset(self.ds, split)
         # exact augmentation reads the labels at every pixel: with dense noise-free labels a second
         # reader at stride 1 (same policy); otherwise the grid's own labelled pixels
         self.full_ds = None
@@ -80,30 +111,23 @@ class FrameSource:
         if not self.seqs:
             raise DataError(f"{root}: split {split!r} has no sequences")
         self.lengths = {q: self.ds.num_frames(split, q) for q in self.seqs}
-        s = 1.0 / self.factor
-        self.K = geo.scale_intrinsics(self.ds.K, s, s)  # first frame's; Sample.K is per frame
-        self.in_hw = (image_height, W // self.factor)
-        self.rows, self.cols = geo.label_grid_indices(H, W, self.stride)
-        # each cell's ray: the exact centre of its label pixel, in network-input pixel units
-        self.uv = (geo.pixel_centres(H, W, self.stride) * s).transpose(2, 0, 1).astype(np.float32)
+        self.K = self.grid.K(self.ds.K)  # first frame's; Sample.K is per frame
+        self.in_hw, self.rows, self.cols, self.uv = self.grid.in_hw, self.grid.rows, self.grid.cols, self.grid.uv
 
     def frames(self):
         return list(self.frame_ds.index)
 
     def load(self, seq: str, index: int) -> Sample:
         f = self.ds.frame(self.split, seq, index)
-        img = f.rgb
-        if self.factor > 1:
-            img = cv2.resize(img, (self.in_hw[1], self.in_hw[0]), interpolation=cv2.INTER_AREA)
-        img = ((img.astype(np.float32) / 255.0 - IMAGE_MEAN) / IMAGE_STD).transpose(2, 0, 1)
+        img = self.grid.image(f.rgb)
         sub = np.ix_(self.rows, self.cols)
-        K = geo.scale_intrinsics(f.K, 1.0 / self.factor, 1.0 / self.factor)  # per frame (Cambridge focal)
+        K = self.grid.K(f.K)  # per frame (Cambridge focal)
         full = None
         if self.full_ds is not None:
             g = f if self.full_ds is self.ds else self.full_ds.frame(self.split, seq, index)
             full = (np.ascontiguousarray(g.coords.transpose(2, 0, 1)), g.depth.copy(), self.factor)
         return Sample(
-            np.ascontiguousarray(img),
+            img,
             f.coords[sub].transpose(2, 0, 1).copy(),
             f.depth[sub].copy(),
             self.uv.copy(),

@@ -26,8 +26,8 @@ from .data import FrameSource, SequenceSampler, collate, colour_jitter, colour_j
 from .distributed import Group, check_split, resolve_device, wrap
 from .encoder import FeatureBuffer, frozen_params, frozen_start, load_encoder
 from .network import RelocNet
+from .terms import TERMS, Maps, Poses
 
-TERMS = ("l3d", "ld", "pose", "along", "across")
 EVAL_FIELDS = ["step", "train_seconds", "median_t_m", "median_r_deg"]
 
 
@@ -74,12 +74,12 @@ def network_maps(model, image_B3HW: torch.Tensor, amp: str):
 
 
 def forward_losses(model, batch, cfg: TrainConfig, mean, pairs, weight_pose: float, group: Group = Group()):
-    """(objective, terms) for this rank's share of a K x N batch.
+    """(objective, terms) for this rank's share of a K x N batch: every term of ``TERMS``.
 
     ``terms`` are the loss terms of the whole batch (over all ranks). ``objective`` is what this
-    rank back-propagates: its L3D/LD sums over the batch's label counts, times the world size,
-    plus the pose and relative terms of the gathered poses; DDP's gradient average then gives
-    the one-process gradient. For one process both are the same total.
+    rank back-propagates: its label-term sums over the batch's label counts, times the world size,
+    plus the pose terms of the gathered poses; DDP's gradient average then gives the one-process
+    gradient. For one process both are the same total.
     """
     if "features" in batch:  # a frozen encoder's buffered features: its adapted blocks and the heads
         coords_off, depth, weights = model.decode(batch["features"], frozen_start(model, cfg.adapt_blocks))
@@ -88,22 +88,24 @@ def forward_losses(model, batch, cfg: TrainConfig, mean, pairs, weight_pose: flo
     for name, out in (("coordinates", coords_off), ("depth", depth), ("weights", weights)):
         if not torch.isfinite(out).all():
             raise TrainingError(f"network output of the {name} head is not finite (NaN/Inf)")
-    gt_c = batch["coords"] - mean[None, :, None, None]
-    parts = (*L.l3d_parts(coords_off, gt_c), *L.ld_parts(depth, batch["depth"]))
-    sums = torch.stack([x.to(coords_off.dtype) for x in parts])
-    s3, n3, sd, nd = group.total(sums)  # whole-batch sums and label counts
-    if n3 == 0 and nd == 0:
+    maps = Maps(coords_off, depth, weights, batch["coords"] - mean[None, :, None, None], batch["depth"])
+    label_terms = [t for t in TERMS.values() if t.kind == "labels"]
+    sums = torch.stack([x.to(coords_off.dtype) for t in label_terms for x in t.parts(maps)])
+    totals = group.total(sums)  # whole-batch sums and label counts
+    if not (totals[1::2] > 0).any():
         raise TrainingError(
             "a batch has no labelled cell at all (labels missing everywhere); "
             "use a denser sparsity spec or another label policy"
         )
     zero = coords_off.new_zeros(())
-    local = {"l3d": sums[0] / n3.clamp(min=1) * group.world, "ld": sums[2] / nd.clamp(min=1) * group.world}
-    terms = {"l3d": s3 / n3.clamp(min=1), "ld": sd / nd.clamp(min=1)}
+    local, terms = {}, {}
+    for k, t in enumerate(label_terms):
+        local[t.name] = sums[2 * k] / sums[2 * k + 1].clamp(min=1) * group.world
+        terms[t.name] = totals[2 * k] / totals[2 * k + 1].clamp(min=1)
     if group.world == 1:
         terms = dict(local)
-    need_pose = any(getattr(cfg.losses, k) > 0 for k in ("pose", "along", "across"))
-    if need_pose:
+    pose_terms = [t for t in TERMS.values() if t.kind == "poses"]
+    if any(getattr(cfg.losses, t.name) > 0 for t in pose_terms):
         R, t = L.predicted_pose(
             coords_off + mean[None, :, None, None],
             depth,
@@ -114,22 +116,21 @@ def forward_losses(model, batch, cfg: TrainConfig, mean, pairs, weight_pose: flo
         )
         T_gt = batch["T_wc"].double()
         rows = group.gather(torch.cat([R.flatten(1), t, T_gt[:, :3, :3].flatten(1), T_gt[:, :3, 3]], 1))
-        R, t = rows[:, :9].reshape(-1, 3, 3), rows[:, 9:12]
-        R_gt, t_gt = rows[:, 12:21].reshape(-1, 3, 3), rows[:, 21:]
-        tr, rot = L.pose_terms(R, t, R_gt, t_gt)
-        local["pose"] = (tr + rot).mean().float()
-        local["along"] = L.relative_loss(R, t, R_gt, t_gt, pairs[0], cfg.losses.relative_reduction).float()
-        local["across"] = L.relative_loss(R, t, R_gt, t_gt, pairs[1], cfg.losses.relative_reduction).float()
+        poses = Poses(
+            rows[:, :9].reshape(-1, 3, 3), rows[:, 9:12], rows[:, 12:21].reshape(-1, 3, 3), rows[:, 21:],
+            pairs[0], pairs[1], cfg.losses.relative_reduction,
+        )  # fmt: skip
+        for term in pose_terms:
+            local[term.name] = terms[term.name] = term.value(poses).float()
     else:
-        local.update(pose=zero, along=zero, across=zero)
-    for k in ("pose", "along", "across"):
-        terms[k] = local[k]
+        for term in pose_terms:
+            local[term.name] = terms[term.name] = zero
     objective, total = zero, zero
-    for k in TERMS:
-        w = getattr(cfg.losses, k) * (weight_pose if k in ("pose", "along", "across") else 1.0)
+    for name, term in TERMS.items():
+        w = getattr(cfg.losses, name) * (weight_pose if term.kind == "poses" else 1.0)
         if w > 0:
-            objective = objective + w * local[k]
-            total = total + w * terms[k]
+            objective = objective + w * local[name]
+            total = total + w * terms[name]
     return objective, {"total": total, **terms}
 
 

@@ -9,7 +9,7 @@ import yaml
 from conftest import REPO, assert_figure_png
 
 from simscenes.config import ConfigError
-from simscenes_train.ablate import Sweep, SweepError
+from simscenes_train.ablate import Cell, Sweep, SweepError
 
 SWEEPS = REPO / "configs/ablations"
 
@@ -184,7 +184,8 @@ def test_report_tables_from_known_cells(tmp_path):
         (cell / "metrics.json").write_text(
             json.dumps({"estimators": {"kabsch-weighted": r}, "per_sequence": {"kabsch-weighted": per}, "weights": w})
         )
-    eval_ds = tmp_path / "out/datasets" / sw.configs(sw.cfg.settings[0], sw.cfg.variants[0], 0)[1].digest()
+    cell = Cell("scr-paper", sw.cfg.settings[0], sw.cfg.variants[0], 0)
+    eval_ds = tmp_path / "out/datasets" / sw.configs(cell)[1].digest()
     eval_ds.mkdir(parents=True)
     stats = {
         "occluder_coverage_mean": {"test": 0.11},
@@ -195,10 +196,12 @@ def test_report_tables_from_known_cells(tmp_path):
     }
     (eval_ds / "dataset.json").write_text(json.dumps({"stats": stats}))
     md = sw.report()["markdown"]
-    assert "| v | kabsch-weighted | 1.000 ± 0.500 / 5.50 ± 0.50 (1 missing of 3 seeds) |" in md  # 0.5, 1.5 / 5, 6
+    assert (
+        "| scr-paper | v | kabsch-weighted | 1.000 ± 0.500 / 5.50 ± 0.50 (1 missing of 3 seeds) |" in md
+    )  # 0.5, 1.5 / 5, 6
     seq0, seq1 = md.split("## test sequence seq-00")[1].split("## test sequence seq-01")
-    assert "| v | kabsch-weighted | 2.000 ± 1.000 / 20.00 ± 10.00 |" in seq0
-    assert "| v | kabsch-weighted | 0.300 ± 0.100 / 3.00 ± 1.00 |" in seq1
+    assert "| scr-paper | v | kabsch-weighted | 2.000 ± 1.000 / 20.00 ± 10.00 |" in seq0
+    assert "| scr-paper | v | kabsch-weighted | 0.300 ± 0.100 / 3.00 ± 1.00 |" in seq1
     assert "| v | seq-00 20.0%, seq-01 1.0% |" in md
     assert "| v | 0.150 / 0.500, AUC 0.700 ± 0.100 |" in md
     rows = list(csv.DictReader(open(tmp_path / "out/results.csv")))
@@ -223,8 +226,7 @@ def test_paper_sizes_are_faithful_to_the_paper_preset(sweep, tmp_path):
 
     paper = load_train_config(REPO / "configs/train/paper.yaml")
     sw = Sweep(SWEEPS / sweep, tmp_path / "p", "paper", progress=False)
-    s, v, seed = next(iter(sw.cells()))
-    _, _, t = sw.configs(s, v, seed)
+    _, _, t = sw.configs(sw.cells()[0])
     for k in (
         "norm",
         "frame_step",

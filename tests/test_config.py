@@ -82,6 +82,6 @@ def test_every_shipped_config_validates_with_its_values(tmp_path):
                 assert _same(_get(dumped, key), value), (path.name, key)
     for path in sorted((REPO / "configs/ablations").glob("*.yaml")):
         sw = Sweep(path, tmp_path / path.stem, "cpu", progress=False)
-        for s, v, seed in sw.cells():
-            ds_cfg, ev_cfg, tcfg = sw.configs(s, v, seed)
-            assert tcfg.seed == seed and ev_cfg.seed == ds_cfg.seed, (path.name, s.name, v.name)
+        for cell in sw.cells():
+            ds_cfg, ev_cfg, tcfg = sw.configs(cell)
+            assert tcfg.seed == cell.seed and ev_cfg.seed == ds_cfg.seed, (path.name, cell.name)

@@ -6,7 +6,10 @@ from conftest import occluded_config, tiny_config
 
 import simscenes
 from simscenes import geometry as geo
-from simscenes.io.labels import TRACK_RADIUS_PX, keypoints, parse_sparsity, track_views
+from simscenes.io.sparsity import parse_sparsity
+from simscenes.io.sparsity.keypoints import keypoints
+from simscenes.io.sparsity.tracks import RADIUS_PX as TRACK_RADIUS_PX
+from simscenes.io.sparsity.tracks import track_views
 from simscenes.planning import plan
 from simscenes.renderers import GroundTruthCaster
 from simscenes.scene import NO_SURFACE, Scene, occluder_mask
@@ -201,7 +204,7 @@ def test_wandering_occluders_dodge_the_camera(tmp_path):
     from simscenes_train.ablate import Sweep
 
     sw = Sweep(REPO / "configs/ablations/occlusion.yaml", tmp_path / "sweep", "cpu", progress=False, seeds=[0])
-    ds, _, _ = sw.configs(sw.cfg.settings[0], sw.cfg.variants[1], 0)
+    ds, _, _ = sw.configs(sw.cells()[1 * len(sw.seeds)])  # setting 0, variant 1
     _, _, plans = plan(ds)
     occluded = [p for p in plans if p.occluders]
     assert occluded

@@ -225,15 +225,17 @@ def _rows(folder: Path) -> list[dict]:
 
 
 def test_a_quick_sweep_on_ray_reports_the_same_numbers_as_local(tmp_path, auth):
-    """Two cells that share one training run (occlusion settings differ only at evaluation) and a
-    second variant: datasets through the Ray engine, one Ray task per run, 2 CPUs and 2 torch
-    threads per cell as the local run has on this machine; results.csv equal, timings aside."""
+    """Two cells that share one training run (occlusion settings differ only at evaluation), a
+    second variant and an external command method: datasets through the Ray engine, one Ray task
+    per run, 2 CPUs and 2 torch threads per cell as the local run has on this machine;
+    results.csv equal, timings aside."""
     from simscenes_train.ablate import Sweep
 
     sweep = REPO / "configs/ablations/occlusion.yaml"
-    pick = ["--setting", "cov00", "--setting", "cov20"]
+    example = REPO / "examples/command_method/nearest-frame.yaml"  # an external command method, too
+    pick = ["--setting", "cov00", "--setting", "cov20", "--methods", f"scr-paper,{example}"]
     local = tmp_path / "local"
-    Sweep(sweep, local, "quick", progress=False, settings=["cov00", "cov20"]).run()
+    Sweep(sweep, local, "quick", progress=False, settings=["cov00", "cov20"], methods=["scr-paper", str(example)]).run()
     out = tmp_path / "ray"
     script = f"""
     {BIN}/ray start --head --node-ip-address=127.0.0.1 --port=6382 --num-cpus=2 --num-gpus=0 --temp-dir={{tmp}} \\
@@ -244,7 +246,7 @@ def test_a_quick_sweep_on_ray_reports_the_same_numbers_as_local(tmp_path, auth):
     r = _in_loopback_namespace(script, tmp_path, auth, timeout=900, start=False)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     ok = [row for row in _rows(local) if row["status"] == "ok"]
-    assert ok and _rows(out) == _rows(local)
+    assert ok and _rows(out) == _rows(local) and {row["method"] for row in ok} == {"scr-paper", "nearest-frame"}
     assert len(list((out / "runs").iterdir())) == len(list((local / "runs").iterdir()))  # shared runs trained once
 
 

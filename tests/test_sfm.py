@@ -11,6 +11,7 @@ from simscenes import geometry as geo
 from simscenes.errors import DataError
 from simscenes.generate import generate
 from simscenes.io import sfm
+from simscenes.io.sparsity import sfm as sfm_sparsity
 
 STRIDE = 8
 
@@ -25,7 +26,7 @@ def sfm_dataset(tmp_path_factory):
 
 def test_sfm_labels_are_triangulated_points_z_buffered_per_cell(sfm_dataset):
     ds = simscenes.load_dataset(sfm_dataset, sparsity="sfm", label_stride=STRIDE)
-    model = ds.sfm_model()
+    model = sfm_sparsity.model(ds)
     assert len(model.points) > 100 and (model.track_length >= 2).all()
     rows, cols = geo.label_grid_indices(120, 160, STRIDE)
     for q in ds.sequences("train"):
@@ -50,7 +51,7 @@ def test_sfm_labels_are_triangulated_points_z_buffered_per_cell(sfm_dataset):
 
 def test_the_report_states_the_label_error_against_the_exact_surface(sfm_dataset):
     ds = simscenes.load_dataset(sfm_dataset, sparsity="sfm", label_stride=STRIDE)
-    rep = sfm.report(ds, ds.sfm_model())
+    rep = sfm.report(ds, sfm_sparsity.model(ds))
     errs = []
     for q in ds.sequences("train"):
         for i in range(ds.num_frames("train", q)):
@@ -64,15 +65,15 @@ def test_the_report_states_the_label_error_against_the_exact_surface(sfm_dataset
     assert rep["label_error_m"]["share_above_0.1"] == pytest.approx(np.mean(errs > 0.1))
     inliers = errs[errs <= 0.1]
     assert len(inliers) > 0.3 * len(errs) and inliers.max() <= 0.1  # the stated inliers lie on the surface
-    assert rep["points"] == len(ds.sfm_model().points)
+    assert rep["points"] == len(sfm_sparsity.model(ds).points)
 
 
 def test_sfm_is_deterministic_and_cached(sfm_dataset, tmp_path):
     copy = tmp_path / "ds"
     shutil.copytree(sfm_dataset, copy, ignore=shutil.ignore_patterns("sfm"))
-    a = simscenes.load_dataset(copy, sparsity="sfm").sfm_model()
+    a = sfm_sparsity.model(simscenes.load_dataset(copy, sparsity="sfm"))
     shutil.rmtree(copy / "sfm")
-    b = simscenes.load_dataset(copy, sparsity="sfm").sfm_model()
+    b = sfm_sparsity.model(simscenes.load_dataset(copy, sparsity="sfm"))
     assert np.array_equal(a.points, b.points)  # single-threaded pycolmap: the same points every run
     assert len(list((copy / "sfm").iterdir())) == 1
     c = simscenes.load_dataset(copy, sparsity="sfm:0.02", label_stride=STRIDE)

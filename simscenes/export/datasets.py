@@ -71,24 +71,37 @@ def export(
     calibration: str = "focal",
     init: bool = False,
     depth_camera: DepthCamera | None = None,
+    splits: tuple[str, ...] = ("train", "test"),
+    labels: dict | None = None,
+    queries: bool = False,
 ) -> Path:
-    """Write dataset ``src`` to ``out`` in layout ``fmt`` (see the module docstring); return ``out``."""
+    """Write dataset ``src`` to ``out`` in layout ``fmt`` (see the module docstring); return ``out``.
+
+    ``splits``: the splits written. ``labels``: the label spec of the depth (and ``init``)
+    written, ``load_dataset``'s ``sparsity``, ``labels``, ``label_stride``, ``seed`` and
+    ``label_noise`` (default: every pixel's exact depth). ``queries``: frames to localize only:
+    their images and calibration, and the identity as a placeholder pose (the tools' loaders
+    want a pose file); no depth."""
     if fmt not in EXPORT_FORMATS:
         raise ConfigError(f"unknown export format {fmt!r}; use one of {EXPORT_FORMATS}")
     if calibration not in CALIBRATIONS:
         raise ConfigError(f"unknown calibration form {calibration!r}; use one of {CALIBRATIONS}")
     if fmt == "7scenes" and (init or calibration != "focal"):
         raise ConfigError("--init and --calibration apply to --format dsac only")
-    ds = load_dataset(src)
+    if fmt == "7scenes" and labels and str(labels.get("sparsity", "dense")) != "dense":
+        raise ConfigError(
+            "the 7scenes layout's depth is rendered densely by its depth camera: it cannot carry sparse labels"
+        )
+    ds = load_dataset(src, **(labels or {}))
     out = Path(out)
     if out.exists() and not overwrite:
         raise ExportError(f"{out} exists; pass --overwrite to replace it")
     names = {}
     for s in ("train", "test"):
-        for q in ds.sequences(s) if s in ds.splits() else []:
+        for q in ds.sequences(s) if s in ds.splits() and s in splits else []:
             names[(s, q)] = f"seq-{len(names) + 1:02d}" if fmt == "7scenes" else q
     writer = (SevenScenesWriter if fmt == "7scenes" else DsacWriter)(
-        ds, names, resample, calibration, init, depth_camera or DepthCamera.kinect()
+        ds, names, resample, calibration, init and not queries, depth_camera or DepthCamera.kinect(), queries
     )
     part = out.with_name(out.name + ".partial")
     if part.exists():
@@ -116,8 +129,8 @@ def export(
 
 
 class _Writer:
-    def __init__(self, ds, names, resample, calibration, init, depth_camera):
-        self.ds, self.names, self.resample = ds, names, resample
+    def __init__(self, ds, names, resample, calibration, init, depth_camera, queries=False):
+        self.ds, self.names, self.resample, self.queries = ds, names, resample, queries
         self.calibration, self.init, self.depth_camera = calibration, init, depth_camera
         self.rerender = None
         self.sidecar_extra: dict = {}
@@ -140,8 +153,13 @@ class _Writer:
         side = {
             "name": self.ds.name,
             "scene_kind": self.ds.scene_kind,
-            "exported_from": str(src.resolve()),
+            **({} if self.queries else {"exported_from": str(src.resolve())}),  # queries: no path to the truth
             "source_format": self.ds.format,
+            **(
+                {"queries": "frames to localize: images and calibration only; poses are identity placeholders"}
+                if self.queries
+                else {}
+            ),
             "K": self.K0.tolist(),
             "K_convention": "pixel centre at (j + 0.5, i + 0.5) (simscenes); calibration files use integer centres",
             "sequences": {f"{s}/{v}": f"{s}/{q}" for (s, q), v in self.names.items()},
@@ -175,7 +193,8 @@ class SevenScenesWriter(_Writer):
                 "to render the frames again at that camera"
             )
         self.rgb_again = not same
-        self._rerenderer()  # the depth camera is always rendered
+        if self.rgb_again or not self.queries:
+            self._rerenderer()  # the depth camera is always rendered (and RGB again at K0 when asked)
         dc = self.depth_camera
         self.sidecar_extra = {
             "depth": "uint16 millimetres, planar z-depth of the depth camera (raw Kinect layout), 0 = none",
@@ -197,10 +216,13 @@ class SevenScenesWriter(_Writer):
             rgb = self.rerender.rgb(s, q, i, self.K0, (480, 640), T_wc)
         else:
             rgb = self.ds.frame(s, q, i).rgb
-        depth = self.rerender.labels(s, q, i, dc.K, dc.size_hw, T_w_depth).depth
         d = part / self.names[(s, q)]
         d.mkdir(exist_ok=True)
         files.write_png(d / f"frame-{i:06d}.color.png", rgb)
+        if self.queries:  # a frame to localize: no depth, the identity as a placeholder pose
+            files.write_pose(d / f"frame-{i:06d}.pose.txt", np.eye(4))
+            return
+        depth = self.rerender.labels(s, q, i, dc.K, dc.size_hw, T_w_depth).depth
         files.write_depth_png(d / f"frame-{i:06d}.depth.png", depth)
         files.write_pose(d / f"frame-{i:06d}.pose.txt", T_w_depth)
 
@@ -254,7 +276,10 @@ class DsacWriter(_Writer):
     def frame(self, part: Path, s: str, q: str, i: int) -> None:
         H, W = self.ds.image_size
         stem = f"{q}-frame-{i:06d}"
-        sub = {k: part / s / k for k in ("rgb", "depth", "poses", "calibration") + (("init",) if self.init else ())}
+        kinds = (
+            ("rgb", "poses", "calibration") + (() if self.queries else ("depth",)) + (("init",) if self.init else ())
+        )
+        sub = {k: part / s / k for k in kinds}
         for d in sub.values():
             d.mkdir(parents=True, exist_ok=True)
         if self.rgb_again:
@@ -262,11 +287,14 @@ class DsacWriter(_Writer):
             rgb = self.rerender.rgb(s, q, i, K, (H, W), T_wc)
             gt = self.rerender.labels(s, q, i, K, (H, W), T_wc)
             depth, coords = gt.depth, gt.coords
-        else:
+        else:  # the labels under the export's label spec (default: every pixel's exact depth)
             f = self.ds.frame(s, q, i)
-            T_wc, K, rgb, depth, coords = f.T_wc, f.K, f.rgb, f.observed_depth, f.observed_coords
+            T_wc, K, rgb, depth, coords = f.T_wc, f.K, f.rgb, f.depth, f.coords
         files.write_png(sub["rgb"] / f"{stem}.color.png", rgb)
-        files.write_depth_png(sub["depth"] / f"{stem}.depth.png", depth)
+        if self.queries:  # a frame to localize: no depth, the identity as a placeholder pose
+            T_wc = np.eye(4)
+        else:
+            files.write_depth_png(sub["depth"] / f"{stem}.depth.png", depth)
         files.write_pose(sub["poses"] / f"{stem}.pose.txt", T_wc)
         if self.calibration == "focal":
             files.atomic_write_text(sub["calibration"] / f"{stem}.calibration.txt", f"{float(K[0, 0])!r}\n")

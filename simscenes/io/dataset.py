@@ -9,24 +9,15 @@ the DSAC*/ACE layout) and ``load_dataset`` live in ``simscenes.io.formats``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
 
 import numpy as np
 
 from ..errors import ConfigError, DataError
 from ..scene import NO_SURFACE, STATIC_ID, occluder_mask
 from . import files
-from .labels import (
-    TRACK_MAX_AXIS_DEG,
-    TRACK_PARTNERS,
-    check_policy,
-    frame_rng,
-    keypoints,
-    parse_sparsity,
-    sparsity_mask,
-    track_views,
-)
+from .labels import check_policy
 from .noise import LabelNoise, apply_label_noise, noise_rng
+from .sparsity import MODES, FrameContext, frame_rng, parse_sparsity, sparsity_mask
 
 
 @dataclass
@@ -95,11 +86,9 @@ class Dataset:
         self.label_stride = int(label_stride)
         self.seed = int(seed)
         self.label_noise: LabelNoise | None = None  # set by load_dataset
-        self._sfm = None
+        self.sparsity_state: dict = {}  # what a sparsity mode keeps across frames (io/sparsity/)
         self.meta: dict = {}
         self._splits: dict[str, dict[str, int]] = {}
-        self._track_view = lru_cache(maxsize=4 * TRACK_PARTNERS)(self._read_track_view)
-        self._train_poses: tuple[list[tuple[str, int]], np.ndarray, np.ndarray] | None = None  # ids, centres, axes
 
     def splits(self) -> list[str]:
         return sorted(self._splits)
@@ -155,18 +144,13 @@ class Dataset:
         lab_d, lab_c = r.depth, r.coords
         if self.labels == "static_map" and r.static_depth is not None:
             lab_d, lab_c = r.static_depth, r.static_coords
-        if self.sparsity.mode == "sfm":  # the SfM points are the labels (training frames only)
-            lab_d, lab_c = self._sfm_labels(split, seq, index, r)
-        elif self.sparsity.mode == "sfm-exact":  # the exact labels at the cells SfM labels
-            has = self._sfm_labels(split, seq, index, r)[0] > 0
-            lab_d, lab_c = np.where(has, lab_d, 0.0), np.where(has[..., None], lab_c, np.nan)
+        rng = frame_rng(self.seed, split, seq, index)
+        ctx = FrameContext(self, split, seq, index, r, self.sparsity.value, self.label_stride, rng)
+        lab_d, lab_c = MODES[self.sparsity.mode].labels(ctx, lab_d, lab_c)  # sfm: the SfM points' values
         valid = lab_d > 0
         if self.labels == "exclude":
             valid &= ~occ
-        kp = self._track_keypoints(split, seq, index, r) if self.sparsity.mode == "tracks" else None
-        mask = sparsity_mask(
-            valid, self.sparsity, self.label_stride, frame_rng(self.seed, split, seq, index), r.rgb, kp
-        )
+        mask = sparsity_mask(ctx, valid)
         out_d = np.where(mask, lab_d, 0.0).astype(np.float32)
         out_c = np.where(mask[..., None], lab_c, np.nan).astype(np.float32)
         if self.label_noise is not None and self.label_noise.active:
@@ -187,55 +171,6 @@ class Dataset:
             r.meta,
             r.object,
         )
-
-    def sfm_model(self):
-        """The SfM reconstruction of the training frames (``io/sfm.py``; cached in the dataset)."""
-        from .sfm import model_for
-
-        if self._sfm is None:
-            self._sfm = model_for(self)
-        return self._sfm
-
-    def _sfm_labels(self, split: str, seq: str, index: int, r: RawFrame):
-        if split != "train":
-            return np.zeros(self.image_size, np.float32), np.full(self.image_size + (3,), np.nan, np.float32)
-        from .sfm import frame_labels
-
-        return frame_labels(self.sfm_model(), self, seq, index, r.T_wc, r.K, self.label_stride)
-
-    def _track_keypoints(self, split: str, seq: str, index: int, r: RawFrame) -> np.ndarray:
-        """The frame's keypoints (N, 2) whose observed 3D point is detected in at least the
-        spec's number of training frames (this frame counts when it is one)."""
-        det, min_views = self.sparsity.value.split(":")
-        uv = keypoints(r.rgb, det)
-        H, W = self.image_size
-        px = np.clip(np.floor(uv).astype(int), 0, [W - 1, H - 1])
-        pts = r.coords[px[:, 1], px[:, 0]].astype(np.float64)
-        keep = np.isfinite(pts).all(1)
-        views = [self._track_view(q, j, det) for q, j in self._track_partners(split, seq, index, r.T_wc)]
-        n = track_views(pts[keep], views) + (split == "train")
-        keep[keep] = n >= int(min_views)
-        return uv[keep]
-
-    def _track_partners(self, split: str, seq: str, index: int, T_wc: np.ndarray) -> list[tuple[str, int]]:
-        """The ``TRACK_PARTNERS`` training frames nearest to ``T_wc`` (camera centre), among those
-        looking within ``TRACK_MAX_AXIS_DEG`` of its direction; never the frame itself."""
-        if self._train_poses is None:
-            seqs = sorted(self._splits.get("train", {}))
-            ids = [(q, j) for q in seqs for j in range(self.num_frames("train", q))]
-            T_N44 = np.concatenate([self.poses("train", q) for q in seqs]) if seqs else np.zeros((0, 4, 4))
-            self._train_poses = (ids, T_N44[:, :3, 3], T_N44[:, :3, 2])
-        ids, centres_N3, axes_N3 = self._train_poses
-        dist_N = np.linalg.norm(centres_N3 - T_wc[:3, 3], axis=1)
-        ok_N = axes_N3 @ T_wc[:3, 2] >= np.cos(np.radians(TRACK_MAX_AXIS_DEG))
-        if split == "train":
-            ok_N[ids.index((seq, index))] = False
-        order = np.flatnonzero(ok_N)[np.argsort(dist_N[ok_N], kind="stable")]
-        return [ids[k] for k in order[:TRACK_PARTNERS]]
-
-    def _read_track_view(self, seq: str, index: int, detector: str):
-        r = self._read("train", seq, index)
-        return r.T_wc, r.K, r.depth, keypoints(r.rgb, detector)
 
     def labelled_fraction(self, split: str) -> tuple[float, list[float]]:
         """Mean and per-frame share of label-grid cells that carry a label under this loader."""

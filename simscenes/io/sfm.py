@@ -38,11 +38,30 @@ SEQUENTIAL_OVERLAP = 10
 OUTLIER_M = 0.1  # label error above this counts as an outlier in the report
 
 
+POSE_NEIGHBOURS = 20  # pairing "poses": each frame is matched with this many nearest training frames
+POSE_MAX_AXIS_DEG = 60.0  # ... among those looking within this angle of its optical axis
+
+
 @dataclass(frozen=True)
 class SfmOptions:
     max_features: int = 2048
     threads: int = 1
     seed: int = 0
+    # "auto": exhaustive matching up to EXHAUSTIVE_MAX frames, else sequential (the sfm labels);
+    # "poses": each frame with its POSE_NEIGHBOURS nearest training frames by the known poses
+    # (hloc's pairs from poses: tracks across sequences, as a map for localization wants)
+    pairing: str = "auto"
+    # SIFT's contrast threshold (None: COLMAP's, 0.02 / 3); small, soft rendered images need less
+    peak_threshold: float | None = None
+
+    def key(self) -> dict:
+        """The options that identify a cached model (those added later only when not at their
+        default, so caches made before they existed stay valid)."""
+        d = asdict(self)
+        for k, default in (("pairing", "auto"), ("peak_threshold", None)):
+            if d[k] == default:
+                d.pop(k)
+        return d
 
 
 @dataclass
@@ -79,7 +98,7 @@ class SfmModel:
 
 def _key(ds, opts: SfmOptions) -> str:
     ident = ds.meta.get("manifest_digest") or ds.meta.get("config_digest") or str(ds.root)
-    return digest({"dataset": ident, **asdict(opts)})
+    return digest({"dataset": ident, **opts.key()})
 
 
 def model_for(ds, opts: SfmOptions = SfmOptions()) -> SfmModel:
@@ -98,8 +117,50 @@ def _frames(ds) -> list[tuple[str, int]]:
     return [(q, i) for q in ds.sequences("train") for i in range(ds.num_frames("train", q))]
 
 
-def reconstruct(ds, opts: SfmOptions) -> tuple[SfmModel, dict]:
-    """Run features, matching and triangulation with the known poses (see the module text)."""
+@dataclass
+class Features:
+    """One training frame's SIFT features as COLMAP extracted them: keypoints (N, 2) in pixels
+    (the top-left pixel's centre at (0.5, 0.5), this package's convention), descriptors (N, 128)
+    uint8 (COLMAP's RootSIFT scaled by 512), and the triangulated point of each (N,) (index into
+    ``SfmModel.points``, -1: none)."""
+
+    uv: np.ndarray
+    descriptors: np.ndarray
+    point: np.ndarray
+
+
+def extraction_options(opts: SfmOptions):
+    import pycolmap
+
+    extract = pycolmap.FeatureExtractionOptions()
+    extract.num_threads, extract.use_gpu = opts.threads, False
+    extract.sift.max_num_features = opts.max_features
+    if opts.peak_threshold is not None:
+        extract.sift.peak_threshold = opts.peak_threshold
+    return extract
+
+
+def _pose_pairs(ds, frames, name_of) -> list[tuple[str, str]]:
+    """Each frame with its ``POSE_NEIGHBOURS`` nearest frames (camera centre) among those whose
+    optical axis is within ``POSE_MAX_AXIS_DEG`` of its own; each unordered pair once."""
+    names = {v: k for k, v in name_of.items()}
+    T = np.stack([ds.poses("train", q)[i] for q, i in frames])
+    centres, axes = T[:, :3, 3], T[:, :3, 2]
+    near = axes @ axes.T >= np.cos(np.radians(POSE_MAX_AXIS_DEG))
+    dist = np.linalg.norm(centres[:, None] - centres[None], axis=-1)
+    dist[~near] = np.inf
+    np.fill_diagonal(dist, np.inf)
+    pairs = set()
+    for a in range(len(frames)):
+        for b in np.argsort(dist[a], kind="stable")[:POSE_NEIGHBOURS]:
+            if np.isfinite(dist[a, b]):
+                pairs.add((min(a, int(b)), max(a, int(b))))
+    return [(names[frames[a]], names[frames[b]]) for a, b in sorted(pairs)]
+
+
+def reconstruct(ds, opts: SfmOptions, features: bool = False) -> tuple[SfmModel, dict] | tuple[SfmModel, dict, dict]:
+    """Run features, matching and triangulation with the known poses (see the module text); with
+    ``features``, also every training frame's ``Features`` (``{(seq, index): Features}``)."""
     import pycolmap
 
     frames = _frames(ds)
@@ -121,9 +182,7 @@ def reconstruct(ds, opts: SfmOptions) -> tuple[SfmModel, dict]:
         reader = pycolmap.ImageReaderOptions()
         reader.camera_model = "PINHOLE"
         reader.camera_params = ",".join(repr(float(v)) for v in (K[0, 0], K[1, 1], K[0, 2], K[1, 2]))
-        extract = pycolmap.FeatureExtractionOptions()
-        extract.num_threads, extract.use_gpu = opts.threads, False
-        extract.sift.max_num_features = opts.max_features
+        extract = extraction_options(opts)
         cpu = pycolmap.Device.cpu
         pycolmap.extract_features(
             db, image_dir, sorted(name_of), camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
@@ -131,7 +190,13 @@ def reconstruct(ds, opts: SfmOptions) -> tuple[SfmModel, dict]:
         )  # fmt: skip
         match = pycolmap.FeatureMatchingOptions()
         match.num_threads, match.use_gpu = opts.threads, False
-        if len(frames) <= EXHAUSTIVE_MAX:
+        if opts.pairing == "poses":
+            pairs_file = work / "pairs.txt"
+            pairs_file.write_text("".join(f"{a} {b}\n" for a, b in _pose_pairs(ds, frames, name_of)))
+            pairing = pycolmap.ImportedPairingOptions()
+            pairing.match_list_path = str(pairs_file)
+            pycolmap.match_image_pairs(db, matching_options=match, pairing_options=pairing, device=cpu)
+        elif len(frames) <= EXHAUSTIVE_MAX:
             pycolmap.match_exhaustive(db, matching_options=match, device=cpu)
         else:
             pairing = pycolmap.SequentialPairingOptions()
@@ -165,13 +230,26 @@ def reconstruct(ds, opts: SfmOptions) -> tuple[SfmModel, dict]:
         track = np.array([out.points3D[p].track.length() for p in ids], np.int64)
         err = np.array([out.points3D[p].error for p in ids], np.float64)
         seen = {k: np.zeros(0, np.int64) for k in frames}
+        feats = {}
         for im in out.images.values():
             obs = [index[p.point3D_id] for p in im.points2D if p.has_point3D()]
             seen[name_of[im.name]] = np.unique(np.array(obs, np.int64))
+            if features:
+                point = np.array([index[p.point3D_id] if p.has_point3D() else -1 for p in im.points2D], np.int64)
+                feats[name_of[im.name]] = (im.image_id, point)
+        if features:
+            database = pycolmap.Database.open(db)
+            try:
+                for key, (image_id, point) in feats.items():
+                    kp = np.asarray(database.read_keypoints(image_id))[:, :2].astype(np.float64)
+                    desc = np.asarray(database.read_descriptors(image_id).data, np.uint8)
+                    feats[key] = Features(kp, desc, point)
+            finally:
+                database.close()
     finally:
         shutil.rmtree(work, ignore_errors=True)
     stats = {"frames": len(frames), "points": len(pts), "mean_track_length": float(track.mean())}
-    return SfmModel(pts, track, err, seen), stats
+    return (SfmModel(pts, track, err, seen), stats) + ((feats,) if features else ())
 
 
 def frame_labels(model: SfmModel, ds, seq: str, index: int, T_wc, K, stride: int):

@@ -1,0 +1,26 @@
+"""``count:N``: N cells per frame, drawn per frame."""
+
+from __future__ import annotations
+
+from ...errors import ConfigError
+from .base import Mode, random_cells
+
+
+class Count(Mode):
+    name, syntax, help = "count", "count:N", "N cells per frame, drawn per frame (fixed by seed and frame)"
+
+    def parse(self, arg, spec):
+        try:
+            n = int(arg)
+            if n < 1:
+                raise ValueError
+        except ValueError:
+            raise ConfigError(f"sparsity {spec!r}: count needs a positive integer") from None
+        return n
+
+    def choose(self, ctx, grid_valid_hw):
+        if ctx.value > grid_valid_hw.size:
+            raise ConfigError(
+                f"sparsity count:{ctx.value} exceeds the {grid_valid_hw.size} cells of the stride-{ctx.stride} grid"
+            )
+        return random_cells(grid_valid_hw, int(ctx.value), ctx.rng)

@@ -1,0 +1,84 @@
+"""The sweep file: settings x variants x seeds (x methods), sizes, validated like every config."""
+
+from __future__ import annotations
+
+import copy
+from typing import Literal, Optional, Union
+
+from pydantic import Field, model_validator
+
+from simscenes.config import Strict, parse_config, read_yaml
+from simscenes.errors import SweepError
+
+from ..estimators import ESTIMATORS
+from ..methods.command import CommandStanza
+
+
+class Setting(Strict):
+    name: str
+    value: float  # x-axis position in plots
+    dataset: dict = {}  # overrides of the training (and evaluation) dataset config
+    eval_dataset: dict = {}  # overrides applied to the evaluation dataset only
+    train: dict = {}
+
+
+class Variant(Strict):
+    """An ablation of our network (``scr-paper``): its dataset overrides apply to every method, its
+    training overrides and estimators to ours alone."""
+
+    name: str
+    dataset: dict = {}
+    train: dict = {}
+    estimators: list[str] = ["kabsch-weighted"]
+
+    @model_validator(mode="after")
+    def _known(self):
+        bad = [e for e in self.estimators if e not in ESTIMATORS]
+        if bad:
+            raise ValueError(f"variant {self.name}: unknown estimators {bad}; choose from {sorted(ESTIMATORS)}")
+        return self
+
+
+class Size(Strict):
+    dataset: dict = {}
+    train: dict = {}
+    seeds: Optional[list[int]] = None
+
+
+class MethodEntry(Strict):
+    """A built-in method by name with its options (``sift-pnp``: ``SiftPnpOptions`` fields)."""
+
+    name: str
+    options: dict = {}
+
+
+class SweepConfig(Strict):
+    name: str
+    scene: str  # dataset YAML, relative to the sweep file
+    train: str  # training YAML, relative to the sweep file
+    axis_label: str = "setting"
+    seeds: list[int] = [0]
+    split: Literal["test"] = "test"
+    settings: list[Setting] = Field(min_length=1)
+    variants: list[Variant] = Field(min_length=1)
+    sizes: dict[str, Size] = {}
+    # the methods a run computes by default (names of built-ins, built-ins with options, or
+    # command stanzas); not part of the sweep's identity: methods can be added to a folder later
+    methods: list[Union[str, MethodEntry, CommandStanza]] = ["scr-paper"]
+
+
+def deep_merge(base: dict, *over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for o in over:
+        for k, v in o.items():
+            out[k] = deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else copy.deepcopy(v)
+    return out
+
+
+def load_sweep(path) -> SweepConfig:
+    """A sweep file; names must not contain '/' (they are folder names)."""
+    cfg = parse_config(SweepConfig, read_yaml(path), str(path))
+    for n in [s.name for s in cfg.settings] + [v.name for v in cfg.variants]:
+        if "/" in n:
+            raise SweepError(f"{path}: names must not contain '/': {n!r}")
+    return cfg

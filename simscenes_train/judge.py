@@ -1,0 +1,127 @@
+"""Judging poses: every method is judged by its poses files alone, against the dataset's poses.
+
+``judge`` reads one poses file per estimator (``poses.py``; each must cover every frame of the
+split once), computes per-frame camera-centre and rotation errors (a frame without a pose
+counts as infinite error), and writes ``metrics.json`` (medians, means, recalls, failures,
+ms/frame, per sequence) and ``frames.csv``. When the method left its weight maps
+(``weights.npz``: our network's weight head), the evaluator adds what only it can know: how the
+weights sit on the occluders of the test frames (``weights`` in metrics.json), the weights'
+spread, and optional overlays (``weights.png``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from simscenes import geometry as geo
+from simscenes.io import files
+from simscenes.io.formats import load_dataset
+
+from .metrics import effective_cells, summarize, thresholds_for, weight_diagnostics
+from .poses import read_poses
+
+WEIGHTS_FILE = "weights.npz"
+
+
+def save_weights(path: Path, keys: list[tuple[str, str, int]], w_Nhw: np.ndarray, rows, cols) -> None:
+    """A method's weight maps (N, h, w) on its label grid (cell-centre pixel ``rows``, ``cols`` of
+    the dataset image), for the evaluator's weight diagnostics."""
+    with files.atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(
+            f, keys=np.array(["/".join(map(str, k)) for k in keys]), w=w_Nhw.astype(np.float32), rows=rows, cols=cols
+        )
+
+
+def _weights(path: Path):
+    with np.load(path) as z:
+        keys = [tuple(k.rsplit("/", 2)) for k in z["keys"]]
+        return {(s, q, int(i)): w for (s, q, i), w in zip(keys, z["w"])}, z["rows"], z["cols"]
+
+
+def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overlays: int = 0) -> dict:
+    """Write ``out/metrics.json`` and ``out/frames.csv`` for the poses files ``{estimator: path}``
+    of the frames of ``split`` of ``data``; return the metrics."""
+    ds = load_dataset(data)
+    out = Path(out)
+    kind = ds.scene_kind
+    thresholds = thresholds or thresholds_for(kind)
+    keys = [(split, q, i) for q in ds.sequences(split) for i in range(ds.num_frames(split, q))]
+    truth = {(split, q, i): T for q in ds.sequences(split) for i, T in enumerate(ds.poses(split, q))}
+    metrics = {"split": split, "scene_kind": kind, "thresholds": [list(t) for t in thresholds], "estimators": {},
+               "per_sequence": {}}  # fmt: skip
+    rows = []
+    for e, path in poses.items():
+        got = read_poses(path, expect=keys)
+        errs, per_seq, ms = [], {}, []
+        for key in keys:
+            T, t_ms = got[key]
+            te, re = (np.inf, np.inf) if T is None else (float(v) for v in geo.pose_errors(T, truth[key]))
+            errs.append((te, re))
+            ms.append(t_ms)
+            per_seq.setdefault(key[1], []).append((te, re))
+            rows.append({"estimator": e, "split": key[0], "seq": key[1], "index": key[2], "t_err_m": te,
+                         "r_err_deg": re, "ms": round(t_ms, 3)})  # fmt: skip
+        a = np.array(errs)
+        metrics["estimators"][e] = {**summarize(a[:, 0], a[:, 1], thresholds), "ms_per_frame": float(np.nanmean(ms))}
+        metrics["per_sequence"][e] = {
+            q: summarize(np.array(v)[:, 0], np.array(v)[:, 1], thresholds) for q, v in per_seq.items()
+        }
+    weights = out / WEIGHTS_FILE
+    if weights.is_file():
+        metrics.update(_weight_metrics(ds, keys, weights, out, overlays))
+    out.mkdir(parents=True, exist_ok=True)
+    files.write_json(out / "metrics.json", metrics, sort_keys=False)
+    files.write_csv(out / "frames.csv", rows, list(rows[0]))
+    return metrics
+
+
+def _weight_metrics(ds, keys, path: Path, out: Path, overlays: int) -> dict:
+    maps, rows, cols = _weights(path)
+    n_eff, diag_w, diag_occ, shown = [], [], [], []
+    for key in keys:
+        w = maps[key]
+        n_eff.append(effective_cells(w))
+        s, q, i = key
+        occ_full = None
+        if ds.has_occluders(s, q):
+            occ_full = ds.frame(s, q, i).occluder_mask
+            diag_w.append(w.ravel())
+            diag_occ.append(occ_full[np.ix_(rows, cols)].ravel())
+        if overlays:
+            shown.append((ds.raw(s, q, i).rgb, w, occ_full, f"{s}/{q}/{i}"))
+    m = {"weight_spread": {"cells": int(maps[keys[0]].size), "effective_cells_median": float(np.median(n_eff)),
+                           "effective_cells_p10": float(np.percentile(n_eff, 10))}}  # fmt: skip
+    if diag_w:
+        m["weights"] = weight_diagnostics(np.concatenate(diag_w), np.concatenate(diag_occ))
+    if overlays:
+        shown.sort(key=lambda x: x[2] is None)  # frames with occluders first
+        weight_overlays(shown[:overlays], out / "weights.png")
+    return m
+
+
+def weight_overlays(samples, out_png: Path) -> None:
+    """RGB with the predicted weight map as a heat map and occluders outlined (one row a frame)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(samples), 2, figsize=(7, 2.6 * len(samples)), squeeze=False)
+    for ax, (rgb, w, occ, title) in zip(axes, samples):
+        H, W = rgb.shape[:2]
+        ax[0].imshow(rgb)
+        if occ is not None and occ.any():
+            ax[0].contour(occ, levels=[0.5], colors="red", linewidths=0.8)
+        ax[0].set_title(title, fontsize=8)
+        ax[1].imshow(rgb)
+        im = ax[1].imshow(w, cmap="magma", vmin=0, vmax=1, alpha=0.65, extent=(0, W, H, 0), interpolation="nearest")
+        fig.colorbar(im, ax=ax[1], fraction=0.046, label="weight")
+        ax[1].set_title("predicted weights", fontsize=8)
+        for a in ax:
+            a.axis("off")
+    fig.tight_layout()
+    with files.atomic_path(out_png) as tmp:
+        fig.savefig(tmp, dpi=100)
+    plt.close(fig)

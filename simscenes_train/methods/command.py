@@ -1,0 +1,151 @@
+"""External methods by command: a YAML stanza names a fit and a localize command, the dataset
+layout they read, their environment and a timeout; simscenes runs them on the cell's data.
+
+    name: my-relocalizer
+    layout: dsac                    # simscenes | dsac | 7scenes: what {data} holds
+    fit: "{python} fit.py --data {data} --out {run}"
+    localize: "{python} localize.py --data {data} --run {run} --split {split} --out {poses}"
+    python: ../venvs/mine/bin/python   # or venv: ../venvs/mine (bin/ first on PATH); default: this Python
+    cwd: ../my-method               # default: the run folder
+    env: {OMP_NUM_THREADS: "2"}
+    gpu: false                      # a Ray cell asks for one GPU
+    cpus: 1                         # ... and this many CPUs
+    timeout_s: 3600                 # per command
+    uses_labels: true               # sparsity, label policy and noise apply (false: shared fits)
+
+Placeholders: ``{data}`` (fit: the training split in the layout, with labels under the cell's
+spec for ``dsac``; localize: the frames to localize, images and intrinsics only), ``{data_name}``
+(its folder's name), ``{run}`` (the method's run folder), ``{split}``, ``{poses}`` (the poses
+file ``localize`` must write, ``poses.py``; ``simscenes convert-poses`` turns DSAC*'s and ACE's
+pose logs into it), ``{python}``, and the cell's label spec ``{sparsity}``, ``{label_policy}``,
+``{label_noise}`` (JSON) and ``{seed}``, also in the environment as ``SIMSCENES_SPARSITY``,
+``SIMSCENES_LABEL_POLICY``, ``SIMSCENES_LABEL_NOISE``, ``SIMSCENES_SEED`` (with the simscenes
+layout a method applies them itself through ``load_dataset``).
+A command that fails, runs past its timeout or writes a malformed poses file is a
+``MethodError`` with its last lines; the sweep records the cell as crashed and goes on.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+from typing import Literal, Optional
+
+from pydantic import Field
+
+from simscenes.config import Strict
+from simscenes.errors import MethodError
+
+from ..poses import read_poses
+from .base import Method
+
+TAIL_LINES = 20
+LAYOUTS = ("simscenes", "dsac", "7scenes")
+
+
+class CommandStanza(Strict):
+    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+    fit: str
+    localize: str
+    layout: Literal["simscenes", "dsac", "7scenes"] = "simscenes"
+    python: Optional[str] = None
+    venv: Optional[str] = None
+    cwd: Optional[str] = None
+    env: dict[str, str] = {}
+    gpu: bool = False
+    cpus: int = Field(1, ge=1)
+    timeout_s: float = Field(3600.0, gt=0)
+    uses_labels: bool = True
+    label_stride: int = Field(8, ge=1)  # dsac layout: the grid the label spec is applied on (dataset pixels)
+    resample: bool = False  # dsac / 7scenes: render the frames again at a camera those tools describe
+    calibration: Literal["focal", "matrix"] = "focal"  # dsac: one focal length, or the 3x3 K
+
+    def resolved(self, base: Path) -> CommandStanza:
+        """Paths (python, venv, cwd) relative to the folder of the file that holds the stanza."""
+        fix = lambda p: None if p is None else str((base / p).resolve()) if not Path(p).is_absolute() else p  # noqa: E731
+        return self.model_copy(update={k: fix(getattr(self, k)) for k in ("python", "venv", "cwd")})
+
+
+class CommandMethod(Method):
+    uses_variants = False
+
+    def __init__(self, stanza: CommandStanza, labels: dict):
+        self.stanza, self.labels = stanza, labels
+        self.name, self.layout = stanza.name, stanza.layout
+        self.uses_labels, self.cpus, self.gpus = stanza.uses_labels, stanza.cpus, int(stanza.gpu)
+
+    def identity(self) -> dict:
+        ident = {"method": "command", **self.stanza.model_dump(mode="json", exclude={"timeout_s", "cpus"})}
+        if self.uses_labels:
+            ident["labels"] = self.labels
+        return ident
+
+    def export_options(self) -> dict:
+        """How the runner exports the training view for ``fit`` (layouts other than simscenes)."""
+        s = self.stanza
+        spec = {**self.labels, "label_stride": s.label_stride} if self.uses_labels else None
+        return {"labels": spec, "resample": s.resample, "calibration": s.calibration}
+
+    def _python(self) -> str:
+        s = self.stanza
+        if s.venv:
+            return str(Path(s.venv) / "bin" / "python")
+        return s.python or sys.executable
+
+    def _run(self, which: str, values: dict, log: Path) -> None:
+        s = self.stanza
+        cmd = getattr(s, which).format(**{k: shlex.quote(str(v)) for k, v in values.items()})
+        env = {**os.environ, **s.env}
+        env.update(
+            {f"SIMSCENES_{k.upper()}": str(values[k]) for k in ("sparsity", "label_policy", "label_noise", "seed")}
+        )
+        if s.venv:
+            env["PATH"] = f"{Path(s.venv) / 'bin'}{os.pathsep}{env.get('PATH', '')}"
+            env["VIRTUAL_ENV"] = s.venv
+        log.parent.mkdir(parents=True, exist_ok=True)
+        with open(log, "w") as f:
+            try:
+                r = subprocess.run(
+                    cmd, shell=True, cwd=s.cwd or values["run"], env=env, stdout=f, stderr=subprocess.STDOUT,
+                    timeout=s.timeout_s,
+                )  # fmt: skip
+                failed = f"exited with code {r.returncode}" if r.returncode else None
+            except subprocess.TimeoutExpired:
+                failed = f"ran past its timeout of {s.timeout_s:g} s (killed)"
+        if failed:
+            tail = "\n".join(log.read_text(errors="replace").splitlines()[-TAIL_LINES:])
+            raise MethodError(f"method {s.name}: its {which} command {failed}: {cmd}\n--- last lines ({log}):\n{tail}")
+
+    def _values(self, data: Path, run: Path, split: str, poses: Path, seed: int) -> dict:
+        lab = self.labels
+        return {
+            "data": data, "data_name": Path(data).name, "run": run, "split": split, "poses": poses,
+            "python": self._python(), "sparsity": lab.get("sparsity", "dense"),
+            "label_policy": lab.get("labels", "observed"), "label_noise": json.dumps(lab.get("label_noise") or {}),
+            "seed": seed,
+        }  # fmt: skip
+
+    def fit(self, train_data: Path, run: Path, seed: int) -> None:
+        if (run / "done").is_file():
+            return
+        run.mkdir(parents=True, exist_ok=True)
+        self._run("fit", self._values(train_data, run, "train", run / "unused", seed), run / "fit.log")
+        (run / "done").write_text("ok\n")
+
+    def localize(self, queries, run: Path, out: Path, data: Path | None = None) -> dict[str, Path]:
+        out.mkdir(parents=True, exist_ok=True)
+        poses = out / "poses" / f"{self.name}.txt"
+        poses.parent.mkdir(parents=True, exist_ok=True)
+        poses.unlink(missing_ok=True)
+        split = queries[0].split if queries else "test"
+        seed = int(self.labels.get("seed", 0))
+        self._run("localize", self._values(data, run, split, poses, seed), out / "localize.log")
+        try:
+            read_poses(poses, expect=[q.key for q in queries])
+        except Exception as err:  # a malformed poses file is the method's failure, recorded as such
+            raise MethodError(f"method {self.name}: its localize command wrote no valid poses file: {err}") from None
+        return {self.name: poses}

@@ -1,0 +1,139 @@
+"""What a method may see, as folders: the only data a method is given.
+
+- ``training_view``: a simscenes dataset folder holding the training split alone (its files are
+  symlinks to the dataset's; ``dataset.json`` lists no other split), so labels under any
+  sparsity, label policy and noise, and the training poses, can be read with ``load_dataset``;
+  the test split's files are not in it.
+- ``query_view``: the frames to localize as ``queries.json`` (per frame: sequence, index, K and
+  the image's file) and the images (symlinks): no poses, depth, coordinates or instance ids.
+
+Both are made once per dataset (keyed by its config digest) in a cache folder and reused. They
+keep a method from using test data by accident (a loader that reads whatever files are there);
+the dataset's config is kept in the training view (the readers need it).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from simscenes.errors import DataError
+from simscenes.io import files
+from simscenes.io.formats.simscenes import layout, manifest
+
+QUERIES_FILE = "queries.json"
+
+
+def _fresh(path: Path) -> Path:
+    tmp = path.with_name(f".{path.name}.partial")
+    if tmp.exists():
+        import shutil
+
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    return tmp
+
+
+def _link(src: Path, dst: Path) -> None:
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    os.symlink(os.path.relpath(src.resolve(), dst.parent.resolve()), dst)
+
+
+def training_view(dataset: str | Path, cache: str | Path) -> Path:
+    """A dataset folder with ``dataset``'s training split only (made once in ``cache``)."""
+    dataset = Path(dataset)
+    info = files.read_json(dataset / "dataset.json")
+    if info.get("format") != layout.FORMAT_NAME or info.get("status") != "complete":
+        raise DataError(f"{dataset}: a method's training view needs a complete simscenes dataset")
+    out = Path(cache) / f"{info['config_digest']}-train"
+    if (out / "dataset.json").is_file():
+        return out
+    tmp = _fresh(out)
+    _link(dataset / "scene" / "static.ply", tmp / "scene" / "static.ply")
+    for seq in info["splits"]["train"]:
+        for p in sorted((dataset / "train" / seq).iterdir()):
+            _link(p, tmp / "train" / seq / p.name)
+    view = {**info, "splits": {"train": info["splits"]["train"]}, "view": "training split only"}
+    view.pop("stats", None)
+    view["manifest_digest"] = manifest.manifest_digest(tmp, view)
+    files.write_json(tmp / "dataset.json", view)
+    tmp.rename(out)
+    return out
+
+
+def query_view(dataset: str | Path, split: str, cache: str | Path) -> Path:
+    """The frames of ``split`` of a simscenes dataset to localize: ``queries.json`` and the
+    images (made once in ``cache``)."""
+    dataset = Path(dataset)
+    info = files.read_json(dataset / "dataset.json")
+    if info.get("format") != layout.FORMAT_NAME or info.get("status") != "complete":
+        raise DataError(f"{dataset}: a method's query view needs a complete simscenes dataset")
+    out = Path(cache) / f"{info['config_digest']}-{split}-queries"
+    if (out / QUERIES_FILE).is_file():
+        return out
+    import simscenes
+
+    ds = simscenes.load_dataset(dataset)
+    tmp = _fresh(out)
+    frames = []
+    for seq in ds.sequences(split):
+        for i in range(ds.num_frames(split, seq)):
+            name = f"{seq}/frame-{i:06d}.color.png"
+            _link(layout.frame_path(dataset, split, seq, i, "color.png"), tmp / name)
+            frames.append({"seq": seq, "index": i, "K": ds.frame_K(split, seq, i).tolist(), "image": name})
+    H, W = ds.image_size
+    files.write_json(tmp / QUERIES_FILE, {"split": split, "image_size": [H, W], "frames": frames}, sort_keys=False)
+    tmp.rename(out)
+    return out
+
+
+@dataclass(frozen=True)
+class Query:
+    """One frame to localize, as a method sees it: its key, intrinsics K (3, 3) and its image
+    (``rgb()``: (H, W, 3) uint8). Nothing else."""
+
+    split: str
+    seq: str
+    index: int
+    K: np.ndarray
+    load: Callable[[], np.ndarray]
+
+    @property
+    def key(self) -> tuple[str, str, int]:
+        return (self.split, self.seq, self.index)
+
+    def rgb(self) -> np.ndarray:
+        return self.load()
+
+
+def read_queries(view: str | Path) -> list[Query]:
+    """The frames of a query view, in order."""
+    view = Path(view)
+    q = files.read_json(view / QUERIES_FILE)
+    return [
+        Query(q["split"], f["seq"], int(f["index"]), np.array(f["K"], np.float64), partial(_png, view / f["image"]))
+        for f in q["frames"]
+    ]
+
+
+def dataset_queries(ds, split: str) -> list[Query]:
+    """The frames of ``split`` of a loaded dataset (any readable format) as queries: their images
+    and intrinsics only are passed on."""
+    return [
+        Query(split, seq, i, ds.frame_K(split, seq, i), partial(_rgb, ds, split, seq, i))
+        for seq in ds.sequences(split)
+        for i in range(ds.num_frames(split, seq))
+    ]
+
+
+def _png(path: Path) -> np.ndarray:
+    return files.read_png(path, 3, np.uint8)
+
+
+def _rgb(ds, split: str, seq: str, index: int) -> np.ndarray:
+    return ds.raw(split, seq, index).rgb

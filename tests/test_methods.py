@@ -1,0 +1,187 @@
+"""The method interface: what a method may see, the built-in methods, external methods by
+command (their failures recorded, never stopping a sweep), the poses file, and sweep folders
+made before the methods axis."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from conftest import REPO
+
+import simscenes
+from simscenes import geometry as geo
+from simscenes.errors import DataError
+from simscenes.generate import generate
+from simscenes_train.ablate import Sweep
+from simscenes_train.judge import judge
+from simscenes_train.methods.sift_pnp import SiftPnp
+from simscenes_train.methods.views import query_view, read_queries, training_view
+from simscenes_train.poses import from_dsac_log, read_poses, write_poses
+
+EXAMPLE = REPO / "examples/command_method/nearest-frame.yaml"
+FIXTURE = REPO / "tests/fixtures/sweep-631cd6c"
+
+
+def test_a_method_is_given_no_test_labels_or_poses(tiny_dataset, tmp_path):
+    """The training view holds the training split alone; the query view images and intrinsics
+    alone; an exported query folder (dsac layout) placeholder poses and no depth."""
+    from simscenes.export import export
+
+    tv = training_view(tiny_dataset, tmp_path / "views")
+    ds, view = simscenes.load_dataset(tiny_dataset), simscenes.load_dataset(tv)
+    assert view.splits() == ["train"] and not (tv / "test").exists()
+    f, g = ds.frame("train", "seq-01", 3), view.frame("train", "seq-01", 3)
+    assert np.array_equal(f.rgb, g.rgb) and np.array_equal(f.depth, g.depth) and np.array_equal(f.T_wc, g.T_wc)
+    qv = query_view(tiny_dataset, "test", tmp_path / "views")
+    q = json.loads((qv / "queries.json").read_text())
+    assert set(q) == {"split", "image_size", "frames"} and all(
+        set(x) == {"seq", "index", "K", "image"} for x in q["frames"]
+    )
+    assert {p.suffix for p in qv.rglob("*") if p.is_file()} == {".json", ".png"}
+    queries = read_queries(qv)
+    assert [x.key for x in queries] == [("test", "seq-00", i) for i in range(ds.num_frames("test", "seq-00"))]
+    assert np.array_equal(queries[1].rgb(), ds.frame("test", "seq-00", 1).rgb) and np.allclose(queries[1].K, ds.K)
+    out = export(tiny_dataset, "dsac", tmp_path / "q", splits=("test",), queries=True, calibration="matrix")
+    assert not (out / "train").exists() and not (out / "test/depth").exists()
+    for p in (out / "test/poses").iterdir():
+        assert np.array_equal(np.loadtxt(p), np.eye(4))
+    assert "exported_from" not in json.loads((out / "simscenes.json").read_text())
+
+
+def test_sift_pnp_maps_with_the_known_poses_and_localizes_held_out_frames(tmp_path):
+    data = generate(
+        simscenes.config.load_config("demo", ["trajectory.train.frames=30", "trajectory.test.frames=8"]),
+        tmp_path / "ds",
+        progress=False,
+    )
+    m = SiftPnp()
+    m.fit(training_view(data, tmp_path / "v"), tmp_path / "run", 0)
+    poses = m.localize(read_queries(query_view(data, "test", tmp_path / "v")), tmp_path / "run", tmp_path / "cell")
+    r = judge(poses, data, "test", tmp_path / "cell")["estimators"]["sift-pnp"]
+    assert r["failures"] == 0 and r["median_t_m"] < 0.03 and r["recall"]["10cm_5deg"] == 1.0, r
+
+
+def _stanza(tmp_path: Path, name: str, localize: str, **kw) -> Path:
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(yaml.safe_dump({"name": name, "fit": "true", "localize": localize, **kw}))
+    return p
+
+
+def test_command_methods_run_in_a_sweep_and_their_failures_are_recorded(tmp_path):
+    """The example method's rows appear next to three that fail: a crash, a command past its
+    timeout and a malformed poses file are crashed cells with the command's last lines; the
+    sweep goes on and reports every method."""
+    crash = _stanza(tmp_path, "crash", "echo broken-on-purpose && exit 3")
+    slow = _stanza(tmp_path, "slow", "sleep 30", timeout_s=1)
+    bad = _stanza(tmp_path, "malformed", "echo 'test seq-00 0 1 2 3' > {poses}")
+    methods = [str(EXAMPLE), str(crash), str(slow), str(bad)]
+    sweep = REPO / "configs/ablations/occlusion.yaml"
+    out = tmp_path / "sweep"
+    rep = Sweep(
+        sweep, out, "quick", progress=False, settings=["cov00"], variants=["train-clean"], methods=methods
+    ).run()
+    rows = [r for r in rep["rows"] if r["setting"] == "cov00" and r["variant"] == "train-clean"]
+    status = {r["method"]: r["status"] for r in rows}
+    assert status == {"nearest-frame": "ok", "crash": "crashed", "slow": "crashed", "malformed": "crashed"}, status
+    errors = {
+        m: (out / f"cells/cov00/train-clean/seed0-{m}/error.txt").read_text() for m in ("crash", "slow", "malformed")
+    }
+    assert "exited with code 3" in errors["crash"] and "broken-on-purpose" in errors["crash"]
+    assert "ran past its timeout of 1 s" in errors["slow"]
+    assert "wrote no valid poses file" in errors["malformed"] and "expected 20 fields" in errors["malformed"]
+    ok = next(r for r in rows if r["method"] == "nearest-frame")
+    assert ok["median_t_m"] < 5 and ok["uses_labels"] is False
+    assert (
+        "| nearest-frame ¹ | train-clean | nearest-frame |" in rep["markdown"] and "¹ uses no labels" in rep["markdown"]
+    )
+
+
+def test_the_cli_runs_an_external_method_beside_ours_in_the_quick_sweep(tmp_path):
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "simscenes.cli", "ablate", "occlusion", "--quick", "--quiet", "--out", str(out),
+           "--setting", "cov20", "--methods", f"scr-paper,{EXAMPLE}"]  # fmt: skip
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    with open(out / "results.csv") as f:
+        rows = [row for row in csv.DictReader(f) if row["setting"] == "cov20"]
+    got = {(row["method"], row["variant"], row["estimator"]): row["status"] for row in rows}
+    assert got[("nearest-frame", "train-occluded-static-map", "nearest-frame")] == "ok"
+    assert got[("scr-paper", "train-clean", "kabsch-weighted")] == "ok" and set(got.values()) == {"ok"}
+
+
+def test_a_sweep_folder_made_before_the_methods_axis_resumes_without_recomputing(tmp_path):
+    """The landed code's folder (commit 631cd6c: one finished cell) keeps its digests: nothing is
+    trained or evaluated again, and the report's numbers are the cell's; judging the old run's
+    poses again through the method interface gives the old metrics."""
+    work = tmp_path / "old"
+    shutil.copytree(FIXTURE, work)
+    ckpt = next((work / "runs").glob("*/checkpoint.pt"))
+    before = ckpt.read_bytes()
+    with open(FIXTURE / "results.csv") as f:
+        old = [r for r in csv.DictReader(f) if r["status"] == "ok"]
+    rep = Sweep("occlusion", work, "quick", progress=False, settings=["cov00"], variants=["train-clean"]).run()
+    assert ckpt.read_bytes() == before and len(list((work / "runs").iterdir())) == 1
+    new = [r for r in rep["rows"] if r["status"] == "ok"]
+    assert [(r["estimator"], r["median_t_m"]) for r in new] == [(r["estimator"], float(r["median_t_m"])) for r in old]
+    from simscenes_train.evaluate import evaluate
+
+    cell = work / "cells/cov00/train-clean/seed0"
+    m_old = json.loads((cell / "metrics.json").read_text())
+    data = work / "datasets" / (cell / "run.txt").read_text().split()[2].rsplit("/", 1)[1]
+    m_new = evaluate(ckpt.parent, data, "test", tmp_path / "again", tuple(m_old["estimators"]))
+    for e, r in m_old["estimators"].items():  # the old numbers were computed on this machine's kind: float noise only
+        assert m_new["estimators"][e]["median_t_m"] == pytest.approx(r["median_t_m"], rel=1e-6), e
+        assert m_new["estimators"][e]["median_r_deg"] == pytest.approx(r["median_r_deg"], rel=1e-6), e
+
+
+def test_poses_files_round_trip_exactly_and_malformed_ones_name_the_line(tmp_path):
+    rng = np.random.default_rng(0)
+    from scipy.spatial.transform import Rotation
+
+    T = geo.make_pose(Rotation.from_rotvec([0.4, -1.1, 0.2]).as_matrix(), rng.normal(size=3))
+    keys = [("test", "seq-00", 0), ("test", "seq-00", 1)]
+    write_poses(tmp_path / "p.txt", [(keys[0], T, 1.5), (keys[1], None, 2.0)])
+    got = read_poses(tmp_path / "p.txt", expect=keys)
+    assert np.array_equal(got[keys[0]][0], T) and got[keys[1]][0] is None  # a failure, counted as infinite error
+    lines = (tmp_path / "p.txt").read_text().splitlines()
+    cases = {
+        "expected 20 fields": lines[:2] + ["test seq-00 1 1 2"],
+        "not numbers": lines[:2] + [lines[2].replace("nan", "x", 1)],
+        "not a rigid": lines[:2] + [" ".join(["test", "seq-00", "1", "2"] + lines[1].split()[4:])],
+        "appears twice": lines + [lines[1]],
+        "without a pose line": lines[:2],
+    }
+    for message, body in cases.items():
+        (tmp_path / "bad.txt").write_text("\n".join(body) + "\n")
+        with pytest.raises(DataError, match=message):
+            read_poses(tmp_path / "bad.txt", expect=keys)
+    with pytest.raises(DataError, match="not asked for"):
+        read_poses(tmp_path / "p.txt", expect=keys[:1])
+
+
+def test_dsac_and_ace_pose_logs_convert_to_the_poses_they_hold(tmp_path):
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(1)
+    T_wc = [geo.make_pose(Rotation.random(random_state=k).as_matrix(), rng.normal(size=3)) for k in range(3)]
+    lines = []
+    for i, T in enumerate(T_wc):  # as test.py / test_ace.py write them: world-to-camera, quaternion w first
+        T_cw = geo.invert_pose(T)
+        x, y, z, w = Rotation.from_matrix(T_cw[:3, :3]).as_quat()
+        t = T_cw[:3, 3]
+        lines.append(f"seq-00-frame-{i:06d}.color.png {w:f} {x:f} {y:f} {z:f} {t[0]:f} {t[1]:f} {t[2]:f} 0.5 0.01 120")
+    (tmp_path / "poses_scene_.txt").write_text("\n".join(lines) + "\n")
+    (tmp_path / "data").mkdir()
+    assert from_dsac_log(tmp_path / "poses_scene_.txt", tmp_path / "data", "test", tmp_path / "ours.txt") == 3
+    got = read_poses(tmp_path / "ours.txt", expect=[("test", "seq-00", i) for i in range(3)])
+    for i, T in enumerate(T_wc):
+        t_err, r_err = geo.pose_errors(got[("test", "seq-00", i)][0], T)
+        assert t_err < 1e-5 and r_err < 1e-3  # the logs' 6 decimals
