@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from conftest import tiny_config
+from conftest import REPO, tiny_config
 from test_formats import write_7scenes, write_12scenes, write_cambridge
 
 import simscenes
@@ -185,3 +185,21 @@ def test_every_loss_term_is_zero_at_the_truth_and_grows_off_it(name, tiny_datase
 
     assert value(coords, depth) < 2e-3  # (the acos clamp's floor: ~4.5e-4 rad per rotation)
     assert value(coords + 0.1, depth * 1.1, shift=0.2) > 0.05
+
+
+# ----------------------------------------------------------------------------- docs and help from registries
+def _between(path, marker: str) -> str:
+    text = (REPO / path).read_text()
+    return text.split(f"<!-- {marker} -->")[1].split(f"<!-- /{marker} -->")[0].strip()
+
+
+def test_the_docs_tables_and_the_cli_help_are_made_from_the_registries():
+    from simscenes import cli
+    from simscenes.io import sparsity
+    from simscenes_train import terms
+    from simscenes_train.methods import METHODS
+
+    assert _between("docs/FORMAT.md", "sparsity-table") == sparsity.table()
+    assert _between("docs/ARCHITECTURE.md", "terms-table") == terms.table()
+    assert cli.SPARSITY_HELP == sparsity.spec_help() and all(m.syntax in cli.SPARSITY_HELP for m in MODES.values())
+    assert set(cli.METHODS) == set(METHODS)

@@ -66,7 +66,7 @@ def run_cell(plan: Plan, cell: Cell, cpus: int = 1) -> Path:
     qv = query_view(eval_data, split, views)
     loc_data = qv
     if method.layout not in (None, "simscenes"):
-        opts = {k: v for k, v in method.export_options().items() if k != "labels"}
+        opts = {k: v for k, v in method.export_options().items() if k not in ("labels", "init")}
         key = f"{qv.name}-{method.layout}-{digest(opts, 8)}"
         loc_data = _export(eval_data, method.layout, views / key, splits=(split,), queries=True, **opts)
     poses = method.localize(read_queries(qv), run, out, data=loc_data)

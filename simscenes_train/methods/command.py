@@ -17,7 +17,8 @@ Placeholders: ``{data}`` (fit: the training split in the layout, with labels und
 spec for ``dsac``; localize: the frames to localize, images and intrinsics only), ``{data_name}``
 (its folder's name), ``{run}`` (the method's run folder), ``{split}``, ``{poses}`` (the poses
 file ``localize`` must write, ``poses.py``; ``simscenes convert-poses`` turns DSAC*'s and ACE's
-pose logs into it), ``{python}``, and the cell's label spec ``{sparsity}``, ``{label_policy}``,
+pose logs into it), ``{python}``, ``{simscenes}`` (this simscenes' CLI, whatever environment the
+command runs in), and the cell's label spec ``{sparsity}``, ``{label_policy}``,
 ``{label_noise}`` (JSON) and ``{seed}``, also in the environment as ``SIMSCENES_SPARSITY``,
 ``SIMSCENES_LABEL_POLICY``, ``SIMSCENES_LABEL_NOISE``, ``SIMSCENES_SEED`` (with the simscenes
 layout a method applies them itself through ``load_dataset``).
@@ -63,6 +64,7 @@ class CommandStanza(Strict):
     label_stride: int = Field(8, ge=1)  # dsac layout: the grid the label spec is applied on (dataset pixels)
     resample: bool = False  # dsac / 7scenes: render the frames again at a camera those tools describe
     calibration: Literal["focal", "matrix"] = "focal"  # dsac: one focal length, or the 3x3 K
+    init: bool = False  # dsac: also write init/ (DSAC*'s scene-coordinate targets at stride 8) under the label spec
 
     def resolved(self, base: Path) -> CommandStanza:
         """Paths (python, venv, cwd) relative to the folder of the file that holds the stanza."""
@@ -88,7 +90,7 @@ class CommandMethod(Method):
         """How the runner exports the training view for ``fit`` (layouts other than simscenes)."""
         s = self.stanza
         spec = {**self.labels, "label_stride": s.label_stride} if self.uses_labels else None
-        return {"labels": spec, "resample": s.resample, "calibration": s.calibration}
+        return {"labels": spec, "resample": s.resample, "calibration": s.calibration, "init": s.init}
 
     def _python(self) -> str:
         s = self.stanza
@@ -98,7 +100,11 @@ class CommandMethod(Method):
 
     def _run(self, which: str, values: dict, log: Path) -> None:
         s = self.stanza
-        cmd = getattr(s, which).format(**{k: shlex.quote(str(v)) for k, v in values.items()})
+        quote = {k: v if k == "simscenes" else shlex.quote(str(v)) for k, v in values.items()}
+        try:
+            cmd = getattr(s, which).format(**quote)
+        except (KeyError, IndexError) as err:
+            raise MethodError(f"method {s.name}: its {which} command names an unknown placeholder {err}") from None
         env = {**os.environ, **s.env}
         env.update(
             {f"SIMSCENES_{k.upper()}": str(values[k]) for k in ("sparsity", "label_policy", "label_noise", "seed")}
@@ -124,7 +130,8 @@ class CommandMethod(Method):
         lab = self.labels
         return {
             "data": data, "data_name": Path(data).name, "run": run, "split": split, "poses": poses,
-            "python": self._python(), "sparsity": lab.get("sparsity", "dense"),
+            "python": self._python(), "simscenes": f"{shlex.quote(sys.executable)} -m simscenes.cli",
+            "sparsity": lab.get("sparsity", "dense"),
             "label_policy": lab.get("labels", "observed"), "label_noise": json.dumps(lab.get("label_noise") or {}),
             "seed": seed,
         }  # fmt: skip

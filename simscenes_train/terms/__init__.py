@@ -23,6 +23,3 @@ def table() -> str:
 
 
 __all__ = ["TERMS", "Maps", "Poses", "Term"]
-
-if __name__ == "__main__":
-    print(table())

@@ -55,10 +55,7 @@ def sparsity_mask(ctx: FrameContext, valid_HW: np.ndarray) -> np.ndarray:
 def table() -> str:
     """The modes as a Markdown table (docs/FORMAT.md holds it; a test keeps the two equal)."""
     lines = ["| spec | labels |", "|---|---|"]
-    return "\n".join(lines + [f"| `{m.syntax}` | {m.help} |" for m in MODES.values()])
+    return "\n".join(lines + [f"| `{m.syntax}` | {m.help} |".replace("|f", "\\|f") for m in MODES.values()])
 
 
 __all__ = ["MODES", "FrameContext", "Mode", "Sparsity", "frame_rng", "parse_sparsity", "sparsity_mask", "spec_help"]
-
-if __name__ == "__main__":
-    print(table())
