@@ -45,6 +45,7 @@ LATER_FIELDS = {
     "buffer_augmentations": 4,
     "adapt_blocks": 0,
     "augment_labels": "nearest-cell",
+    "block_kernel": 3,
 }
 
 
@@ -59,6 +60,7 @@ class TrainConfig(Strict):
     labels: str = "observed"
     label_noise: LabelNoise = LabelNoise()  # noise on the training labels (simscenes/io/noise.py)
     width: int = Field(32, ge=4, le=512)
+    block_kernel: Literal[1, 3] = 3  # kernel of the residual blocks' convs (3: the paper's; 1: local cells)
     norm: Literal["none", "batch", "group"] = "none"
     # scratch (the paper) | pretrained: a frozen encoder from `simscenes pretrain`, heads trained on
     # buffered features | pretrained-finetune: all trained, starting from it (simscenes_train/encoder.py)
@@ -98,6 +100,11 @@ class TrainConfig(Strict):
             raise ValueError("image_height must be a multiple of 8 (output stride)")
         if self.adapt_blocks and self.encoder != "pretrained":
             raise ValueError("adapt_blocks applies to encoder: pretrained (a frozen encoder) only")
+        if self.block_kernel != 3 and self.encoder == "pretrained" and self.adapt_blocks != 3:
+            raise ValueError(
+                "block_kernel 1: the pretrained encoder has no 1x1 blocks to freeze; set adapt_blocks: 3 "
+                "(the blocks then train on the frozen stem's features)"
+            )
         return self
 
     def result_fields(self, with_steps: bool) -> dict:

@@ -35,9 +35,9 @@ def _conv(cin, cout, k=3, s=1, norm="none"):
 
 
 class _Residual(nn.Module):
-    def __init__(self, c, norm):
+    def __init__(self, c, norm, k: int = 3):
         super().__init__()
-        self.body = nn.Sequential(_conv(c, c, 3, norm=norm), nn.Conv2d(c, c, 3, 1, 1), _norm(norm, c))
+        self.body = nn.Sequential(_conv(c, c, k, norm=norm), nn.Conv2d(c, c, k, 1, k // 2), _norm(norm, c))
         self.act = nn.ReLU(inplace=True)
 
     def forward(self, x):
@@ -58,10 +58,12 @@ class Head(nn.Module):
 class RelocNet(nn.Module):
     """Image (B,3,H,W), normalised -> coords (B,3,H/8,W/8), depth (B,1,..), weights (B,1,..)."""
 
-    def __init__(self, width: int = 32, depth_init: float = 2.0, norm: str = "none"):
+    def __init__(self, width: int = 32, depth_init: float = 2.0, norm: str = "none", block_kernel: int = 3):
         super().__init__()
         if norm not in NORMS:
             raise ConfigError(f"norm must be one of {NORMS}, got {norm!r}")
+        if block_kernel not in (1, 3):
+            raise ConfigError(f"block_kernel must be 1 or 3, got {block_kernel}")
         w = width
         self.stem = nn.Sequential(
             _conv(3, w, 3, norm=norm),
@@ -69,7 +71,9 @@ class RelocNet(nn.Module):
             _conv(2 * w, 4 * w, 3, 2, norm),
             _conv(4 * w, 8 * w, 3, 2, norm),
         )
-        self.blocks = nn.Sequential(*[_Residual(8 * w, norm) for _ in range(3)])
+        # 3x3 blocks (the paper's) give each cell a receptive field of 113 input pixels; 1x1 blocks
+        # keep it at the stem's 17 (a per-cell head on local features, as ACE's 81 px at 640 wide)
+        self.blocks = nn.Sequential(*[_Residual(8 * w, norm, block_kernel) for _ in range(3)])
         self.coords = Head(8 * w, 3)
         self.depth = Head(8 * w, 1)
         self.weights = Head(8 * w, 1)

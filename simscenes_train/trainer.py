@@ -60,7 +60,7 @@ def save_checkpoint(path: Path, model, opt, step: int, cfg, **extra) -> None:
 def build_model(cfg: TrainConfig, depth_init: float) -> RelocNet:
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(cfg.seed)
-        return RelocNet(cfg.width, depth_init, cfg.norm)
+        return RelocNet(cfg.width, depth_init, cfg.norm, cfg.block_kernel)
 
 
 def network_maps(model, image_B3HW: torch.Tensor, amp: str):
@@ -226,7 +226,9 @@ class Trainer:
             d = np.concatenate([s.depth[s.depth > 0] for s in samples])
             self.model = build_model(cfg, float(np.median(d)) if d.size else 2.0)
             if cfg.encoder != "scratch":  # the pretrained encoder's weights (the heads start fresh)
-                self.model.load_state_dict(self.encoder["encoder"], strict=False)
+                own = self.model.state_dict()  # 1x1 blocks start fresh: only same-shaped weights load
+                enc = {k: v for k, v in self.encoder["encoder"].items() if own[k].shape == v.shape}
+                self.model.load_state_dict(enc, strict=False)
         self.model.to(self.device)
         if self.frozen:
             for p in frozen_params(self.model, cfg.adapt_blocks):
