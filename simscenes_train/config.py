@@ -46,6 +46,7 @@ LATER_FIELDS = {
     "adapt_blocks": 0,
     "augment_labels": "nearest-cell",
     "block_kernel": 3,
+    "cell_batch": 0,
 }
 
 
@@ -70,6 +71,9 @@ class TrainConfig(Strict):
     # frozen encoder: its last so many residual blocks train with the heads (buffered features are
     # taken before them); 0: all frozen, as in ACE
     adapt_blocks: int = Field(0, ge=0, le=3)
+    # frozen encoder whose trained part is per cell (heads only, or 1x1 blocks): this many cells per
+    # step drawn across all buffered frames and augmentations join the L3D / LD terms (ACE's sampling)
+    cell_batch: int = Field(0, ge=0)
     weights_head: Literal["learned", "uniform"] = "learned"
     lr: float = Field(1e-4, gt=0.0)
     betas: tuple[float, float] = (0.9, 0.999)
@@ -100,6 +104,12 @@ class TrainConfig(Strict):
             raise ValueError("image_height must be a multiple of 8 (output stride)")
         if self.adapt_blocks and self.encoder != "pretrained":
             raise ValueError("adapt_blocks applies to encoder: pretrained (a frozen encoder) only")
+        per_cell = self.adapt_blocks == 0 or self.block_kernel == 1
+        if self.cell_batch and not (self.encoder == "pretrained" and per_cell):
+            raise ValueError(
+                "cell_batch needs a frozen encoder (encoder: pretrained) whose trained part is per cell: "
+                "adapt_blocks: 0, or block_kernel: 1"
+            )
         if self.block_kernel != 3 and self.encoder == "pretrained" and self.adapt_blocks != 3:
             raise ValueError(
                 "block_kernel 1: the pretrained encoder has no 1x1 blocks to freeze; set adapt_blocks: 3 "

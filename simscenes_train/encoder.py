@@ -108,5 +108,18 @@ class FeatureBuffer:
     def sample(self, q: str, i: int, k: int):
         return self.entries[(q, i, k)]
 
+    def cells(self) -> dict[str, torch.Tensor]:
+        """Every labelled cell of every buffered frame and augmentation, flat, for cell batches:
+        features (M, C) float16, coordinates (M, 3) (NaN: no coordinate label), depth (M,) (0: none)."""
+        feats, coords, depth = [], [], []
+        for s in self.entries.values():
+            C = s.image.shape[0]
+            has = np.isfinite(s.coords[0]).ravel() | (s.depth.ravel() > 0)
+            feats.append(s.image.reshape(C, -1).T[has])
+            coords.append(s.coords.reshape(3, -1).T[has])
+            depth.append(s.depth.ravel()[has])
+        return {"features": torch.from_numpy(np.concatenate(feats)), "coords": torch.from_numpy(np.concatenate(coords)),
+                "depth": torch.from_numpy(np.concatenate(depth))}  # fmt: skip
+
     def nbytes(self) -> int:
         return sum(s.image.nbytes for s in self.entries.values())

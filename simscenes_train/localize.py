@@ -9,18 +9,13 @@ import numpy as np
 import torch
 
 from simscenes import geometry as geo
-from simscenes.io import files
 
 from . import losses as L
 from .config import TrainConfig
 from .data import FrameSource, collate
 from .distributed import resolve_device
+from .poses import write_poses
 from .trainer import build_model, load_checkpoint, network_maps
-
-HEADER = (
-    "# simscenes poses: split seq index then T_wc (4x4 camera-to-world, OpenCV camera, metres) "
-    "row-major, then inference ms"
-)
 
 
 class Localizer:
@@ -55,19 +50,17 @@ class Localizer:
 
 
 def localize(run, data, split: str, out: str | Path, device: str = "auto") -> dict:
-    """Write one line per frame to ``out``; return median errors against the dataset's poses."""
+    """Write the poses file of ``split`` (``poses.py``: one line per frame) to ``out``; return the
+    median errors against the dataset's poses."""
     loc = Localizer(run, device)
     src = FrameSource(data, split, loc.cfg.image_height, "dense", "observed", loc.cfg.seed)
-    lines, errs = [HEADER], []
+    rows, errs = [], []
     for q, i in src.frames():
         s = src.load(q, i)
         t0 = time.perf_counter()
         T = loc.pose(collate([s]))[0]
-        ms = 1000 * (time.perf_counter() - t0)
-        lines.append(f"{split} {q} {i} " + " ".join(f"{v:.9g}" for v in T.ravel()) + f" {ms:.2f}")
+        rows.append(((split, q, i), T, 1000 * (time.perf_counter() - t0)))
         errs.append(geo.pose_errors(T, s.T_wc))
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    files.atomic_write_text(out, "\n".join(lines) + "\n")
+    write_poses(out, rows)
     e = np.array(errs)
     return {"frames": len(e), "median_t_m": float(np.median(e[:, 0])), "median_r_deg": float(np.median(e[:, 1]))}

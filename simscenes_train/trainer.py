@@ -91,6 +91,12 @@ def forward_losses(model, batch, cfg: TrainConfig, mean, pairs, weight_pose: flo
     maps = Maps(coords_off, depth, weights, batch["coords"] - mean[None, :, None, None], batch["depth"])
     label_terms = [t for t in TERMS.values() if t.kind == "labels"]
     sums = torch.stack([x.to(coords_off.dtype) for t in label_terms for x in t.parts(maps)])
+    if "cell_features" in batch:  # cell batch: the same label terms on cells drawn across all frames, pooled
+        f = batch["cell_features"].T[None, :, None, :]  # (1, C, 1, N): the per-cell decoder runs on it
+        c_off, d, w = model.decode(f, frozen_start(model, cfg.adapt_blocks))
+        gt = (batch["cell_coords"] - mean[None, :]).T[None, :, None, :]
+        cell_maps = Maps(c_off, d, w, gt, batch["cell_depth"][None, None, :])
+        sums = sums + torch.stack([x.to(coords_off.dtype) for t in label_terms for x in t.parts(cell_maps)])
     totals = group.total(sums)  # whole-batch sums and label counts
     if not (totals[1::2] > 0).any():
         raise TrainingError(
@@ -146,6 +152,7 @@ class Batches(torch.utils.data.Dataset):
         self.source, self.sampler, self.cfg, self.group = source, sampler, cfg, group
         self.cache: dict = {}
         self.buffer = None  # a FeatureBuffer (frozen encoder): batches of features, not images
+        self.cells = None  # its labelled cells, flat (cell_batch > 0): cells drawn across all frames
 
     def sample(self, q, i):
         if (q, i) not in self.cache:
@@ -162,6 +169,10 @@ class Batches(torch.utils.data.Dataset):
             picks = rng.integers(self.cfg.buffer_augmentations, size=len(rows))
             b = collate([self.buffer.sample(q, i, int(k)) for (q, i), k in zip(rows, picks)])
             b["features"] = b.pop("image").float()
+            if self.cells is not None:  # ACE's sampling: cells of any frame and augmentation
+                idx = torch.from_numpy(rng.integers(len(self.cells["depth"]), size=self.cfg.cell_batch))
+                for k, v in self.cells.items():
+                    b[f"cell_{k}"] = v[idx].float()
             return b
         mine = set(self.group.shard(range(len(rows))))
         samples = []
@@ -234,6 +245,8 @@ class Trainer:
             for p in frozen_params(self.model, cfg.adapt_blocks):
                 p.requires_grad_(False)
             self.batches.buffer = FeatureBuffer(self.model, self.source, self.source.frames(), cfg, self.device)
+            if cfg.cell_batch:
+                self.batches.cells = self.batches.buffer.cells()
         if cfg.channels_last:
             self.model.to(memory_format=torch.channels_last)
         self.net = wrap(self.model, self.group)
