@@ -160,3 +160,43 @@ def test_a_sweep_runs_in_the_frozen_encoder_regime_in_its_own_folder(tmp_path):
     assert (cfg["encoder"], cfg["width"], cfg["norm"]) == ("pretrained", enc["width"], enc["norm"])
     with pytest.raises(SweepError, match="holds a different sweep"):
         Sweep(sweep, tmp_path / "frozen", "quick", **only)  # the scratch regime needs its own folder
+
+
+def test_1x1_blocks_keep_each_cell_to_the_stems_17_pixel_window():
+    """block_kernel 1: a cell's outputs depend on the 17 x 17 input pixels of the stem's window
+    around its centre alone; with the paper's 3x3 blocks a pixel 40 px away changes them."""
+    from simscenes_train.network import RelocNet
+
+    torch.manual_seed(0)
+    x = torch.randn(1, 3, 64, 64)
+    for k, far_changes in ((1, False), (3, True)):
+        net = RelocNet(4, 2.0, "none", block_kernel=k).eval()
+        y = x.clone()
+        y[0, :, 4, 44] += 5.0  # 40 px right of cell (0, 0)'s centre (pixel 4, 4)
+        with torch.no_grad():
+            a, b = net(x)[0][0, :, 0, 0], net(y)[0][0, :, 0, 0]
+            near = x.clone()
+            near[0, :, 4, 8] += 5.0  # inside its window
+            c = net(near)[0][0, :, 0, 0]
+        assert bool((a != b).any()) is far_changes, k
+        assert (a != c).any(), k
+
+
+def test_cell_batches_resume_exactly_and_change_what_is_learned(tiny_dataset, tmp_path, encoder):
+    """cell_batch draws label cells across all buffered frames (deterministic in seed and step):
+    a run cut and resumed logs the losses of an uncut one; without it the losses differ."""
+    sets = ["steps=8", "ckpt_every=4", "adapt_blocks=3", "block_kernel=1", "cell_batch=64", "buffer_augmentations=2"]
+    cfg = _frozen(encoder, *sets)
+    Trainer(cfg, tiny_dataset, tmp_path / "full", progress=False).train()
+    Trainer(cfg, tiny_dataset, tmp_path / "cut", progress=False).train(stop_after=4)
+    Trainer(cfg, tiny_dataset, tmp_path / "cut", progress=False).train()
+    Trainer(
+        _frozen(encoder, *sets[:-2], "buffer_augmentations=2"), tiny_dataset, tmp_path / "none", progress=False
+    ).train()
+    rows = lambda p: np.array([float(r["l3d"]) for r in csv.DictReader(open(p / "losses.csv"))])  # noqa: E731
+    np.testing.assert_allclose(rows(tmp_path / "cut"), rows(tmp_path / "full"), rtol=1e-5)
+    assert not np.allclose(rows(tmp_path / "none")[1:], rows(tmp_path / "full")[1:])
+    with pytest.raises(ConfigError, match="cell_batch needs a frozen encoder"):
+        _frozen(encoder, "adapt_blocks=1", "cell_batch=64")
+    with pytest.raises(ConfigError, match="set adapt_blocks: 3"):
+        _frozen(encoder, "block_kernel=1")
