@@ -48,6 +48,7 @@ LATER_FIELDS = {
     "block_kernel": 3,
     "cell_batch": 0,
     "coords_hidden": 0,
+    "tilt_deg": 0.0,
 }
 
 
@@ -87,6 +88,9 @@ class TrainConfig(Strict):
     # half a cell off its ray) | exact (the label of the dataset pixel the cell's ray comes from,
     # with that pixel's exact ray; dense labels keep every cell labelled)
     augment_labels: Literal["nearest-cell", "exact"] = "nearest-cell"
+    # pan and tilt augmentation: the camera turned about its centre by up to this many degrees about
+    # its y and x axes (an exact homography: labels stay exact); needs augment_labels: exact
+    tilt_deg: float = Field(0.0, ge=0.0, le=45.0)
     colour_jitter: float = Field(0.1, ge=0.0, le=1.0)
     ema_decay: float = Field(0.0, ge=0.0, lt=1.0)  # > 0: evaluate and localize with an EMA of the weights
     losses: LossConfig = LossConfig()
@@ -106,6 +110,8 @@ class TrainConfig(Strict):
             raise ValueError("image_height must be a multiple of 8 (output stride)")
         if self.adapt_blocks and self.encoder != "pretrained":
             raise ValueError("adapt_blocks applies to encoder: pretrained (a frozen encoder) only")
+        if self.tilt_deg > 0 and self.augment_labels != "exact":
+            raise ValueError("tilt_deg needs augment_labels: exact (a turned view's labels come from every pixel)")
         per_cell = self.adapt_blocks == 0 or self.block_kernel == 1
         if self.cell_batch and not (self.encoder == "pretrained" and per_cell):
             raise ValueError(

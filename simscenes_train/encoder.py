@@ -19,7 +19,7 @@ from simscenes.errors import TrainingError
 from simscenes.io import files
 from simscenes.resources import shipped
 
-from .data import collate, colour_jitter, colour_jitter_draw, rotate_sample
+from .data import augment, collate, colour_jitter, colour_jitter_draw
 from .network import ENCODER_PREFIXES
 
 DEFAULT_ENCODER = shipped("assets", "encoder", "simscenes-enc-v1.pt")
@@ -100,9 +100,10 @@ class FeatureBuffer:
         from simscenes.streams import name_key
 
         rng = np.random.default_rng([cfg.seed, name_key(f"buffer/{q}"), i, k])
-        if cfg.rotation_deg > 0:
-            s = rotate_sample(s, rng.uniform(-cfg.rotation_deg, cfg.rotation_deg))
+        angle = rng.uniform(-cfg.rotation_deg, cfg.rotation_deg) if cfg.rotation_deg > 0 else 0.0
         jitter = colour_jitter_draw(rng, cfg.colour_jitter)
+        pan_tilt = rng.uniform(-cfg.tilt_deg, cfg.tilt_deg, 2) if cfg.tilt_deg > 0 else None
+        s = augment(s, angle, pan_tilt, cfg)
         return colour_jitter(s, *jitter) if jitter else s
 
     def sample(self, q: str, i: int, k: int):

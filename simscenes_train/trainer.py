@@ -22,7 +22,7 @@ from simscenes.io import files
 
 from . import losses as L
 from .config import TrainConfig
-from .data import FrameSource, SequenceSampler, collate, colour_jitter, colour_jitter_draw, rotate_sample, scene_mean
+from .data import FrameSource, SequenceSampler, augment, collate, colour_jitter, colour_jitter_draw, scene_mean
 from .distributed import Group, check_split, resolve_device, wrap
 from .encoder import FeatureBuffer, frozen_params, frozen_start, load_encoder
 from .network import RelocNet
@@ -179,10 +179,9 @@ class Batches(torch.utils.data.Dataset):
         for k, (q, i) in enumerate(rows):
             angle = rng.uniform(-self.cfg.rotation_deg, self.cfg.rotation_deg) if self.cfg.rotation_deg > 0 else 0.0
             jitter = colour_jitter_draw(rng, self.cfg.colour_jitter)
+            pan_tilt = rng.uniform(-self.cfg.tilt_deg, self.cfg.tilt_deg, 2) if self.cfg.tilt_deg > 0 else None
             if k in mine:
-                s = self.sample(q, i)
-                if self.cfg.rotation_deg > 0:
-                    s = rotate_sample(s, angle)
+                s = augment(self.sample(q, i), angle, pan_tilt, self.cfg)
                 samples.append(colour_jitter(s, *jitter) if jitter else s)
         return collate(samples)
 

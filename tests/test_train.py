@@ -108,6 +108,26 @@ def test_exact_rotation_augmentation_puts_every_label_on_its_cells_ray(tiny_data
     assert (rotate_sample(sparse, 25.0).depth > 0).sum() <= (sparse.depth > 0).sum()
 
 
+def test_a_turned_camera_keeps_every_label_exact(tiny_dataset):
+    """Pan, tilt and roll about the camera centre (turn_sample): every label is the world point
+    of its source pixel, its depth that point's z in the turned camera, and it projects exactly
+    onto its ray; the image is the homography of the original (a texture patch moves with it)."""
+    from simscenes_train.data import camera_turn, turn_sample
+
+    src = FrameSource(tiny_dataset, "train", 32, exact_augmentation=True)
+    s = src.load("seq-01", 2)
+    R = camera_turn(12.0, (8.0, -6.0))
+    r = turn_sample(s, R)
+    v = r.depth > 0
+    assert v.sum() >= 0.5 * v.size
+    uv, z = geo.project(r.K, r.T_wc, r.coords.reshape(3, -1).T[v.ravel()])
+    np.testing.assert_allclose(uv, r.uv.reshape(2, -1).T[v.ravel()], atol=2e-3)
+    np.testing.assert_allclose(z, r.depth[v], rtol=1e-5)
+    np.testing.assert_allclose(r.T_wc[:3, 3], s.T_wc[:3, 3])  # the centre does not move
+    with pytest.raises(DataError, match="augment_labels: exact"):
+        turn_sample(FrameSource(tiny_dataset, "train", 32).load("seq-01", 2), R)
+
+
 def test_learning_reduces_training_error_5x(tiny_dataset, tmp_path):
     cfg = load_train_config(TINY)
     tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
