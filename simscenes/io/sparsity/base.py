@@ -100,6 +100,16 @@ def fraction_arg(arg: str, spec: str, what: str) -> float:
     return f
 
 
+def positive_int_arg(arg: str, spec: str, name: str) -> int:
+    try:
+        n = int(arg)
+        if n < 1:
+            raise ValueError
+    except ValueError:
+        raise ConfigError(f"sparsity {spec!r}: {name} needs a positive integer") from None
+    return n
+
+
 def cells_at(uv_N2: np.ndarray, stride: int, grid_valid_hw: np.ndarray) -> np.ndarray:
     """The valid cells that hold at least one of the points ``uv_N2`` (continuous pixels)."""
     h, w = grid_valid_hw.shape

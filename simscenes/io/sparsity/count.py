@@ -3,20 +3,14 @@
 from __future__ import annotations
 
 from ...errors import ConfigError
-from .base import Mode, random_cells
+from .base import Mode, positive_int_arg, random_cells
 
 
 class Count(Mode):
     name, syntax, help = "count", "count:N", "N cells per frame, drawn per frame (fixed by seed and frame)"
 
     def parse(self, arg, spec):
-        try:
-            n = int(arg)
-            if n < 1:
-                raise ValueError
-        except ValueError:
-            raise ConfigError(f"sparsity {spec!r}: count needs a positive integer") from None
-        return n
+        return positive_int_arg(arg, spec, self.name)
 
     def choose(self, ctx, grid_valid_hw):
         if ctx.value > grid_valid_hw.size:
