@@ -18,14 +18,16 @@ Prints one Markdown row per run and split; writes the numbers as JSON.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from simscenes import geometry as geo
+from simscenes.io import files
 from simscenes_train.data import FrameSource, collate
 from simscenes_train.estimators import ESTIMATORS, kabsch
+from simscenes_train.kabsch import weighted_kabsch
 from simscenes_train.localize import Localizer
 from simscenes_train.losses import backproject
 from simscenes_train.metrics import effective_cells
@@ -44,8 +46,6 @@ def _pose_row(errs: list) -> dict:
 
 
 def _cam_points(depth_hw, uv_2hw, K) -> np.ndarray:
-    import torch
-
     return backproject(
         torch.from_numpy(depth_hw[None, None]), torch.from_numpy(uv_2hw[None]), torch.from_numpy(K[None])
     )[0].numpy()
@@ -56,7 +56,7 @@ def diagnose_split(loc: Localizer, data, split: str, max_frames: int | None) -> 
     frames = src.frames()
     if max_frames and len(frames) > max_frames:
         frames = [frames[k] for k in np.linspace(0, len(frames) - 1, max_frames).round().astype(int)]
-    c_err, d_err, d_rel, n_eff = [], [], [], []
+    c_err, d_err, d_rel, n_eff, rigid, local = [], [], [], [], [], []
     subs = ["exact-depth", "exact-coords", "oracle-weights"]
     subs += ["oracle-weights exact-depth", "oracle-weights exact-coords"]
     poses = {k: [] for k in [*ESTIMATORS, *subs]}
@@ -70,6 +70,15 @@ def diagnose_split(loc: Localizer, data, split: str, max_frames: int | None) -> 
         valid = (s.depth > 0) & np.isfinite(s.coords[0])
         gt_c, gt_d = s.coords.astype(np.float64), s.depth.astype(np.float64)
         c_err.append(np.linalg.norm(c - np.nan_to_num(gt_c), axis=0)[valid])
+        # the rigid motion that best maps the true coordinates onto the predicted ones (coherent
+        # error of the frame's map) and what is left around it (per-cell noise)
+        g, x = gt_c.reshape(3, -1).T[valid.ravel()], c.reshape(3, -1).T[valid.ravel()]
+        R, t = weighted_kabsch(
+            torch.from_numpy(g[None]), torch.from_numpy(x[None]), torch.ones(1, len(g), dtype=torch.float64)
+        )
+        fit = g @ R[0].numpy().T + t[0].numpy()
+        rigid.append(float(np.median(np.linalg.norm(fit - g, axis=1))))
+        local.append(float(np.median(np.linalg.norm(x - fit, axis=1))))
         d_err.append(np.abs(d - gt_d)[valid])
         d_rel.append((np.abs(d - gt_d) / np.maximum(gt_d, 1e-6))[valid])
         n_eff.append(effective_cells(w))
@@ -98,6 +107,8 @@ def diagnose_split(loc: Localizer, data, split: str, max_frames: int | None) -> 
         "depth_err_m": {"median": float(np.median(de)), "p90": float(np.percentile(de, 90))},
         "depth_rel": {"median": float(np.median(dr)), "p90": float(np.percentile(dr, 90))},
         "effective_cells_median": float(np.median(n_eff)),
+        "coherent_m": float(np.median(rigid)),  # median over frames of the best rigid motion's displacement
+        "per_cell_noise_m": float(np.median(local)),  # median over frames of the error left around it
         "cells": int(w.size),
         "poses": {k: _pose_row(v) for k, v in poses.items()},
     }
@@ -112,7 +123,8 @@ def row(name: str, split: str, r: dict) -> str:
     return (
         f"| {name} | {split} | {r['coord_err_m']['median']:.3f} / {r['coord_err_m']['p90']:.3f} | "
         f"{r['depth_err_m']['median']:.3f} / {r['depth_err_m']['p90']:.3f} ({100 * r['depth_rel']['median']:.1f}%) | "
-        f"{r['effective_cells_median']:.0f} of {r['cells']} | {tr('kabsch-weighted')} | {tr('kabsch-uniform')} | "
+        f"{r['effective_cells_median']:.0f} of {r['cells']} | {r['coherent_m']:.3f} / {r['per_cell_noise_m']:.3f} | "
+        f"{tr('kabsch-weighted')} | {tr('kabsch-uniform')} | "
         f"{tr('pnp-poselib')} | {tr('exact-depth')} | {tr('exact-coords')} | {tr('oracle-weights')} | "
         f"{tr('oracle-weights exact-depth')} | {tr('oracle-weights exact-coords')} |"
     )
@@ -120,9 +132,10 @@ def row(name: str, split: str, r: dict) -> str:
 
 HEADER = (
     "| run | split | coord err m (median / p90) | depth err m (median / p90, rel.) | effective cells | "
+    "coherent / per-cell m | "
     "weighted Kabsch t / r | uniform | poselib | exact depth | exact coords | oracle weights | "
     "oracle w., exact depth | oracle w., exact coords |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -146,7 +159,7 @@ def main() -> None:
             print(row(name, split, r), flush=True)
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=1))
+    files.write_json(out, results)
 
 
 if __name__ == "__main__":
