@@ -195,20 +195,35 @@ class Trainer:
     ):
         self.group = group or Group(device=torch.device(resolve_device(cfg.device)))
         check_split(cfg, self.group.world, self.group.device.type)
-        self.frozen = cfg.encoder == "pretrained"
-        self.encoder = None
-        if cfg.encoder != "scratch":
-            self.encoder = load_encoder(cfg.encoder_path)
-            if (self.encoder["width"], self.encoder["norm"]) != (cfg.width, cfg.norm):
-                enc = self.encoder
-                raise TrainingError(
-                    f"encoder {enc['path']} has width {enc['width']} and norm {enc['norm']}; the training config "
-                    f"asks for width {cfg.width}, norm {cfg.norm}: set them to the encoder's"
-                )
-            if self.frozen and self.group.world > 1:
-                raise TrainingError("encoder: pretrained (frozen, buffered features) trains in one process")
         self.cfg, self.run, self.progress = cfg, Path(run), progress and self.group.main
         self.device = self.group.device
+        self.frozen = cfg.encoder == "pretrained"
+        self.encoder = self._pretrained_encoder()
+        self._data(data)
+        self.ckpt_path = self.run / "checkpoint.pt"
+        ck = load_checkpoint(self.ckpt_path) if self.ckpt_path.exists() else None
+        self._model(ck)
+        self._optimiser(ck)
+        self.mean_t = torch.tensor(self.mean, dtype=torch.float32, device=self.device)
+
+    def _pretrained_encoder(self) -> dict | None:
+        """The encoder file of a pretrained regime, checked against the config (None: scratch)."""
+        cfg = self.cfg
+        if cfg.encoder == "scratch":
+            return None
+        enc = load_encoder(cfg.encoder_path)
+        if (enc["width"], enc["norm"]) != (cfg.width, cfg.norm):
+            raise TrainingError(
+                f"encoder {enc['path']} has width {enc['width']} and norm {enc['norm']}; the training config "
+                f"asks for width {cfg.width}, norm {cfg.norm}: set them to the encoder's"
+            )
+        if self.frozen and self.group.world > 1:
+            raise TrainingError("encoder: pretrained (frozen, buffered features) trains in one process")
+        return enc
+
+    def _data(self, data) -> None:
+        """The training frames, the K x N sampler and the batches of each step."""
+        cfg = self.cfg
         noise = cfg.label_noise.model_dump() if cfg.label_noise.active else None
         self.source = FrameSource(
             data, "train", cfg.image_height, cfg.sparsity, cfg.labels, cfg.seed, noise, cfg.augment_labels == "exact"
@@ -219,8 +234,11 @@ class Trainer:
         self.batches = Batches(self.source, self.sampler, cfg, self.group)
         self.test_source = None
         self.pairs = L.pair_indices(cfg.sequences_per_batch, cfg.frames_per_sequence, self.device)
-        self.ckpt_path = self.run / "checkpoint.pt"
-        ck = load_checkpoint(self.ckpt_path) if self.ckpt_path.exists() else None
+
+    def _model(self, ck: dict | None) -> None:
+        """The network: resumed from the checkpoint, or new (its depth bias at the training depths'
+        median; a pretrained encoder's weights loaded), frozen parts buffered, wrapped for DDP."""
+        cfg = self.cfg
         if ck is not None:
             if ck.get("config_digest") != cfg.digest():
                 raise TrainingError(
@@ -235,7 +253,7 @@ class Trainer:
             self.mean, self.step = scene_mean(samples), 0
             d = np.concatenate([s.depth[s.depth > 0] for s in samples])
             self.model = build_model(cfg, float(np.median(d)) if d.size else 2.0)
-            if cfg.encoder != "scratch":  # the pretrained encoder's weights (the heads start fresh)
+            if self.encoder is not None:  # the pretrained encoder's weights (the heads start fresh)
                 own = self.model.state_dict()  # 1x1 blocks start fresh: only same-shaped weights load
                 enc = {k: v for k, v in self.encoder["encoder"].items() if own[k].shape == v.shape}
                 self.model.load_state_dict(enc, strict=False)
@@ -249,6 +267,10 @@ class Trainer:
         if cfg.channels_last:
             self.model.to(memory_format=torch.channels_last)
         self.net = wrap(self.model, self.group)
+
+    def _optimiser(self, ck: dict | None) -> None:
+        """Adam over the trained parameters, the weight average and the fp16 scaler (resumed)."""
+        cfg = self.cfg
         self.ema = None
         if cfg.ema_decay > 0:  # weights (and BN statistics) averaged over ~1 / (1 - decay) steps
             self.ema = torch.optim.swa_utils.AveragedModel(
@@ -268,7 +290,6 @@ class Trainer:
             self.opt.load_state_dict(ck["optim"])
             if "scaler" in ck:
                 self.scaler.load_state_dict(ck["scaler"])
-        self.mean_t = torch.tensor(self.mean, dtype=torch.float32, device=self.device)
 
     def batch(self, step: int) -> dict:
         """This rank's share of step's batch on the training device."""
