@@ -106,7 +106,7 @@ def forward_losses(model, batch, cfg: TrainConfig, mean, pairs, weight_pose: flo
     zero = coords_off.new_zeros(())
     local, terms = {}, {}
     for k, t in enumerate(label_terms):
-        local[t.name] = sums[2 * k] / sums[2 * k + 1].clamp(min=1) * group.world
+        local[t.name] = sums[2 * k] / totals[2 * k + 1].clamp(min=1) * group.world  # whole-batch count
         terms[t.name] = totals[2 * k] / totals[2 * k + 1].clamp(min=1)
     if group.world == 1:
         terms = dict(local)
