@@ -57,7 +57,9 @@ def test_sweep_resumes_without_redoing(sparsity_sweep):
     assert metrics.stat().st_mtime_ns == m0
 
 
-@pytest.mark.parametrize("sweep", ["constraints.yaml", "sparsity-headline.yaml"])
+@pytest.mark.parametrize(
+    "sweep", ["constraints.yaml", "sparsity-headline.yaml", "occlusion-accurate.yaml", "sparsity-headline-accurate.yaml"]
+)
 def test_other_shipped_quick_sweeps_run(sweep, tmp_path):
     rep = Sweep(SWEEPS / sweep, tmp_path / "s", "quick", progress=False).run()
     assert rep["rows"] and all(r["status"] == "ok" for r in rep["rows"]), [
