@@ -58,7 +58,8 @@ def test_sweep_resumes_without_redoing(sparsity_sweep):
 
 
 @pytest.mark.parametrize(
-    "sweep", ["constraints.yaml", "sparsity-headline.yaml", "occlusion-accurate.yaml", "sparsity-headline-accurate.yaml"]
+    "sweep",
+    ["constraints.yaml", "sparsity-headline.yaml", "occlusion-accurate.yaml", "sparsity-headline-accurate.yaml"],
 )
 def test_other_shipped_quick_sweeps_run(sweep, tmp_path):
     rep = Sweep(SWEEPS / sweep, tmp_path / "s", "quick", progress=False).run()
