@@ -1,7 +1,7 @@
 """The classical reference method (``sift-pnp``) on a dataset: mapping time, ms per query,
 median errors and recalls, through the method interface (training view, query view, judge).
 
-    python benchmarks/sift_pnp.py --data DS [--data DS2 ...] --out benchmarks/results/sift_pnp.json
+    python benchmarks/sift_pnp.py --data DS [DS2 ...] --out benchmarks/results/sift_pnp.json
 
 Each dataset's map is built in a temporary folder (not cached), so the mapping time is measured.
 """
