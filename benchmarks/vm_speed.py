@@ -17,14 +17,19 @@ from simscenes.io import files
 from simscenes_train.network import RelocNet
 
 
-def _rate(fn, flops: float, reps: int = 10) -> float:
+def _median_s(fn, reps: int) -> float:
+    """Median wall time of ``fn`` over ``reps`` calls, after one warm-up call."""
     fn()
     t = []
     for _ in range(reps):
         t0 = time.perf_counter()
         fn()
         t.append(time.perf_counter() - t0)
-    return flops / sorted(t)[len(t) // 2] / 1e9
+    return sorted(t)[len(t) // 2]
+
+
+def _rate(fn, flops: float, reps: int = 10) -> float:
+    return flops / _median_s(fn, reps) / 1e9
 
 
 def main() -> None:
@@ -48,13 +53,7 @@ def main() -> None:
             c, d, w = net(batch)
             (c.square().mean() + d.mean() + w.mean()).backward()
 
-        step()
-        t = []
-        for _ in range(5):
-            t0 = time.perf_counter()
-            step()
-            t.append(time.perf_counter() - t0)
-        steps[name] = round(sorted(t)[2], 3)
+        steps[name] = round(_median_s(step, 5), 3)
     out = {
         "cpu": platform.processor() or platform.machine(),
         "torch_threads": torch.get_num_threads(),

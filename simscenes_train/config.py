@@ -47,7 +47,6 @@ LATER_FIELDS = {
     "augment_labels": "nearest-cell",
     "block_kernel": 3,
     "cell_batch": 0,
-    "coords_hidden": 0,
     "tilt_deg": 0.0,
 }
 
@@ -64,7 +63,6 @@ class TrainConfig(Strict):
     label_noise: LabelNoise = LabelNoise()  # noise on the training labels (simscenes/io/noise.py)
     width: int = Field(32, ge=4, le=512)
     block_kernel: Literal[1, 3] = 3  # kernel of the residual blocks' convs (3: the paper's; 1: local cells)
-    coords_hidden: int = Field(0, ge=0, le=2048)  # hidden channels of the coordinate head (0: the features')
     norm: Literal["none", "batch", "group"] = "none"
     # scratch (the paper) | pretrained: a frozen encoder from `simscenes pretrain`, heads trained on
     # buffered features | pretrained-finetune: all trained, starting from it (simscenes_train/encoder.py)

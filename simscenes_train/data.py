@@ -180,6 +180,17 @@ class SequenceSampler:
         return out
 
 
+def _source_pixels(full, src_2N: np.ndarray):
+    """The full-resolution dataset pixels that rays from input positions ``src_2N`` come from:
+    ``(row, col, labelled)``, ``labelled`` where the pixel is inside the image and has a label."""
+    full_d, f = full[1], full[2]
+    H, W = full_d.shape
+    col, row = np.floor(src_2N[0] * f).astype(int), np.floor(src_2N[1] * f).astype(int)
+    labelled = (row >= 0) & (row < H) & (col >= 0) & (col < W)
+    labelled[labelled] &= full_d[row[labelled], col[labelled]] > 0
+    return row, col, labelled
+
+
 def rotate_sample(s: Sample, angle_deg: float) -> Sample:
     """In-plane rotation by ``angle_deg`` about the optical axis: T' = T Rz, image warped by the
     exact induced affine map A = K Rz^T K^-1. Labels: with ``s.full`` (exact augmentation) each
@@ -208,10 +219,7 @@ def rotate_sample(s: Sample, angle_deg: float) -> Sample:
     new_uv = uv.astype(np.float64).copy()
     if s.full is not None:
         full_c, full_d, f = s.full
-        H, W = full_d.shape
-        col, row = np.floor(src[0] * f).astype(int), np.floor(src[1] * f).astype(int)
-        inside = (row >= 0) & (row < H) & (col >= 0) & (col < W)
-        inside[inside] &= full_d[row[inside], col[inside]] > 0
+        row, col, inside = _source_pixels(s.full, src)
         depth[inside] = full_d[row[inside], col[inside]]
         coords[:, inside] = full_c[:, row[inside], col[inside]]
         centre = np.stack([(col + 0.5) / f, (row + 0.5) / f])  # the source pixel's centre, input units
@@ -253,10 +261,7 @@ def turn_sample(s: Sample, R_cam: np.ndarray) -> Sample:
     src = np.linalg.inv(Hm) @ uv1
     src = src[:2] / src[2:]  # where each output cell's ray comes from (input pixels)
     full_c, full_d, f = s.full
-    H, W = full_d.shape
-    col, row = np.floor(src[0] * f).astype(int), np.floor(src[1] * f).astype(int)
-    inside = (row >= 0) & (row < H) & (col >= 0) & (col < W)
-    inside[inside] &= full_d[row[inside], col[inside]] > 0
+    row, col, inside = _source_pixels(s.full, src)
     idx = np.flatnonzero(inside)
     centre = np.stack([(col[idx] + 0.5) / f, (row[idx] + 0.5) / f, np.ones(len(idx))])
     y_new = R_cam.T @ ((Kinv @ centre) * full_d[row[idx], col[idx]])  # the point in the turned camera

@@ -45,13 +45,11 @@ class _Residual(nn.Module):
 
 
 class Head(nn.Module):
-    """A per-cell head: two 1x1 conv layers with ReLU (``hidden`` channels, default ``c``), then a
-    linear 1x1 conv to ``cout`` channels."""
+    """A per-cell head: two 1x1 conv layers with ReLU, then a linear 1x1 conv to ``cout`` channels."""
 
-    def __init__(self, c, cout, hidden: int | None = None):
+    def __init__(self, c, cout):
         super().__init__()
-        h = hidden or c
-        self.body = nn.Sequential(_conv(c, h, 1), _conv(h, h, 1), nn.Conv2d(h, cout, 1))
+        self.body = nn.Sequential(_conv(c, c, 1), _conv(c, c, 1), nn.Conv2d(c, cout, 1))
 
     def forward(self, x):
         return self.body(x)
@@ -60,14 +58,7 @@ class Head(nn.Module):
 class RelocNet(nn.Module):
     """Image (B,3,H,W), normalised -> coords (B,3,H/8,W/8), depth (B,1,..), weights (B,1,..)."""
 
-    def __init__(
-        self,
-        width: int = 32,
-        depth_init: float = 2.0,
-        norm: str = "none",
-        block_kernel: int = 3,
-        coords_hidden: int = 0,
-    ):
+    def __init__(self, width: int = 32, depth_init: float = 2.0, norm: str = "none", block_kernel: int = 3):
         super().__init__()
         if norm not in NORMS:
             raise ConfigError(f"norm must be one of {NORMS}, got {norm!r}")
@@ -83,7 +74,7 @@ class RelocNet(nn.Module):
         # 3x3 blocks (the paper's) give each cell a receptive field of 113 input pixels; 1x1 blocks
         # keep it at the stem's 17 (a per-cell head on local features, as ACE's 81 px at 640 wide)
         self.blocks = nn.Sequential(*[_Residual(8 * w, norm, block_kernel) for _ in range(3)])
-        self.coords = Head(8 * w, 3, coords_hidden or None)  # the world-coordinate regressor (ACE: 512 wide)
+        self.coords = Head(8 * w, 3)
         self.depth = Head(8 * w, 1)
         self.weights = Head(8 * w, 1)
         with torch.no_grad():  # start depth near the scene's typical depth, weights at 0.5
