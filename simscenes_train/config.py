@@ -47,6 +47,8 @@ LATER_FIELDS = {
     "augment_labels": "nearest-cell",
     "block_kernel": 3,
     "cell_batch": 0,
+    "coords_hidden": 0,
+    "coords_layers": 2,
     "tilt_deg": 0.0,
 }
 
@@ -63,6 +65,8 @@ class TrainConfig(Strict):
     label_noise: LabelNoise = LabelNoise()  # noise on the training labels (simscenes/io/noise.py)
     width: int = Field(32, ge=4, le=512)
     block_kernel: Literal[1, 3] = 3  # kernel of the residual blocks' convs (3: the paper's; 1: local cells)
+    coords_hidden: int = Field(0, ge=0, le=2048)  # hidden channels of the coordinate head (0: the features')
+    coords_layers: int = Field(2, ge=0, le=8)  # its hidden 1x1 layers
     norm: Literal["none", "batch", "group"] = "none"
     # scratch (the paper) | pretrained: a frozen encoder from `simscenes pretrain`, heads trained on
     # buffered features | pretrained-finetune: all trained, starting from it (simscenes_train/encoder.py)

@@ -45,11 +45,14 @@ class _Residual(nn.Module):
 
 
 class Head(nn.Module):
-    """A per-cell head: two 1x1 conv layers with ReLU, then a linear 1x1 conv to ``cout`` channels."""
+    """A per-cell head: ``layers`` 1x1 conv layers of ``hidden`` channels (default ``c``) with ReLU,
+    then a linear 1x1 conv to ``cout`` channels."""
 
-    def __init__(self, c, cout):
+    def __init__(self, c, cout, hidden: int | None = None, layers: int = 2):
         super().__init__()
-        self.body = nn.Sequential(_conv(c, c, 1), _conv(c, c, 1), nn.Conv2d(c, cout, 1))
+        h = hidden or c
+        mids = [_conv(c if j == 0 else h, h, 1) for j in range(layers)]
+        self.body = nn.Sequential(*mids, nn.Conv2d(h if layers else c, cout, 1))
 
     def forward(self, x):
         return self.body(x)
@@ -58,7 +61,15 @@ class Head(nn.Module):
 class RelocNet(nn.Module):
     """Image (B,3,H,W), normalised -> coords (B,3,H/8,W/8), depth (B,1,..), weights (B,1,..)."""
 
-    def __init__(self, width: int = 32, depth_init: float = 2.0, norm: str = "none", block_kernel: int = 3):
+    def __init__(
+        self,
+        width: int = 32,
+        depth_init: float = 2.0,
+        norm: str = "none",
+        block_kernel: int = 3,
+        coords_hidden: int = 0,
+        coords_layers: int = 2,
+    ):
         super().__init__()
         if norm not in NORMS:
             raise ConfigError(f"norm must be one of {NORMS}, got {norm!r}")
@@ -74,7 +85,8 @@ class RelocNet(nn.Module):
         # 3x3 blocks (the paper's) give each cell a receptive field of 113 input pixels; 1x1 blocks
         # keep it at the stem's 17 (a per-cell head on local features, as ACE's 81 px at 640 wide)
         self.blocks = nn.Sequential(*[_Residual(8 * w, norm, block_kernel) for _ in range(3)])
-        self.coords = Head(8 * w, 3)
+        # the world-coordinate regressor: its hidden width and depth are free (ACE's is 512 wide)
+        self.coords = Head(8 * w, 3, coords_hidden or None, coords_layers)
         self.depth = Head(8 * w, 1)
         self.weights = Head(8 * w, 1)
         with torch.no_grad():  # start depth near the scene's typical depth, weights at 0.5

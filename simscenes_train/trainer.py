@@ -60,7 +60,7 @@ def save_checkpoint(path: Path, model, opt, step: int, cfg, **extra) -> None:
 def build_model(cfg: TrainConfig, depth_init: float) -> RelocNet:
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(cfg.seed)
-        return RelocNet(cfg.width, depth_init, cfg.norm, cfg.block_kernel)
+        return RelocNet(cfg.width, depth_init, cfg.norm, cfg.block_kernel, cfg.coords_hidden, cfg.coords_layers)
 
 
 def network_maps(model, image_B3HW: torch.Tensor, amp: str):

@@ -195,6 +195,28 @@ def test_ema_weights_resume_exactly_and_are_what_localize_uses(tiny_dataset, tmp
         torch.testing.assert_close(v.cpu(), ema[k])
 
 
+def test_a_wider_deeper_coordinate_head_is_built_per_cell_trained_and_localized_with(tiny_dataset, tmp_path):
+    """coords_hidden / coords_layers shape the coordinate head alone: 1x1 layers of that width (a
+    cell's coordinates depend on its own features only), kept through the run folder."""
+    from simscenes_train.localize import Localizer
+
+    cfg = load_train_config(TINY, ["steps=12", "ckpt_every=6", "coords_hidden=24", "coords_layers=3"])
+    Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False).train()
+    net = Localizer(tmp_path / "run").model
+    convs = [m for m in net.coords.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert [(m.in_channels, m.out_channels, m.kernel_size) for m in convs] == [
+        (64, 24, (1, 1)), (24, 24, (1, 1)), (24, 24, (1, 1)), (24, 3, (1, 1))]  # fmt: skip
+    assert [m.out_channels for m in net.depth.modules() if isinstance(m, torch.nn.Conv2d)] == [64, 64, 1]
+    f = torch.randn(1, 64, 3, 4)
+    g = f.clone()
+    g[0, :, 1, 2] += 3.0
+    with torch.no_grad():
+        changed = (net.coords(f) != net.coords(g)).any(1)[0]
+    assert changed[1, 2] and changed.sum() == 1
+    out = localize(tmp_path / "run", tiny_dataset, "train", tmp_path / "p.txt")
+    assert np.isfinite(out["median_t_m"])
+
+
 def test_bad_training_inputs(tiny_dataset, tmp_path):
     with pytest.raises(DataError, match="only 2"):
         Trainer(load_train_config(TINY, ["sequences_per_batch=3"]), tiny_dataset, tmp_path / "a", progress=False)

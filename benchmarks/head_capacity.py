@@ -1,0 +1,150 @@
+"""How well can a per-cell coordinate head fit and generalise a scene, by its width and depth?
+
+A probe of the frozen-encoder regime's coordinate regressor alone (issue 32): the shipped
+pretrained encoder's features after ``--level`` residual blocks (0: the stem's) are computed
+once for every training frame (the frame itself and one roll of up to +-10 deg with exact labels)
+and every test frame; a head of 1x1 layers (``--width`` hidden channels, ``--layers`` of them)
+is trained on world coordinates only (L3D, Adam, cosine lr), on 4096 cells per step drawn across
+all frames. Reported on every 20th training frame and every test frame: the per-cell coordinate
+error (median, p90) and the pose poselib's PnP finds from the predicted coordinates alone.
+
+    python benchmarks/head_capacity.py --data DS --heads 3:128:2 3:512:3 --steps 3000 \
+        --out benchmarks/results/head_capacity.json
+
+Each ``--heads`` entry is LEVEL:WIDTH:LAYERS. Writes the rows as JSON after each head.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+import torch
+
+from simscenes import geometry as geo
+from simscenes.io import files
+from simscenes_train.config import load_train_config
+from simscenes_train.data import FrameSource, augment, scene_mean
+from simscenes_train.encoder import load_encoder
+from simscenes_train.estimators import pnp_poselib
+from simscenes_train.trainer import build_model
+
+CELLS_PER_STEP = 4096
+ROLL_DEG = 10.0
+
+
+def encoder_levels(data: str, image_height: int, seed: int = 0):
+    """Features of every level (0 = stem, k = after k blocks; (F, 128, h, w) float16), labels and
+    samples: training frames with one exact-label roll each, then the test frames."""
+    cfg = load_train_config("cpu-accurate", [f"image_height={image_height}"])
+    model = build_model(cfg, 2.0)
+    own = model.state_dict()
+    enc = load_encoder(None)["encoder"]
+    model.load_state_dict({k: v for k, v in enc.items() if own[k].shape == v.shape}, strict=False)
+    model.eval()
+    rng = np.random.default_rng(seed)
+    out = {}
+    for split, rolls in (("train", 2), ("test", 1)):
+        src = FrameSource(data, split, image_height, exact_augmentation=split == "train")
+        levels, samples = [[] for _ in range(4)], []
+        for q, i in src.frames():
+            base = src.load(q, i)
+            for k in range(rolls):
+                s = augment(base, rng.uniform(-ROLL_DEG, ROLL_DEG), None, cfg) if k else base
+                with torch.no_grad():
+                    f = model.stem(torch.from_numpy(s.image[None]))
+                    levels[0].append(f[0].half())
+                    for j, block in enumerate(model.blocks):
+                        f = block(f)
+                        levels[j + 1].append(f[0].half())
+                samples.append(s)
+        out[split] = ([torch.stack(v) for v in levels], samples)
+    return out
+
+
+def fit_head(F_train, samples, mean, width: int, layers: int, steps: int, lr: float) -> torch.nn.Module:
+    """A 1x1 head trained on coordinates alone (mean L2), cells drawn across all frames."""
+    torch.manual_seed(0)
+    c, mods = F_train.shape[1], []
+    for _ in range(layers):
+        mods += [torch.nn.Conv2d(c, width, 1), torch.nn.ReLU()]
+        c = width
+    head = torch.nn.Sequential(*mods, torch.nn.Conv2d(c, 3, 1))
+    X = F_train.permute(0, 2, 3, 1).reshape(-1, F_train.shape[1])
+    Y = torch.from_numpy(np.stack([s.coords for s in samples]).transpose(0, 2, 3, 1).reshape(-1, 3) - mean).float()
+    ok = torch.isfinite(Y[:, 0])
+    X, Y = X[ok], Y[ok]
+    opt = torch.optim.Adam(head.parameters(), lr=lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
+    g = torch.Generator().manual_seed(0)
+    for _ in range(steps):
+        idx = torch.randint(len(X), (CELLS_PER_STEP,), generator=g)
+        loss = (head(X[idx].float()[:, :, None, None])[:, :, 0, 0] - Y[idx]).norm(dim=1).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+    return head
+
+
+def judge(head, F, samples, mean) -> dict:
+    """Per-cell coordinate error and the PnP pose (poselib) from the predicted coordinates."""
+    with torch.no_grad():
+        P = head(F.float()).numpy() + mean[None, :, None, None]
+    C = np.stack([s.coords for s in samples])
+    err = np.linalg.norm(P - C, axis=1)
+    err = err[np.isfinite(err)]
+    poses = []
+    for p, s in zip(P, samples):
+        T = pnp_poselib(p, None, None, s.uv, s.K)
+        poses.append(tuple(map(float, geo.pose_errors(T, s.T_wc))) if T is not None else (np.inf, np.inf))
+    poses = np.array(poses, float)
+    return {
+        "coord_median_m": float(np.median(err)),
+        "coord_p90_m": float(np.percentile(err, 90)),
+        "pnp_median_t_m": float(np.median(poses[:, 0])),
+        "pnp_median_r_deg": float(np.median(poses[:, 1])),
+        "pnp_recall_10cm_5deg": float(np.mean((poses[:, 0] <= 0.10) & (poses[:, 1] <= 5.0))),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--heads", nargs="+", default=["3:128:2", "3:512:3"], help="LEVEL:WIDTH:LAYERS")
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--lr", type=float, default=3e-3)
+    ap.add_argument("--image-height", type=int, default=120)
+    ap.add_argument("--out", default="benchmarks/results/head_capacity.json")
+    a = ap.parse_args()
+    heads = [tuple(int(v) for v in h.split(":")) for h in a.heads]
+    if any(len(h) != 3 or not 0 <= h[0] <= 3 for h in heads):
+        raise SystemExit(f"--heads entries are LEVEL:WIDTH:LAYERS with LEVEL 0..3, got {a.heads}")
+    t0 = time.perf_counter()
+    feats = encoder_levels(a.data, a.image_height)
+    (F_tr, S_tr), (F_te, S_te) = feats["train"], feats["test"]
+    mean = scene_mean(S_tr)
+    rows = []
+    print(f"features of {len(S_tr)} training and {len(S_te)} test frames in {time.perf_counter() - t0:.0f} s")
+    for level, width, layers in heads:
+        t1 = time.perf_counter()
+        head = fit_head(F_tr[level], S_tr, mean, width, layers, a.steps, a.lr)
+        row = {
+            "level": level,
+            "width": width,
+            "layers": layers,
+            "steps": a.steps,
+            "params": sum(p.numel() for p in head.parameters()),
+            "fit_seconds": round(time.perf_counter() - t1, 1),
+            "train": judge(head, F_tr[level][::20], S_tr[::20], mean),
+            "test": judge(head, F_te[level], S_te, mean),
+        }
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+        files.write_json(a.out, {"data": a.data, "image_height": a.image_height, "rows": rows})
+
+
+if __name__ == "__main__":
+    main()
