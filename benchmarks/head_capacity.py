@@ -29,6 +29,7 @@ from simscenes_train.config import load_train_config
 from simscenes_train.data import FrameSource, augment, scene_mean
 from simscenes_train.encoder import load_encoder
 from simscenes_train.estimators import pnp_poselib
+from simscenes_train.network import Head
 from simscenes_train.trainer import build_model
 
 CELLS_PER_STEP = 4096
@@ -67,11 +68,7 @@ def encoder_levels(data: str, image_height: int, seed: int = 0):
 def fit_head(F_train, samples, mean, width: int, layers: int, steps: int, lr: float) -> torch.nn.Module:
     """A 1x1 head trained on coordinates alone (mean L2), cells drawn across all frames."""
     torch.manual_seed(0)
-    c, mods = F_train.shape[1], []
-    for _ in range(layers):
-        mods += [torch.nn.Conv2d(c, width, 1), torch.nn.ReLU()]
-        c = width
-    head = torch.nn.Sequential(*mods, torch.nn.Conv2d(c, 3, 1))
+    head = Head(F_train.shape[1], 3, width, layers)  # the network's own coordinate head
     X = F_train.permute(0, 2, 3, 1).reshape(-1, F_train.shape[1])
     Y = torch.from_numpy(np.stack([s.coords for s in samples]).transpose(0, 2, 3, 1).reshape(-1, 3) - mean).float()
     ok = torch.isfinite(Y[:, 0])

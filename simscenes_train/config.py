@@ -112,6 +112,8 @@ class TrainConfig(Strict):
             raise ValueError("image_height must be a multiple of 8 (output stride)")
         if self.adapt_blocks and self.encoder != "pretrained":
             raise ValueError("adapt_blocks applies to encoder: pretrained (a frozen encoder) only")
+        if self.coords_hidden and self.coords_layers == 0:
+            raise ValueError("coords_hidden needs coords_layers >= 1 (a head without hidden layers has no width)")
         if self.tilt_deg > 0 and self.augment_labels != "exact":
             raise ValueError("tilt_deg needs augment_labels: exact (a turned view's labels come from every pixel)")
         per_cell = self.adapt_blocks == 0 or self.block_kernel == 1

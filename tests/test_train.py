@@ -9,6 +9,7 @@ import torch
 from conftest import REPO
 
 from simscenes import geometry as geo
+from simscenes.errors import ConfigError
 from simscenes_train import losses as L
 from simscenes_train.config import load_train_config
 from simscenes_train.data import DataError, FrameSource, SequenceSampler, collate, rotate_sample
@@ -215,6 +216,8 @@ def test_a_wider_deeper_coordinate_head_is_built_per_cell_trained_and_localized_
     assert changed[1, 2] and changed.sum() == 1
     out = localize(tmp_path / "run", tiny_dataset, "train", tmp_path / "p.txt")
     assert np.isfinite(out["median_t_m"])
+    with pytest.raises(ConfigError, match="coords_hidden needs coords_layers >= 1"):
+        load_train_config(TINY, ["coords_hidden=24", "coords_layers=0"])
 
 
 def test_bad_training_inputs(tiny_dataset, tmp_path):
