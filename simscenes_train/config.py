@@ -20,6 +20,9 @@ from .terms import TERMS
 class _LossOptions(Strict):
     relative_reduction: Literal["sum", "mean"] = "sum"  # the along / across terms over their pairs
     pose_warmup_steps: int = Field(0, ge=0)  # pose terms' weights ramp linearly from 0
+    # what the pose terms train: all (the paper: coordinates, depth and weights through Kabsch) |
+    # weights (coordinates and depth enter Kabsch detached: the label terms alone fit them)
+    pose_grad: Literal["all", "weights"] = "all"
 
 
 #: Weight of each term of ``terms.TERMS`` (0 switches it off; the paper uses 1 for all), plus
@@ -51,6 +54,9 @@ LATER_FIELDS = {
     "coords_layers": 2,
     "tilt_deg": 0.0,
 }
+
+#: The same for the fields of ``losses:``.
+LATER_LOSS_FIELDS = {"pose_grad": "all"}
 
 
 class TrainConfig(Strict):
@@ -135,6 +141,7 @@ class TrainConfig(Strict):
         counts by its file's sha256, not its path."""
         out = self.model_dump(mode="json", exclude=set(RUNTIME_FIELDS) | (set() if with_steps else {"steps"}))
         out = {k: v for k, v in out.items() if LATER_FIELDS.get(k, object()) != v}
+        out["losses"] = {k: v for k, v in out["losses"].items() if LATER_LOSS_FIELDS.get(k, object()) != v}
         if self.encoder != "scratch":
             from .encoder import DEFAULT_ENCODER
 

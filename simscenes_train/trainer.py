@@ -112,9 +112,10 @@ def forward_losses(model, batch, cfg: TrainConfig, mean, pairs, weight_pose: flo
         terms = dict(local)
     pose_terms = [t for t in TERMS.values() if t.kind == "poses"]
     if any(getattr(cfg.losses, t.name) > 0 for t in pose_terms):
+        fixed = cfg.losses.pose_grad == "weights"  # the pose terms then train the weights alone
         R, t = L.predicted_pose(
-            coords_off + mean[None, :, None, None],
-            depth,
+            (coords_off.detach() if fixed else coords_off) + mean[None, :, None, None],
+            depth.detach() if fixed else depth,
             weights,
             batch["uv"],
             batch["K"],

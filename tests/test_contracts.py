@@ -163,7 +163,7 @@ def test_every_loss_term_has_its_weight_in_the_config():
     cfg = LossConfig()
     for name, term in TERMS.items():
         assert getattr(cfg, name) == term.default_weight, name
-    assert set(LossConfig.model_fields) == set(TERMS) | {"relative_reduction", "pose_warmup_steps"}
+    assert set(LossConfig.model_fields) == set(TERMS) | {"relative_reduction", "pose_warmup_steps", "pose_grad"}
 
 
 @pytest.mark.parametrize("name", list(TERMS))

@@ -113,6 +113,33 @@ def test_the_pose_and_constraint_terms_send_gradients_into_the_heads(tiny_datase
         assert all(p.grad is None for p in frozen_params(tr.model))
 
 
+def test_pose_grad_weights_lets_the_pose_terms_train_the_weights_alone(tiny_dataset, tmp_path, encoder):
+    cfg = _frozen(encoder, "losses.l3d=0", "losses.ld=0", "losses.pose_warmup_steps=0", "adapt_blocks=1")
+    fixed = _frozen(encoder, "losses.l3d=0", "losses.ld=0", "losses.pose_warmup_steps=0", "adapt_blocks=1",
+                    "losses.pose_grad=weights")  # fmt: skip
+    assert cfg.digest() == _frozen(encoder, "losses.l3d=0", "losses.ld=0", "losses.pose_warmup_steps=0",
+                                   "adapt_blocks=1", "losses.pose_grad=all").digest() != fixed.digest()  # fmt: skip
+    tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
+    b = tr.batch(0)
+    grads = {}
+    for c in (cfg, fixed):
+        tr.opt.zero_grad(set_to_none=True)
+        objective, terms = forward_losses(tr.model, b, c, tr.mean_t, tr.pairs, 1.0)
+        objective.backward()
+        grads[c.losses.pose_grad] = (
+            terms,
+            {h: getattr(tr.model, h).body[0][0].weight.grad for h in ("coords", "depth", "weights")}
+            | {"block": tr.model.blocks[2].body[1].weight.grad},
+        )
+    (t_all, g_all), (t_w, g_w) = grads["all"], grads["weights"]
+    for name in ("pose", "along", "across"):
+        torch.testing.assert_close(t_w[name], t_all[name])  # the same terms, other gradient paths
+    assert g_w["coords"] is None and g_w["depth"] is None  # detached before Kabsch
+    assert g_w["weights"].abs().sum() > 0 and g_w["block"].abs().sum() > 0  # through the weights only
+    torch.testing.assert_close(g_w["weights"], g_all["weights"])  # the weights head's own gradient is unchanged
+    assert not torch.allclose(g_w["block"], g_all["block"])  # the shared block loses the maps' share
+
+
 def test_encoder_files_are_checked(tiny_dataset, tmp_path, encoder):
     with pytest.raises(TrainingError, match="no encoder file"):
         load_encoder(tmp_path / "none.pt")
