@@ -93,6 +93,7 @@ class FeatureBuffer:
                 feats = model.encode(img, frozen_start(model, cfg.adapt_blocks)).to("cpu", torch.float16)
                 for key, s, f in zip(chunk, samples, feats):
                     s.image = f.numpy()
+                    s.full = None  # its cell labels are final; the full-resolution ones are 4x the features
                     self.entries[key] = s
 
     @staticmethod
@@ -123,4 +124,6 @@ class FeatureBuffer:
                 "depth": torch.from_numpy(np.concatenate(depth))}  # fmt: skip
 
     def nbytes(self) -> int:
-        return sum(s.image.nbytes for s in self.entries.values())
+        """Bytes of the arrays the buffer holds (features, cell labels and rays, full-resolution labels)."""
+        arrays = lambda s: [s.image, s.coords, s.depth, s.uv, *(s.full[:2] if s.full else ())]  # noqa: E731
+        return sum(a.nbytes for s in self.entries.values() for a in arrays(s))

@@ -95,6 +95,20 @@ def test_buffered_features_are_the_encoders_output_on_the_augmented_image(tiny_d
         np.testing.assert_array_equal(buf.sample(q, i, k).depth, s.depth)  # labels moved with the image
 
 
+def test_the_buffer_keeps_cell_labels_not_the_full_resolution_ones(tiny_dataset, tmp_path, encoder):
+    cfg = _frozen(encoder, "augment_labels=exact", "rotation_deg=20", "buffer_augmentations=2")
+    tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
+    buf = tr.batches.buffer
+    q, i = tr.source.frames()[3]
+    s = FeatureBuffer._augmented(tr.source.load(q, i), cfg, q, i, 1)
+    assert s.full is not None  # exact augmentation reads every pixel's label ...
+    got = buf.sample(q, i, 1)
+    np.testing.assert_array_equal(got.coords, s.coords)  # ... into the cells' labels, which the buffer keeps
+    np.testing.assert_array_equal(got.depth, s.depth)
+    cells = sum(e.image.nbytes + e.coords.nbytes + e.depth.nbytes + e.uv.nbytes for e in buf.entries.values())
+    assert buf.nbytes() == cells  # no full-resolution labels held beside the features and cell labels
+
+
 def test_the_pose_and_constraint_terms_send_gradients_into_the_heads(tiny_dataset, tmp_path, encoder):
     cfg = _frozen(encoder, "losses.l3d=0", "losses.ld=0", "losses.pose_warmup_steps=0")
     tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
