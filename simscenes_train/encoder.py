@@ -125,5 +125,5 @@ class FeatureBuffer:
 
     def nbytes(self) -> int:
         """Bytes of the arrays the buffer holds (features, cell labels and rays, full-resolution labels)."""
-        arrays = lambda s: [s.image, s.coords, s.depth, s.uv, *(s.full[:2] if s.full else ())]  # noqa: E731
-        return sum(a.nbytes for s in self.entries.values() for a in arrays(s))
+        held = ((s.image, s.coords, s.depth, s.uv, *(s.full[:2] if s.full else ())) for s in self.entries.values())
+        return sum(a.nbytes for arrays in held for a in arrays)

@@ -128,11 +128,9 @@ def test_the_pose_and_constraint_terms_send_gradients_into_the_heads(tiny_datase
 
 
 def test_pose_grad_weights_lets_the_pose_terms_train_the_weights_alone(tiny_dataset, tmp_path, encoder):
-    cfg = _frozen(encoder, "losses.l3d=0", "losses.ld=0", "losses.pose_warmup_steps=0", "adapt_blocks=1")
-    fixed = _frozen(encoder, "losses.l3d=0", "losses.ld=0", "losses.pose_warmup_steps=0", "adapt_blocks=1",
-                    "losses.pose_grad=weights")  # fmt: skip
-    assert cfg.digest() == _frozen(encoder, "losses.l3d=0", "losses.ld=0", "losses.pose_warmup_steps=0",
-                                   "adapt_blocks=1", "losses.pose_grad=all").digest() != fixed.digest()  # fmt: skip
+    pose_only = ["losses.l3d=0", "losses.ld=0", "losses.pose_warmup_steps=0", "adapt_blocks=1"]
+    cfg, fixed = _frozen(encoder, *pose_only), _frozen(encoder, *pose_only, "losses.pose_grad=weights")
+    assert cfg.digest() == _frozen(encoder, *pose_only, "losses.pose_grad=all").digest() != fixed.digest()
     tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
     b = tr.batch(0)
     grads = {}

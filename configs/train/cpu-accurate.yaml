@@ -4,8 +4,8 @@
 # augmentation labels (a rotated cell's label is the 3D point its own ray sees, not the nearest
 # cell's: those were 6.8 cm off at +-10 deg) and a longer schedule. It wants many mapping frames:
 # on a held-out room 16 x 100 training frames gave 0.16 m where 4 x 100 gave 0.20 m, and 32 x 100
-# no more at these 10000 steps (render them: `--set trajectory.train.sequences=16`). Departures from the paper: a pretrained, frozen encoder
-# (width 16, batch norm), cosine lr 3e-3, relative terms averaged, pose warm-up, EMA evaluation,
+# no more at these 10000 steps (render them: `--set trajectory.train.sequences=16`). Departures
+# from the paper: a pretrained, frozen encoder (width 16, batch norm), cosine lr 3e-3, relative terms averaged, pose warm-up, EMA evaluation,
 # rotation +-10 deg, exact augmentation labels.
 steps: 10000
 image_height: 120
