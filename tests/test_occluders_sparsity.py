@@ -196,14 +196,16 @@ def test_bad_sparsity_and_occluder_inputs(tiny_dataset):
         plan(tiny_config("occluders.count=2", "occluders.size_range=[9,10]"))
 
 
-def test_wandering_occluders_dodge_the_camera(tmp_path):
+@pytest.mark.parametrize("sweep", ["occlusion", "occlusion-accurate"])
+def test_wandering_occluders_dodge_the_camera(tmp_path, sweep):
     """Regression: 100-frame sequences once made a walker meet the camera (occlusion.yaml, cpu
-    size, train-occluded variant); occluders now step out of the camera's way."""
+    size, train-occluded variant); occluders now step out of the camera's way. And 16 of them
+    (occlusion-accurate.yaml) once drew a walker's start beside the first camera."""
     from conftest import REPO
 
     from simscenes_train.ablate import Sweep
 
-    sw = Sweep(REPO / "configs/ablations/occlusion.yaml", tmp_path / "sweep", "cpu", progress=False, seeds=[0])
+    sw = Sweep(REPO / f"configs/ablations/{sweep}.yaml", tmp_path / "sweep", "cpu", progress=False, seeds=[0])
     ds, _, _ = sw.configs(sw.cells()[1 * len(sw.seeds)])  # setting 0, variant 1
     _, _, plans = plan(ds)
     occluded = [p for p in plans if p.occluders]

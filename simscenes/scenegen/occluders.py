@@ -56,10 +56,13 @@ def _wander(scene, rng, cfg, cam_xy, times, radius, speed):
     for _ in range(200):
         i = int(rng.integers(n))
         p = cam_xy[i] + rng.uniform(1.5, 6.0) * np.array([np.cos(a := rng.uniform(-np.pi, np.pi)), np.sin(a)])
-        if scene.is_free(p, radius)[0]:
+        if scene.is_free(p, radius)[0] and _clear_of_cameras(p, 0, cam_xy, radius):  # it starts at frame 0
             break
     else:
-        raise OccluderError("no free space for an occluder near the camera path (occluders.size_range too large?)")
+        raise OccluderError(
+            "no free space clear of the first camera for an occluder near the camera path "
+            "(occluders.size_range too large?)"
+        )
     pos = [p]
     goal = p
     for k in range(1, n):
