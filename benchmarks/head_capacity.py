@@ -1,7 +1,7 @@
 """How well can a per-cell coordinate head fit and generalise a scene, by its width and depth?
 
 A probe of the frozen-encoder regime's coordinate regressor alone (issue 32): the shipped
-pretrained encoder's features after ``--level`` residual blocks (0: the stem's) are computed
+pretrained encoder's features after LEVEL residual blocks (0: the stem's) are computed
 once for every training frame (the frame itself and one roll of up to +-10 deg with exact labels)
 and every test frame; a head of 1x1 layers (``--width`` hidden channels, ``--layers`` of them)
 is trained on world coordinates only (L3D, Adam, cosine lr), on 4096 cells per step drawn across
@@ -11,7 +11,11 @@ error (median, p90) and the pose poselib's PnP finds from the predicted coordina
     python benchmarks/head_capacity.py --data DS --heads 3:128:2 3:512:3 --steps 3000 \
         --out benchmarks/results/head_capacity.json
 
-Each ``--heads`` entry is LEVEL:WIDTH:LAYERS. Writes the rows as JSON after each head.
+Each ``--heads`` entry is LEVEL:WIDTH:LAYERS; LEVEL may join levels with ``+`` (``0+3``: the
+stem's and the last block's features concatenated, a hypercolumn). ``--features`` picks what the head reads: the
+encoder's features (``encoder``), dense RootSIFT descriptors (OpenCV, upright, one per
+``--sift-sizes`` keypoint diameter in input pixels) at every cell's ray (``sift``; LEVEL ignored),
+or both concatenated (``both``). Writes the rows as JSON after each head.
 """
 
 from __future__ import annotations
@@ -20,13 +24,14 @@ import argparse
 import json
 import time
 
+import cv2
 import numpy as np
 import torch
 
 from simscenes import geometry as geo
 from simscenes.io import files
 from simscenes_train.config import load_train_config
-from simscenes_train.data import FrameSource, augment, scene_mean
+from simscenes_train.data import IMAGE_MEAN, IMAGE_STD, FrameSource, augment, scene_mean
 from simscenes_train.encoder import load_encoder
 from simscenes_train.estimators import pnp_poselib
 from simscenes_train.network import Head
@@ -63,6 +68,27 @@ def encoder_levels(data: str, image_height: int, seed: int = 0):
                 samples.append(s)
         out[split] = ([torch.stack(v) for v in levels], samples)
     return out
+
+
+def sift_features(samples, sizes: list[float]) -> torch.Tensor:
+    """Dense RootSIFT at every cell's ray, one 128-vector per keypoint size: (F, 128 * len(sizes),
+    h, w) float16; a cell OpenCV gives no descriptor for (none here at 160x120) stays zero."""
+    sift = cv2.SIFT_create()
+    out = []
+    for s in samples:
+        rgb = ((s.image.transpose(1, 2, 0) * IMAGE_STD + IMAGE_MEAN) * 255).clip(0, 255).astype(np.uint8)
+        gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+        h, w = s.uv.shape[1:]
+        u, v = s.uv.reshape(2, -1)
+        per_size = []
+        for size in sizes:
+            kps = [cv2.KeyPoint(float(x), float(y), size, 0.0, 0, 0, i) for i, (x, y) in enumerate(zip(u, v))]
+            kept, desc = sift.compute(gray, kps)
+            D = np.zeros((h * w, 128), np.float32)
+            D[[k.class_id for k in kept]] = desc
+            per_size.append(np.sqrt(D / np.maximum(D.sum(1, keepdims=True), 1e-6)))
+        out.append(torch.from_numpy(np.concatenate(per_size, 1).T.reshape(-1, h, w).copy()).half())
+    return torch.stack(out)
 
 
 def fit_head(F_train, samples, mean, width: int, layers: int, steps: int, lr: float) -> torch.nn.Module:
@@ -112,35 +138,54 @@ def main() -> None:
     ap.add_argument("--data", required=True)
     ap.add_argument("--heads", nargs="+", default=["3:128:2", "3:512:3"], help="LEVEL:WIDTH:LAYERS")
     ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--features", nargs="+", default=["encoder"], choices=["encoder", "sift", "both"])
+    ap.add_argument("--sift-sizes", type=float, nargs="+", default=[16.0, 32.0])
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--image-height", type=int, default=120)
     ap.add_argument("--out", default="benchmarks/results/head_capacity.json")
     a = ap.parse_args()
-    heads = [tuple(int(v) for v in h.split(":")) for h in a.heads]
-    if any(len(h) != 3 or not 0 <= h[0] <= 3 for h in heads):
-        raise SystemExit(f"--heads entries are LEVEL:WIDTH:LAYERS with LEVEL 0..3, got {a.heads}")
+    try:
+        heads = [(tuple(int(v) for v in lv.split("+")), int(w), int(n)) for lv, w, n in (h.split(":") for h in a.heads)]
+    except ValueError:
+        heads = None
+    if heads is None or any(not all(0 <= v <= 3 for v in h[0]) for h in heads):
+        raise SystemExit(f"--heads entries are LEVEL:WIDTH:LAYERS with LEVEL 0..3 or levels joined by +, got {a.heads}")
     t0 = time.perf_counter()
     feats = encoder_levels(a.data, a.image_height)
     (F_tr, S_tr), (F_te, S_te) = feats["train"], feats["test"]
     mean = scene_mean(S_tr)
     rows = []
     print(f"features of {len(S_tr)} training and {len(S_te)} test frames in {time.perf_counter() - t0:.0f} s")
-    for level, width, layers in heads:
-        t1 = time.perf_counter()
-        head = fit_head(F_tr[level], S_tr, mean, width, layers, a.steps, a.lr)
-        row = {
-            "level": level,
-            "width": width,
-            "layers": layers,
-            "steps": a.steps,
-            "params": sum(p.numel() for p in head.parameters()),
-            "fit_seconds": round(time.perf_counter() - t1, 1),
-            "train": judge(head, F_tr[level][::20], S_tr[::20], mean),
-            "test": judge(head, F_te[level], S_te, mean),
-        }
-        rows.append(row)
-        print(json.dumps(row), flush=True)
-        files.write_json(a.out, {"data": a.data, "image_height": a.image_height, "rows": rows})
+    if {"sift", "both"} & set(a.features):
+        t0 = time.perf_counter()
+        G_tr, G_te = sift_features(S_tr, a.sift_sizes), sift_features(S_te, a.sift_sizes)
+        print(f"dense SIFT of every frame in {time.perf_counter() - t0:.0f} s")
+    for features in a.features:
+        for level, width, layers in heads:
+            enc = torch.cat([F_tr[v] for v in level], 1), torch.cat([F_te[v] for v in level], 1)
+            if features == "encoder":
+                Fs = enc
+            elif features == "sift":
+                Fs = G_tr, G_te
+            else:
+                Fs = torch.cat([G_tr, enc[0]], 1), torch.cat([G_te, enc[1]], 1)
+            t1 = time.perf_counter()
+            head = fit_head(Fs[0], S_tr, mean, width, layers, a.steps, a.lr)
+            row = {
+                "features": features,
+                "sift_sizes": a.sift_sizes if features != "encoder" else None,
+                "level": "+".join(map(str, level)) if features != "sift" else None,
+                "width": width,
+                "layers": layers,
+                "steps": a.steps,
+                "params": sum(p.numel() for p in head.parameters()),
+                "fit_seconds": round(time.perf_counter() - t1, 1),
+                "train": judge(head, Fs[0][::20], S_tr[::20], mean),
+                "test": judge(head, Fs[1], S_te, mean),
+            }
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+            files.write_json(a.out, {"data": a.data, "image_height": a.image_height, "rows": rows})
 
 
 if __name__ == "__main__":
