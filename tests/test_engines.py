@@ -6,6 +6,8 @@ from __future__ import annotations
 import os
 import secrets
 import signal
+import time
+from pathlib import Path
 
 import pytest
 
@@ -29,6 +31,30 @@ class Echo:
         if x == 3:
             os.kill(os.getpid(), signal.SIGKILL)
         return x
+
+    def die_flagged(self, flag: str):
+        Path(flag).touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+class TasksAfterADeath:
+    """Tasks whose first one kills its worker; the rest are handed out only once it has died, so
+    the pool breaks while tasks are still being submitted."""
+
+    def __init__(self, flag: Path, n: int):
+        self.flag, self.n = flag, n
+
+    def __len__(self):
+        return self.n
+
+    def __iter__(self):
+        yield (str(self.flag),)
+        deadline = time.monotonic() + 120
+        while not self.flag.exists():
+            assert time.monotonic() < deadline, "the first worker never ran its task"
+            time.sleep(0.05)
+        time.sleep(2.0)  # the pool notices the death
+        yield from [(str(self.flag),)] * (self.n - 1)
 
 
 ENGINE_CASES = [("local", 1), ("local", 2), ("ray", 2)]
@@ -66,6 +92,14 @@ def test_a_local_worker_that_dies_stops_the_map_with_a_clear_error():
     with make_engine("local") as eng:
         with pytest.raises(EngineError, match="a worker process died"):
             list(eng.map(Workers(Echo, (0,), method="die"), [(k,) for k in range(8)], 2))
+
+
+def test_a_local_worker_that_dies_while_tasks_are_submitted_is_the_same_clear_error(tmp_path):
+    """Regression: a worker that died before every task was submitted raised a bare
+    BrokenProcessPool (seen on a loaded CI machine in `test_integrity`)."""
+    with make_engine("local") as eng:
+        with pytest.raises(EngineError, match="a worker process died"):
+            list(eng.map(Workers(Echo, (0,), method="die_flagged"), TasksAfterADeath(tmp_path / "died", 4), 2))
 
 
 def test_unknown_engines_and_misplaced_addresses_are_refused():

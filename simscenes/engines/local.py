@@ -70,8 +70,9 @@ class LocalEngine:
                 n, mp_context=mp.get_context("spawn"), initializer=_init, initargs=(spec, threads)
             ) as pool,
         ):
-            futures = [pool.submit(_run, t) for t in tasks]
-            try:
+            futures = []
+            try:  # a worker can die while tasks are still being submitted: submit raises then
+                futures.extend(pool.submit(_run, t) for t in tasks)
                 for fut in as_completed(futures):
                     yield fut.result()
             except BrokenProcessPool:
