@@ -12,10 +12,10 @@ error (median, p90) and the pose poselib's PnP finds from the predicted coordina
         --out benchmarks/results/head_capacity.json
 
 Each ``--heads`` entry is LEVEL:WIDTH:LAYERS; LEVEL may join levels with ``+`` (``0+3``: the
-stem's and the last block's features concatenated, a hypercolumn). ``--features`` picks what the head reads: the
-encoder's features (``encoder``), dense RootSIFT descriptors (OpenCV, upright, one per
-``--sift-sizes`` keypoint diameter in input pixels) at every cell's ray (``sift``; LEVEL ignored),
-or both concatenated (``both``). Writes the rows as JSON after each head.
+stem's and the last block's features concatenated, a hypercolumn). ``--features`` picks what the
+head reads: the encoder's features (``encoder``), dense RootSIFT descriptors (OpenCV, upright, one
+per ``--sift-sizes`` keypoint diameter in input pixels) at every cell's ray (``sift``; LEVEL
+ignored), or both concatenated (``both``). Writes the rows as JSON after each head.
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ def encoder_levels(data: str, image_height: int, seed: int = 0):
 
 def sift_features(samples, sizes: list[float]) -> torch.Tensor:
     """Dense RootSIFT at every cell's ray, one 128-vector per keypoint size: (F, 128 * len(sizes),
-    h, w) float16; a cell OpenCV gives no descriptor for (none here at 160x120) stays zero."""
+    h, w) float16; a cell OpenCV gives no descriptor for stays zero."""
     sift = cv2.SIFT_create()
     out = []
     for s in samples:
