@@ -157,6 +157,26 @@ def test_a_killed_ray_worker_is_retried_and_the_dataset_is_complete_and_identica
     same_tree(ref, out)
 
 
+def test_a_chunk_that_kills_its_worker_every_time_stops_with_a_clear_error_and_resumes(tmp_path, auth):
+    """Every render worker kills itself at its 2nd colour image, so every retry of a chunk dies
+    too: the run stops after Ray's retries with our one-line error (it looped forever before),
+    and the same command without the fault completes the dataset, identical to the local one."""
+    ref = generate_ref(tmp_path, "")
+    out = tmp_path / "ray"
+    gen = f"{BIN}/simscenes generate {TINY} --out {out} --engine ray --address 127.0.0.1:6380 --quiet"
+    script = f"""
+    SIMSCENES_FAULT='write:2:kill:*.color.png' timeout 300 {gen} 2> {tmp_path}/poison.err || echo POISON_EXIT=$?
+    {gen}
+    """
+    r = _in_loopback_namespace(script, tmp_path, auth)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "POISON_EXIT=2" in r.stdout, r.stdout[-2000:]  # 124: still looping when timeout stopped it
+    ours = [line for line in (tmp_path / "poison.err").read_text().splitlines() if line.startswith("error:")]
+    assert len(ours) == 1 and ours[0].startswith("error: a Ray worker died 4 times running the same task"), ours
+    assert "run the same command again to resume" in ours[0]
+    same_tree(ref, out)
+
+
 def generate_ref(tmp_path: Path, sets: str) -> Path:
     overrides = [s for s in sets.replace("--set ", "").split()]
     return generate(tiny_config(*overrides), tmp_path / "local", progress=False)

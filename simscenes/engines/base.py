@@ -5,8 +5,9 @@ Generation's render chunks, ``verify``'s frame checks and a sweep's training run
 context, a mitsuba scene and compiled kernels; a training worker its torch threads) and is
 then given task after task. Failure semantics are the engine's: the local engine stops with a
 clear ``EngineError`` when a worker process dies (the work finished so far is kept); Ray
-restarts a dead worker and retries its task. Every task must therefore be safe to run twice
-(atomic, deterministic writes).
+restarts a dead worker and retries its task, a bounded number of times (a task that kills its
+worker every time ends the run with an ``EngineError`` too). Every task must therefore be safe
+to run twice (atomic, deterministic writes).
 """
 
 from __future__ import annotations
@@ -29,14 +30,14 @@ class Workers:
     use; ``None`` when the work runs in the calling process, whose settings stay as they are);
     each task ``t`` is then ``getattr(worker, method)(*t)``. ``cpus`` and ``gpus`` are what one
     worker holds (Ray schedules by them); ``retries``: how often Ray re-runs a task whose
-    worker died (-1: until it succeeds)."""
+    worker died before the run stops with an ``EngineError``."""
 
     factory: Callable[..., Any]
     args: tuple = ()
     method: str = "__call__"
     cpus: int = 1
     gpus: int = 0
-    retries: int = -1
+    retries: int = 3
 
 
 class Engine(Protocol):

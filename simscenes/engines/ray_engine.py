@@ -2,7 +2,9 @@
 
 Each actor builds one worker (``Workers.factory``) and is given task after task
 (``ray.util.ActorPool``); Ray restarts a dead actor (``max_restarts=-1``) and re-runs its task
-(``max_task_retries``), so tasks must be safe to run twice (atomic, deterministic writes).
+(``max_task_retries``: ``Workers.retries`` times), so tasks must be safe to run twice (atomic,
+deterministic writes). A task whose worker dies every time (a frame that runs a node out of
+memory, a crash in a native library) ends the map with an ``EngineError`` after those retries.
 
 Ray clusters use token authentication (Ray's default): every node and client needs the
 cluster's token, in ``~/.ray/auth_token`` or the file ``RAY_AUTH_TOKEN_PATH`` names. A client
@@ -148,6 +150,12 @@ class RayEngine:
         log.info("ray: %d actors (%d CPU, %d GPU each), %d tasks", n, spec.cpus, spec.gpus, len(tasks))
         try:
             yield from ray.util.ActorPool(actors).map_unordered(lambda a, t: a.run.remote(t), list(tasks))
+        except ray.exceptions.RayActorError:
+            raise EngineError(
+                f"a Ray worker died {spec.retries + 1} times running the same task (killed, out of memory, or a crash "
+                "its task causes: see the Ray logs of its node); the work finished so far is complete and kept: "
+                "run the same command again to resume"
+            ) from None
         finally:
             for a in actors:
                 ray.kill(a)

@@ -132,7 +132,7 @@ def run_cells(plan: Plan, cells: list[Cell], engine: str = "local", address: str
         bar = tqdm(total=len(todo), desc=f"ablate {plan.cfg.name}", disable=not progress)
         for need in sorted({(gpus[r], cpus[r]) for r in groups}):
             tasks = [([c.key for c in g],) for r, g in groups.items() if (gpus[r], cpus[r]) == need]
-            spec = Workers(CellWorker, (args, need[1]), method="run_group", cpus=need[1], gpus=need[0], retries=3)
+            spec = Workers(CellWorker, (args, need[1]), method="run_group", cpus=need[1], gpus=need[0])
             for done in eng.map(spec, tasks):
                 bar.update(len(done))
         bar.close()
