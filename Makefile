@@ -24,7 +24,7 @@ demo: setup
 	@echo "demo written to $(OUT)/ (report: $(OUT)/report/metrics.json, frames.csv, weights.png; preview.png)"
 
 test: setup lint
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q --durations=15 tests  # the slowest tests named: the suite must stay well under 15 min
 	VENV=$(VENV) bash scripts/check_package.sh
 
 lint: setup
