@@ -65,3 +65,7 @@ class MethodError(SimscenesError, RuntimeError):
 
 class SweepError(SimscenesError, ValueError):
     """An ablation sweep file or folder is invalid."""
+
+
+class FolderBusyError(SimscenesError, RuntimeError):
+    """Another process is writing the same output folder (a dataset, a run): one writer at a time."""

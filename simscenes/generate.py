@@ -31,13 +31,15 @@ log = logging.getLogger(__name__)
 # ------------------------------------------------------------------ driver
 def _check_target(out: Path, cfg: DatasetConfig, overwrite: bool) -> None:
     meta = out / "dataset.json"
-    if overwrite and out.exists():
+    if overwrite:
         if meta.is_file() or not any(out.iterdir()):
-            shutil.rmtree(out)
+            for p in out.iterdir():  # the folder itself stays: its lock is held
+                if p.is_dir() and not p.is_symlink():
+                    shutil.rmtree(p)
+                else:
+                    p.unlink()
         else:
             raise GenerationError(f"{out} is not empty and is not a simscenes dataset; refusing to --overwrite it")
-    if not out.exists():
-        return
     if meta.is_file():
         info = files.read_json(meta)
         if info.get("config_digest") != cfg.digest():
@@ -64,25 +66,31 @@ def generate(
     progress: bool = True,
     engine: str | Engine = "local",
     address: str | None = None,
+    wait: bool = False,
 ) -> Path:
     """Generate (or resume) the dataset for ``cfg`` in ``out``; returns the folder. ``engine``:
     a name, ``local`` (``workers`` processes, default 1) or ``ray`` (``workers`` actors, default
     one per cluster CPU; ``address``: the cluster to join, default a Ray instance on this
-    machine), or an engine already entered (a sweep's)."""
+    machine), or an engine already entered (a sweep's). One process writes ``out`` at a time:
+    another one generating there is a ``FolderBusyError``, or with ``wait`` waited for."""
     if workers is not None and workers < 1:
         raise GenerationError(f"--workers must be >= 1, got {workers}")
     if isinstance(engine, str):
         with make_engine(engine, address) as eng:  # connects (or refuses) before anything is written
-            return _generate(cfg, Path(out), workers, overwrite, progress, eng)
-    return _generate(cfg, Path(out), workers, overwrite, progress, engine)
+            return _generate(cfg, Path(out), workers, overwrite, progress, eng, wait)
+    return _generate(cfg, Path(out), workers, overwrite, progress, engine, wait)
 
 
-def _generate(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress: bool, eng: Engine) -> Path:
+def _generate(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress: bool, eng: Engine, wait) -> Path:
+    with files.exclusive(out, "simscenes generate", wait):  # held before --overwrite or a resume reads it
+        return _write(cfg, out, workers, overwrite, progress, eng)
+
+
+def _write(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress: bool, eng: Engine) -> Path:
     import trimesh
 
     _check_target(out, cfg, overwrite)
     scene, K, plans = plan(cfg)
-    out.mkdir(parents=True, exist_ok=True)
     if files.remove_stale_temporaries(out):
         log.info("%s: removed temporary files of an interrupted run", out)
     objects = [m.name for m in scene.static] if scene.objects else None

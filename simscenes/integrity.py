@@ -103,9 +103,10 @@ def repair(
             f"{root}: repair renders frames in format version {layout.FORMAT_VERSION}, but this dataset is version "
             f"{info.get('format_version')}; generate it again in a new folder"
         )
-    for split, seq, i in report.damaged:
-        for kind in (*layout.frame_files(True, info["format_version"]), *layout.OPTIONAL_FILES):
-            layout.frame_path(root, split, seq, i, kind).unlink(missing_ok=True)
-    cfg = DatasetConfig.model_validate(info["config"])
-    generate(cfg, root, workers=workers, progress=progress, engine=engine, address=address)
+    with files.exclusive(root, "simscenes verify --repair"):
+        for split, seq, i in report.damaged:
+            for kind in (*layout.frame_files(True, info["format_version"]), *layout.OPTIONAL_FILES):
+                layout.frame_path(root, split, seq, i, kind).unlink(missing_ok=True)
+        cfg = DatasetConfig.model_validate(info["config"])
+        generate(cfg, root, workers=workers, progress=progress, engine=engine, address=address)
     return verify(root, workers=workers, engine=engine, address=address)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import time
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Literal
 
@@ -115,6 +116,16 @@ class PretrainNet(torch.nn.Module):
 class Pretrainer:
     def __init__(self, cfg: PretrainConfig, out: str | Path, progress: bool = True, workers: int = 2):
         self.cfg, self.out, self.progress = cfg, Path(out), progress
+        self._hold = ExitStack()  # the folder, held from here to the end of run()
+        self._hold.enter_context(files.exclusive(self.out, "simscenes pretrain"))
+        try:
+            self._setup(workers)
+        except BaseException:
+            self._hold.close()
+            raise
+
+    def _setup(self, workers: int) -> None:
+        cfg = self.cfg
         self.scenes = universe(cfg)
         self.sources = []
         for name, dcfg in self.scenes:
@@ -173,7 +184,13 @@ class Pretrainer:
 
     def run(self, stop_after: int | None = None) -> Path | None:
         """Pretrain to ``steps`` and write the encoder (``stop_after``: stop sooner, for tests of
-        resume; then nothing is written but the checkpoint)."""
+        resume; then nothing is written but the checkpoint); the folder is released at the end."""
+        try:
+            return self._run(stop_after)
+        finally:
+            self._hold.close()
+
+    def _run(self, stop_after: int | None) -> Path | None:
         self.out.mkdir(parents=True, exist_ok=True)
         end = self.cfg.steps if stop_after is None else min(self.cfg.steps, self.step + stop_after)
         t0, started = time.perf_counter(), self.step

@@ -11,6 +11,7 @@ from __future__ import annotations
 import errno
 import math
 import time
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
@@ -197,15 +198,22 @@ class Trainer:
         self.group = group or Group(device=torch.device(resolve_device(cfg.device)))
         check_split(cfg, self.group.world, self.group.device.type)
         self.cfg, self.run, self.progress = cfg, Path(run), progress and self.group.main
-        self.device = self.group.device
-        self.frozen = cfg.encoder == "pretrained"
-        self.encoder = self._pretrained_encoder()
-        self._data(data)
-        self.ckpt_path = self.run / "checkpoint.pt"
-        ck = load_checkpoint(self.ckpt_path) if self.ckpt_path.exists() else None
-        self._model(ck)
-        self._optimiser(ck)
-        self.mean_t = torch.tensor(self.mean, dtype=torch.float32, device=self.device)
+        self._hold = ExitStack()  # the run folder, held by rank 0 from here to the end of train()
+        if self.group.main:
+            self._hold.enter_context(files.exclusive(self.run, "simscenes train"))
+        try:
+            self.device = self.group.device
+            self.frozen = cfg.encoder == "pretrained"
+            self.encoder = self._pretrained_encoder()
+            self._data(data)
+            self.ckpt_path = self.run / "checkpoint.pt"
+            ck = load_checkpoint(self.ckpt_path) if self.ckpt_path.exists() else None
+            self._model(ck)
+            self._optimiser(ck)
+            self.mean_t = torch.tensor(self.mean, dtype=torch.float32, device=self.device)
+        except BaseException:
+            self._hold.close()
+            raise
 
     def _pretrained_encoder(self) -> dict | None:
         """The encoder file of a pretrained regime, checked against the config (None: scratch)."""
@@ -395,7 +403,8 @@ class Trainer:
 
     def train(self, stop_after: int | None = None) -> Path:
         """Run until cfg.steps (or ``stop_after`` more steps, for tests of resume). A full disk
-        is a TrainingError; the checkpoints written before it are kept and a re-run resumes."""
+        is a TrainingError; the checkpoints written before it are kept and a re-run resumes. The
+        run folder is released at the end."""
         try:
             return self._run(stop_after)
         except OSError as err:
@@ -406,6 +415,8 @@ class Trainer:
                 f"no space left on the device of {self.run} (at step {self.step}{writing}); the "
                 "checkpoint of an earlier step, if any, is kept: free space and run the same command again to resume"
             ) from None
+        finally:
+            self._hold.close()
 
     def _run(self, stop_after: int | None) -> Path:
         main = self.group.main

@@ -260,3 +260,69 @@ def test_a_local_worker_that_dies_stops_the_run_clearly_and_the_rerun_completes(
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     same_tree(tiny_dataset, out)
+
+
+def _hang_until_temporary(cmd: list[str], folder: Path, fault: str) -> subprocess.Popen:
+    """Start ``cmd`` with ``SIMSCENES_FAULT=fault`` (a ``hang``) and return once it hangs at that
+    write, holding ``folder`` (its temporary file is there, not yet renamed)."""
+    import time
+
+    p = subprocess.Popen(
+        cmd, env={**os.environ, "SIMSCENES_FAULT": fault}, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    deadline = time.time() + 300
+    while not list(folder.rglob(".*.tmp*")) and time.time() < deadline and p.poll() is None:
+        time.sleep(0.05)
+    assert p.poll() is None and list(folder.rglob(".*.tmp*")), "the first writer did not reach its hang"
+    return p
+
+
+def test_a_second_generation_into_a_folder_being_written_is_refused_or_waits(tiny_dataset, tmp_path):
+    """While one `generate` writes a folder (frozen at its 6th write), a second one into the same
+    folder is a clear error and touches nothing (the first one's temporary file is still there),
+    so is `verify --repair`; with ``wait`` (the sweeps' datasets) a second generation waits for
+    the first to end, then finishes the dataset byte-identical to an undisturbed one."""
+    import threading
+
+    from conftest import tiny_config
+
+    from simscenes.generate import generate
+
+    out = tmp_path / "d"
+    first = _hang_until_temporary(_generate_cmd(out), out, "write:6:hang")
+    try:
+        pending = sorted(out.rglob(".*.tmp*"))
+        for cmd in (_generate_cmd(out), [*SIM, "verify", str(out), "--repair"]):
+            r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+            assert r.returncode == 2, r.stderr[-2000:]
+            assert f"{out} is being written by another process" in r.stderr and "Traceback" not in r.stderr
+        assert sorted(out.rglob(".*.tmp*")) == pending  # the refused runs removed nothing of the first one's
+        waiter = threading.Thread(target=generate, args=(tiny_config(), out), kwargs={"progress": False, "wait": True})
+        waiter.start()
+        waiter.join(3)
+        assert waiter.is_alive()  # waits while the first one holds the folder
+    finally:
+        first.kill()
+        first.wait()
+    waiter.join(300)
+    assert not waiter.is_alive()
+    same_tree(tiny_dataset, out)
+
+
+def test_a_second_training_into_a_run_being_trained_is_refused(tiny_dataset, tmp_path):
+    """A training frozen while writing its first checkpoint holds its run folder: a second
+    `train --out` there is a clear error before it reads anything; once the first is gone
+    (killed), the same command resumes and completes the run."""
+    run = tmp_path / "run"
+    cmd = [*SIM, "train", str(TRAIN_TINY), "--data", str(tiny_dataset), "--out", str(run), "--quiet"]
+    first = _hang_until_temporary(cmd, run, "write:1:hang:checkpoint.pt")
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 2, r.stderr[-2000:]
+        assert f"{run} is being written by another process (simscenes train)" in r.stderr
+        assert "Traceback" not in r.stderr and list(run.glob(".checkpoint.tmp*"))
+    finally:
+        first.kill()
+        first.wait()
+    assert subprocess.run(cmd, capture_output=True, timeout=600).returncode == 0
+    assert len((run / "losses.csv").read_text().splitlines()) == 151  # header + 150 steps, once each

@@ -247,15 +247,23 @@ def _rows(folder: Path) -> list[dict]:
 def test_a_quick_sweep_on_ray_reports_the_same_numbers_as_local(tmp_path, auth):
     """Two cells that share one training run (occlusion settings differ only at evaluation), a
     second variant and an external command method: datasets through the Ray engine, one Ray task
-    per run, 2 CPUs and 2 torch threads per cell as the local run has on this machine;
-    results.csv equal, timings aside."""
+    per run, 2 CPUs and 2 torch threads per cell as the local run is given here (float paths
+    depend on the thread count); results.csv equal, timings aside."""
+    import torch
+
     from simscenes_train.ablate import Sweep
 
     sweep = REPO / "configs/ablations/occlusion.yaml"
     example = REPO / "examples/command_method/nearest-frame.yaml"  # an external command method, too
     pick = ["--setting", "cov00", "--setting", "cov20", "--methods", f"scr-paper,{example}"]
     local = tmp_path / "local"
-    Sweep(sweep, local, "quick", progress=False, settings=["cov00", "cov20"], methods=["scr-paper", str(example)]).run()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)  # what each Ray cell gets (--cell-cpus 2), whatever this machine's cores
+    try:
+        methods = ["scr-paper", str(example)]
+        Sweep(sweep, local, "quick", progress=False, settings=["cov00", "cov20"], methods=methods).run()
+    finally:
+        torch.set_num_threads(threads)
     out = tmp_path / "ray"
     script = f"""
     {BIN}/ray start --head --node-ip-address=127.0.0.1 --port=6382 --num-cpus=2 --num-gpus=0 --temp-dir={{tmp}} \\

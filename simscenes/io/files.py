@@ -7,8 +7,11 @@ so a killed process never leaves a half-written file under a final name.
 from __future__ import annotations
 
 import csv
+import errno
+import fcntl
 import hashlib
 import json
+import logging
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -18,7 +21,10 @@ import cv2
 import numpy as np
 
 from .. import faults
-from ..errors import DatasetFileError, GeometryError
+from ..errors import DatasetFileError, FolderBusyError, GeometryError, SimscenesError
+
+log = logging.getLogger(__name__)
+_held: set[str] = set()  # folders this process holds through ``exclusive``
 
 
 @contextmanager
@@ -33,6 +39,45 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+@contextmanager
+def exclusive(folder: str | Path, what: str, wait: bool = False) -> Iterator[None]:
+    """Hold ``folder`` for one writer while the block runs, creating it if missing (and removing
+    it again if the block leaves it empty): ``flock`` on the folder itself, so no file is added
+    to it, released when the block ends or the process dies. Held by another process:
+    ``FolderBusyError`` naming ``what`` writes there, or with ``wait`` block until it is free.
+    Re-entrant within a process. A file system without locks (some network mounts): a warning,
+    and the block runs unguarded."""
+    key = os.path.realpath(folder)
+    if key in _held:
+        yield
+        return
+    if os.path.exists(key) and not os.path.isdir(key):
+        raise SimscenesError(f"{folder} is a file, not a folder; choose a folder to write to")
+    created = not os.path.exists(key)
+    os.makedirs(key, exist_ok=True)
+    fd = os.open(key, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except OSError as err:
+            if err.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                log.warning("%s: cannot lock it (%s); a second writer would not be detected", key, err.strerror)
+            else:
+                raise FolderBusyError(
+                    f"{folder} is being written by another process ({what}); wait for it to finish or stop it, "
+                    "then run the same command again to resume, or choose another output folder"
+                ) from None
+        _held.add(key)
+        try:
+            yield
+        finally:
+            _held.discard(key)
+            if created and not os.listdir(key):  # refused before anything was written
+                os.rmdir(key)
+    finally:
+        os.close(fd)  # releases the lock
 
 
 def record(data: bytes) -> dict:

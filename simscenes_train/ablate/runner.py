@@ -34,7 +34,7 @@ def dataset(plan: Plan, cfg, engine="local") -> Path:
     path = plan.dataset_dir(cfg)
     meta = path / "dataset.json"
     if not meta.is_file() or files.read_json(meta)["status"] != "complete":
-        generate(cfg, path, progress=False, engine=engine)
+        generate(cfg, path, progress=False, engine=engine, wait=True)  # another sweep process may be at it
     return path
 
 
