@@ -103,6 +103,57 @@ def test_occlusion_settings_share_training_and_report_weights(tmp_path):
     assert (out / "cells/cov20/train-clean/seed0/weights.png").is_file()
 
 
+def _blocked_on_a_lock(pid: int) -> bool:
+    """Whether process ``pid`` waits for a file lock (Linux: a ``->`` line of /proc/locks)."""
+    return any(line.split()[1:2] == ["->"] and line.split()[5] == str(pid) for line in open("/proc/locks"))
+
+
+def test_two_processes_on_one_folder_share_its_training(tmp_path):
+    """Two `ablate` processes on one folder, on settings that share a dataset and a training run:
+    while the first one trains (frozen at its first checkpoint), the second waits for the run
+    instead of training it beside it; once the first is gone it trains the run, the first one's
+    re-run reuses it, and the folder reports what one process computing both cells reports."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    sweep = SWEEPS / "occlusion.yaml"
+    both, one = tmp_path / "both", tmp_path / "one"
+    cmd = lambda s: [sys.executable, "-m", "simscenes.cli", "ablate", str(sweep), "--out", str(both), "--quick",
+                     "--quiet", "--variant", "train-clean", "--setting", s]  # fmt: skip  # noqa: E731
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.PIPE, "text": True}
+    first = subprocess.Popen(cmd("cov00"), env={**os.environ, "SIMSCENES_FAULT": "write:1:hang:checkpoint.pt"}, **quiet)
+    second = None
+    try:
+        deadline = time.time() + 300
+        while not list(both.glob("runs/*/.checkpoint.tmp*")) and time.time() < deadline and first.poll() is None:
+            time.sleep(0.05)
+        (run,) = (both / "runs").iterdir()
+        losses = (run / "losses.csv").read_bytes()
+        second = subprocess.Popen(cmd("cov20"), **quiet)
+        while not _blocked_on_a_lock(second.pid) and time.time() < deadline and second.poll() is None:
+            time.sleep(0.05)
+        assert _blocked_on_a_lock(second.pid), "the second process did not wait for the run"
+        assert (run / "losses.csv").read_bytes() == losses  # nothing trained beside the first one
+    finally:
+        first.kill()
+        first.wait()
+    assert second.wait(timeout=600) == 0, second.stderr.read()[-2000:]
+    r = subprocess.run(cmd("cov00"), **quiet, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    Sweep(sweep, one, "quick", progress=False, settings=["cov00", "cov20"], variants=["train-clean"]).run()
+
+    def rows(out):
+        with open(out / "results.csv") as f:
+            return [{k: v for k, v in r.items() if "ms" not in k} for r in csv.DictReader(f)]
+
+    picked = [r for r in rows(one) if r["variant"] == "train-clean" and r["setting"] in ("cov00", "cov20")]
+    assert rows(both) == rows(one) and picked and all(r["status"] == "ok" for r in picked)
+    steps = json.loads((run / "train_config.json").read_text())["steps"]
+    assert len((run / "losses.csv").read_text().splitlines()) == steps + 1  # trained once: no row twice
+
+
 def _write_sweep(tmp_path, **changes):
     cfg = yaml.safe_load((SWEEPS / "sparsity.yaml").read_text())
     cfg.update(scene=str(REPO / "configs/scenes/indoor.yaml"), train=str(REPO / "configs/train/cpu-small.yaml"))

@@ -56,6 +56,35 @@ def test_a_method_is_given_no_test_labels_or_poses(tiny_dataset, tmp_path):
     assert "exported_from" not in json.loads((out / "simscenes.json").read_text())
 
 
+def test_a_view_wanted_while_another_process_makes_one_waits_for_it(tiny_dataset, tmp_path):
+    """Two sweep processes on one folder may want the same view at once: while another process
+    holds the cache folder (making a view), ``training_view`` waits, then makes its view whole."""
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    cache = tmp_path / "views"
+    hold = f"from simscenes.io import files; import time\nwith files.exclusive({str(cache)!r}, 'a test'):\n"
+    holder = subprocess.Popen([sys.executable, "-c", hold + "    print('held', flush=True); time.sleep(600)"],
+                              stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        got = {}
+        waiter = threading.Thread(target=lambda: got.update(view=training_view(tiny_dataset, cache)))
+        waiter.start()
+        time.sleep(2)
+        assert waiter.is_alive() and not list(cache.iterdir())  # nothing built beside the holder
+    finally:
+        holder.kill()
+        holder.wait()
+    waiter.join(120)
+    view = simscenes.load_dataset(got["view"])
+    assert view.splits() == ["train"] and np.array_equal(
+        view.frame("train", "seq-01", 3).rgb, simscenes.load_dataset(tiny_dataset).frame("train", "seq-01", 3).rgb
+    )
+
+
 def test_sift_pnp_maps_with_the_known_poses_and_localizes_held_out_frames(tmp_path):
     data = generate(
         simscenes.config.load_config("demo", ["trajectory.train.frames=30", "trajectory.test.frames=8"]),

@@ -41,8 +41,9 @@ def dataset(plan: Plan, cfg, engine="local") -> Path:
 def _export(src: Path, layout: str, out: Path, **kw) -> Path:
     from simscenes.export import export
 
-    if not out.is_dir():
-        export(src, layout, out, **kw)
+    with files.exclusive(out.parent, "a sweep exporting a method's view", wait=True):  # as views.training_view
+        if not out.is_dir():
+            export(src, layout, out, **kw)
     return out
 
 
@@ -61,7 +62,8 @@ def run_cell(plan: Plan, cell: Cell, cpus: int = 1) -> Path:
         key = f"{fit_data.name}-{method.layout}-{digest(opts, 8)}"
         fit_data = _export(fit_data, method.layout, views / key, splits=("train",), **opts)
     run = plan.run_dir(cell)
-    method.fit(fit_data, run, cell.seed)
+    with files.exclusive(run, "a sweep fitting a method", wait=True):  # another sweep process's fit: reused
+        method.fit(fit_data, run, cell.seed)
     split = plan.cfg.split
     qv = query_view(eval_data, split, views)
     loc_data = qv

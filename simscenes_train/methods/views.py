@@ -29,14 +29,23 @@ from simscenes.io.formats.simscenes import layout, manifest
 QUERIES_FILE = "queries.json"
 
 
-def _fresh(path: Path) -> Path:
-    tmp = path.with_name(f".{path.name}.partial")
-    if tmp.exists():
-        import shutil
+def _once(out: Path, done: str, build: Callable[[Path], None]) -> Path:
+    """``out``, made by ``build(tmp)`` in a temporary folder renamed onto it, unless its file
+    ``done`` is there. The cache folder is held meanwhile (a second sweep process wants the same
+    view: it waits, then finds it made)."""
+    if (out / done).is_file():
+        return out
+    with files.exclusive(out.parent, "a sweep making a method's view", wait=True):
+        if not (out / done).is_file():
+            tmp = out.with_name(f".{out.name}.partial")
+            if tmp.exists():  # left by a killed run
+                import shutil
 
-        shutil.rmtree(tmp)
-    tmp.mkdir(parents=True)
-    return tmp
+                shutil.rmtree(tmp)
+            tmp.mkdir(parents=True)
+            build(tmp)
+            tmp.rename(out)
+    return out
 
 
 def _link(src: Path, dst: Path) -> None:
@@ -50,20 +59,18 @@ def training_view(dataset: str | Path, cache: str | Path) -> Path:
     info = files.read_json(dataset / "dataset.json")
     if info.get("format") != layout.FORMAT_NAME or info.get("status") != "complete":
         raise DataError(f"{dataset}: a method's training view needs a complete simscenes dataset")
-    out = Path(cache) / f"{info['config_digest']}-train"
-    if (out / "dataset.json").is_file():
-        return out
-    tmp = _fresh(out)
-    _link(dataset / "scene" / "static.ply", tmp / "scene" / "static.ply")
-    for seq in info["splits"]["train"]:
-        for p in sorted((dataset / "train" / seq).iterdir()):
-            _link(p, tmp / "train" / seq / p.name)
-    view = {**info, "splits": {"train": info["splits"]["train"]}, "view": "training split only"}
-    view.pop("stats", None)
-    view["manifest_digest"] = manifest.manifest_digest(tmp, view)
-    files.write_json(tmp / "dataset.json", view)
-    tmp.rename(out)
-    return out
+
+    def build(tmp: Path) -> None:
+        _link(dataset / "scene" / "static.ply", tmp / "scene" / "static.ply")
+        for seq in info["splits"]["train"]:
+            for p in sorted((dataset / "train" / seq).iterdir()):
+                _link(p, tmp / "train" / seq / p.name)
+        view = {**info, "splits": {"train": info["splits"]["train"]}, "view": "training split only"}
+        view.pop("stats", None)
+        view["manifest_digest"] = manifest.manifest_digest(tmp, view)
+        files.write_json(tmp / "dataset.json", view)
+
+    return _once(Path(cache) / f"{info['config_digest']}-train", "dataset.json", build)
 
 
 def query_view(dataset: str | Path, split: str, cache: str | Path) -> Path:
@@ -73,23 +80,21 @@ def query_view(dataset: str | Path, split: str, cache: str | Path) -> Path:
     info = files.read_json(dataset / "dataset.json")
     if info.get("format") != layout.FORMAT_NAME or info.get("status") != "complete":
         raise DataError(f"{dataset}: a method's query view needs a complete simscenes dataset")
-    out = Path(cache) / f"{info['config_digest']}-{split}-queries"
-    if (out / QUERIES_FILE).is_file():
-        return out
-    import simscenes
 
-    ds = simscenes.load_dataset(dataset)
-    tmp = _fresh(out)
-    frames = []
-    for seq in ds.sequences(split):
-        for i in range(ds.num_frames(split, seq)):
-            name = f"{seq}/frame-{i:06d}.color.png"
-            _link(layout.frame_path(dataset, split, seq, i, "color.png"), tmp / name)
-            frames.append({"seq": seq, "index": i, "K": ds.frame_K(split, seq, i).tolist(), "image": name})
-    H, W = ds.image_size
-    files.write_json(tmp / QUERIES_FILE, {"split": split, "image_size": [H, W], "frames": frames}, sort_keys=False)
-    tmp.rename(out)
-    return out
+    def build(tmp: Path) -> None:
+        import simscenes
+
+        ds = simscenes.load_dataset(dataset)
+        frames = []
+        for seq in ds.sequences(split):
+            for i in range(ds.num_frames(split, seq)):
+                name = f"{seq}/frame-{i:06d}.color.png"
+                _link(layout.frame_path(dataset, split, seq, i, "color.png"), tmp / name)
+                frames.append({"seq": seq, "index": i, "K": ds.frame_K(split, seq, i).tolist(), "image": name})
+        H, W = ds.image_size
+        files.write_json(tmp / QUERIES_FILE, {"split": split, "image_size": [H, W], "frames": frames}, sort_keys=False)
+
+    return _once(Path(cache) / f"{info['config_digest']}-{split}-queries", QUERIES_FILE, build)
 
 
 @dataclass(frozen=True)
