@@ -1,7 +1,7 @@
 # The occlusion sweep (occlusion.yaml) in the regime of the most accurate 2-core preset
 # (cpu-accurate, issue 32): the shipped encoder frozen, exact augmentation labels, 10000 steps,
 # 16 x 100 mapping frames. Settings and variants are occlusion.yaml's.
-# `--size cpu`: 2 variants x 5 seeds x 10000 steps ~ 4 h on 2 cores (68 of 80 cells run by 2026-12-18, see RESULTS).
+# `--size cpu`: 2 variants x 5 seeds x 10000 steps ~ 4 h on 2 cores (all 80 cells run by 2026-12-18, see RESULTS).
 name: occlusion-accurate
 scene: ../scenes/indoor.yaml
 train: ../train/cpu-accurate.yaml

@@ -1,7 +1,8 @@
 """Atomic file writes and strict readers for PNG, EXR and pose text files.
 
 Every writer puts data under a temporary name in the target folder, then renames it,
-so a killed process never leaves a half-written file under a final name.
+so a killed process never leaves a half-written file under a final name; ``exclusive`` keeps
+a second process from writing the same dataset or run folder at once.
 """
 
 from __future__ import annotations
