@@ -315,6 +315,7 @@ def test_a_second_training_into_a_run_being_trained_is_refused(tiny_dataset, tmp
     (killed), the same command resumes and completes the run."""
     run = tmp_path / "run"
     cmd = [*SIM, "train", str(TRAIN_TINY), "--data", str(tiny_dataset), "--out", str(run), "--quiet"]
+    cmd += ["--set", "steps=4", "--set", "ckpt_every=2"]
     first = _hang_until_temporary(cmd, run, "write:1:hang:checkpoint.pt")
     try:
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
@@ -325,4 +326,4 @@ def test_a_second_training_into_a_run_being_trained_is_refused(tiny_dataset, tmp
         first.kill()
         first.wait()
     assert subprocess.run(cmd, capture_output=True, timeout=600).returncode == 0
-    assert len((run / "losses.csv").read_text().splitlines()) == 151  # header + 150 steps, once each
+    assert len((run / "losses.csv").read_text().splitlines()) == 5  # header + 4 steps, once each
