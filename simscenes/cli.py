@@ -356,6 +356,7 @@ def evaluate(
     from simscenes_train.estimators import ESTIMATORS
     from simscenes_train.evaluate import evaluate as run_eval
     from simscenes_train.evaluate import evaluate_poses
+    from simscenes_train.judge import SATURATED
 
     if (run is None) == (poses is None):
         raise ConfigError("give a run folder or --poses FILE (one of the two)")
@@ -370,6 +371,17 @@ def evaluate(
             f"{name:<16} median {v['median_t_m']:.3f} m {v['median_r_deg']:.2f} deg  failures {v['failures']}  "
             f"{v['ms_per_frame']:.1f} ms/frame  recall {v['recall']}"
         )
+    if "weight_spread" in m:
+        ws = m["weight_spread"]
+        typer.echo(
+            f"weights          {ws['effective_cells_median']:.0f} of {ws['cells']} cells effective (median), "
+            f"{ws['saturated_fraction']:.0%} at exactly 1.0"
+        )
+        if ws["saturated_fraction"] >= SATURATED:
+            typer.echo(
+                "note: the weight head is saturated (its sigmoid at 1.0, so no gradient reaches it): kabsch-weighted "
+                "is kabsch-uniform here; docs/RESULTS.md names a cause (no weight decay at sparse labels)"
+            )
 
 
 @app.command("convert-poses")

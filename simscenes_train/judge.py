@@ -6,7 +6,7 @@ counts as infinite error), and writes ``metrics.json`` (medians, means, recalls,
 ms/frame, per sequence) and ``frames.csv``. When the method left its weight maps
 (``weights.npz``: our network's weight head), the evaluator adds what only it can know: how the
 weights sit on the occluders of the test frames (``weights`` in metrics.json), the weights'
-spread, and optional overlays (``weights.png``).
+spread and saturation (``weight_spread``), and optional overlays (``weights.png``).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from .metrics import effective_cells, summarize, thresholds_for, weight_diagnost
 from .poses import read_poses
 
 WEIGHTS_FILE = "weights.npz"
+SATURATED = 0.99  # share of cells at exactly 1.0 from which the weight head is reported saturated
 
 
 def save_weights(path: Path, keys: list[tuple[str, str, int]], w_Nhw: np.ndarray, rows, cols) -> None:
@@ -38,6 +39,13 @@ def _weights(path: Path):
     with np.load(path) as z:
         keys = [tuple(k.rsplit("/", 2)) for k in z["keys"]]
         return {(s, q, int(i)): w for (s, q, i), w in zip(keys, z["w"])}, z["rows"], z["cols"]
+
+
+def saturated_fraction(path: Path) -> float:
+    """Share of the cells of a ``weights.npz`` whose weight is exactly 1.0 in float32: a sigmoid
+    head passes no gradient there, and where every cell is at 1.0 weighted Kabsch is uniform Kabsch."""
+    with np.load(path) as z:
+        return float((z["w"] == 1.0).mean())
 
 
 def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overlays: int = 0) -> dict:
@@ -92,7 +100,8 @@ def _weight_metrics(ds, keys, path: Path, out: Path, overlays: int) -> dict:
         if overlays:
             shown.append((ds.raw(s, q, i).rgb, w, occ_full, f"{s}/{q}/{i}"))
     m = {"weight_spread": {"cells": int(maps[keys[0]].size), "effective_cells_median": float(np.median(n_eff)),
-                           "effective_cells_p10": float(np.percentile(n_eff, 10))}}  # fmt: skip
+                           "effective_cells_p10": float(np.percentile(n_eff, 10)),
+                           "saturated_fraction": float(np.mean([(maps[k] == 1.0).mean() for k in keys]))}}  # fmt: skip
     if diag_w:
         m["weights"] = weight_diagnostics(np.concatenate(diag_w), np.concatenate(diag_occ))
     if overlays:

@@ -10,6 +10,7 @@ from conftest import REPO, assert_figure_png
 
 from simscenes.config import ConfigError
 from simscenes_train.ablate import Cell, Sweep, SweepError
+from simscenes_train.judge import save_weights
 
 SWEEPS = REPO / "configs/ablations"
 
@@ -39,6 +40,8 @@ def test_quick_sparsity_sweep_has_every_cell(sparsity_sweep):
     ):
         assert name in md
     assert "missing" not in md and "crashed" not in md
+    assert "weight head saturation" not in md  # 6 steps leave every weight head short of 1.0
+    assert all(0 <= float(r["weights_saturated"]) < 0.5 for r in rows if r["method"] == "scr-paper")
     assert_figure_png(out / "plots.png", (15, 4), 100)
     # the count15 cell really trained on 15 labelled cells per frame (same code as simscenes info)
     m = json.loads((out / "cells/count15/full/seed0/metrics.json").read_text())
@@ -235,9 +238,18 @@ def test_report_tables_from_known_cells(tmp_path):
         }
         per = {q: {"median_t_m": t, "median_r_deg": a} for q, (t, a) in seqs.items()}
         w = {"mean_weight_occluder": 0.1 * (seed + 1), "mean_weight_static": 0.5, "auc_occluder": 0.6 + 0.2 * seed}
-        (cell / "metrics.json").write_text(
-            json.dumps({"estimators": {"kabsch-weighted": r}, "per_sequence": {"kabsch-weighted": per}, "weights": w})
-        )
+        m = {"estimators": {"kabsch-weighted": r}, "per_sequence": {"kabsch-weighted": per}, "weights": w}
+        if seed == 0:  # a saturated head, as metrics.json records it
+            m["weight_spread"] = {"cells": 4, "effective_cells_median": 4.0, "saturated_fraction": 1.0}
+        else:  # a cell judged before metrics.json recorded saturation: read from its weights.npz (1 of 5 at 1.0)
+            save_weights(
+                cell / "weights.npz",
+                [("test", "seq-00", 0)],
+                np.array([[[1.0, 0.5, 0.2, 0.99, 0.3]]]),
+                [4],
+                [4, 12, 20, 28, 36],
+            )
+        (cell / "metrics.json").write_text(json.dumps(m))
     cell = Cell("scr-paper", sw.cfg.settings[0], sw.cfg.variants[0], 0)
     eval_ds = tmp_path / "out/datasets" / sw.configs(cell)[1].digest()
     eval_ds.mkdir(parents=True)
@@ -258,6 +270,7 @@ def test_report_tables_from_known_cells(tmp_path):
     assert "| scr-paper | v | kabsch-weighted | 0.300 ± 0.100 / 3.00 ± 1.00 |" in seq1
     assert "| v | seq-00 20.0%, seq-01 1.0% |" in md
     assert "| v | 0.150 / 0.500, AUC 0.700 ± 0.100 |" in md
+    assert "## weight head saturation" in md and "| v | 60% (1 of 2 seeds saturated) |" in md
     rows = list(csv.DictReader(open(tmp_path / "out/results.csv")))
     assert [r["test_coverage"] for r in rows] == ["0.11", "0.11", ""] and rows[2]["status"] == "missing"
     # a later run asking for seed 2 alone still reports the seeds finished before

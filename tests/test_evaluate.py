@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+import torch
 from conftest import REPO, assert_figure_png
 
 from simscenes import geometry as geo
@@ -114,9 +115,27 @@ def test_evaluate_end_to_end(tiny_dataset, tmp_path):
         assert v["frames"] == 4
     spread = m["weight_spread"]
     assert 1 <= spread["effective_cells_p10"] <= spread["effective_cells_median"] <= spread["cells"]
+    assert spread["saturated_fraction"] < 0.5 and "saturated" not in r.output  # 5 steps from weights at 0.5
     rows = (tmp_path / "ev" / "frames.csv").read_text().splitlines()
     assert len(rows) == 1 + 4 * len(ESTIMATORS)
     assert_figure_png(tmp_path / "ev" / "weights.png", (7, 2.6 * 2), 100)  # --overlays 2
+
+    # the same run with its weight head saturated (output bias +100: every sigmoid at 1.0 in float32)
+    ck_path = tmp_path / "run" / "checkpoint.pt"
+    ck = torch.load(ck_path, weights_only=True)
+    for state in [ck[k] for k in ("model", "eval_model") if k in ck]:
+        bias = sorted(k for k in state if k.startswith("weights.") and k.endswith(".bias"))[-1]
+        state[bias] = torch.full_like(state[bias], 100.0)
+    torch.save(ck, ck_path)
+    r = CliRunner().invoke(app, ["evaluate", str(tmp_path / "run"), "--data", str(tiny_dataset), "--out",
+                                 str(tmp_path / "ev-sat"), "--split", "test"])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    m = json.loads((tmp_path / "ev-sat" / "metrics.json").read_text())
+    assert m["weight_spread"]["saturated_fraction"] == 1.0
+    assert m["weight_spread"]["effective_cells_median"] == pytest.approx(m["weight_spread"]["cells"])
+    w, u = m["estimators"]["kabsch-weighted"], m["estimators"]["kabsch-uniform"]
+    assert (w["median_t_m"], w["median_r_deg"]) == (u["median_t_m"], u["median_r_deg"])
+    assert "100% at exactly 1.0" in r.output and "the weight head is saturated" in r.output
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -5,8 +5,11 @@
 # cell's: those were 6.8 cm off at +-10 deg) and a longer schedule. It wants many mapping frames:
 # on a held-out room 16 x 100 training frames gave 0.16 m where 4 x 100 gave 0.20 m, and 32 x 100
 # no more at these 10000 steps (render them: `--set trajectory.train.sequences=16`). Departures
-# from the paper: a pretrained, frozen encoder (width 16, batch norm), cosine lr 3e-3, relative terms averaged, pose warm-up, EMA evaluation,
-# rotation +-10 deg, exact augmentation labels.
+# from the paper: a pretrained, frozen encoder (width 16, batch norm), cosine lr 3e-3, no weight
+# decay, relative terms averaged, pose warm-up, EMA evaluation, rotation +-10 deg, exact
+# augmentation labels. With sparse labels (`sparsity=count:15`) its weight head saturates at 1.0
+# within 100 steps and weighted Kabsch becomes uniform; the paper's weight decay
+# (`--set weight_decay=5e-4`) keeps the weights alive (docs/RESULTS.md).
 steps: 10000
 image_height: 120
 sequences_per_batch: 2

@@ -5,8 +5,8 @@
 # terms over 2 x 8 batches. The encoder's last residual block trains with them (adapt_blocks: 1,
 # from its pretrained weights; the buffer holds the features before it): 0.21 m against 0.29 m
 # with the heads alone after 6000 steps on the default room (docs/RESULTS.md). width / norm are
-# the encoder's (16, batch). Departures from the paper as in cpu-small (cosine lr, relative
-# terms averaged, pose warm-up, EMA evaluation).
+# the encoder's (16, batch). Departures from the paper as in cpu-small (cosine lr, no weight
+# decay, relative terms averaged, pose warm-up, EMA evaluation).
 steps: 6000
 image_height: 120
 sequences_per_batch: 2

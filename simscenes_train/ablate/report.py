@@ -16,6 +16,7 @@ import numpy as np
 
 from simscenes.io import files
 
+from ..judge import SATURATED, WEIGHTS_FILE, saturated_fraction
 from .plan import OURS, Cell, Plan
 
 KEY_COLUMNS = ("method", "setting", "value", "variant", "estimator", "seed", "status")
@@ -46,6 +47,11 @@ def rows(plan: Plan) -> list[dict]:
                 if "weights" in m
                 else {}
             )
+            sat = m.get("weight_spread", {}).get("saturated_fraction")
+            if sat is None and (cell / WEIGHTS_FILE).is_file():  # a cell judged before metrics.json recorded it
+                sat = saturated_fraction(cell / WEIGHTS_FILE)
+            if sat is not None:
+                diag["weights_saturated"] = sat
             for e, r in m["estimators"].items():
                 out.append({
                     **base, "estimator": e, "status": "ok", "median_t_m": r["median_t_m"],
@@ -139,6 +145,22 @@ def markdown(plan: Plan, rs) -> str:
         lines += ["", "## weight head on occluded test frames (scr-paper): mean weight on occluder / static cells, "
                   "ROC-AUC of (1 - w) for occluder cells (0.5 = chance), mean ± std over seeds", ""]  # fmt: skip
         lines += _variant_table(plan, variants, weights)
+    sat = [r for r in rs if r.get("weights_saturated") is not None]
+    if any(r["weights_saturated"] >= SATURATED for r in sat):
+
+        def saturated(v, st):  # one value per seed, as above
+            got = [
+                r["weights_saturated"]
+                for r in {r["seed"]: r for r in sat if r["variant"] == v and r["setting"] == st.name}.values()
+            ]
+            if not got:
+                return "-"
+            return f"{np.mean(got):.0%} ({sum(x >= SATURATED for x in got)} of {len(got)} seeds saturated)"
+
+        head = ("## weight head saturation (scr-paper): share of test cells whose weight is exactly 1.0, mean over "
+                "seeds; a saturated head passes no gradient, and its kabsch-weighted is kabsch-uniform")  # fmt: skip
+        lines += ["", head, ""]
+        lines += _variant_table(plan, [v.name for v in plan.cfg.variants], saturated)
     return "\n".join(lines) + "\n"
 
 
