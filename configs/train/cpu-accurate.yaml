@@ -7,9 +7,9 @@
 # no more at these 10000 steps (render them: `--set trajectory.train.sequences=16`). Departures
 # from the paper: a pretrained, frozen encoder (width 16, batch norm), cosine lr 3e-3, no weight
 # decay, relative terms averaged, pose warm-up, EMA evaluation, rotation +-10 deg, exact
-# augmentation labels. With sparse labels (`sparsity=count:15`) its weight head saturates at 1.0
-# within 100 steps and weighted Kabsch becomes uniform; the paper's weight decay
-# (`--set weight_decay=5e-4`) keeps the weights alive (docs/RESULTS.md).
+# augmentation labels. With sparse labels (`sparsity=count:15`) its weight head can saturate at
+# 1.0 in the first 100 steps for good (1 of 2 seeds), weighted Kabsch then being uniform; the
+# paper's weight decay (`--set weight_decay=5e-4`) kept the weights alive (docs/RESULTS.md).
 steps: 10000
 image_height: 120
 sequences_per_batch: 2
