@@ -31,6 +31,7 @@ from simscenes.io import files
 from simscenes_train import losses as L
 from simscenes_train.config import load_train_config
 from simscenes_train.data import FrameSource, collate
+from simscenes_train.judge import saturated_fraction
 from simscenes_train.trainer import Trainer
 
 FRAMES = 8
@@ -60,14 +61,14 @@ def head_stats(trainer: Trainer, samples: list) -> dict:
         R, t = L.predicted_pose(coords, depth, w, uv, K, uniform=uniform)
         T = geo.make_pose(R.cpu().numpy(), t.cpu().numpy())
         t_err[name] = float(np.median([geo.pose_errors(T[k], s.T_wc)[0] for k, s in enumerate(samples)]))
-    w32 = torch.sigmoid(logits.float())
-    rel = w32 / w32.mean(dim=1, keepdim=True)
+    w_BN = w.flatten(1).cpu()  # the network's own sigmoid of those logits (float32)
+    rel = w_BN / w_BN.mean(dim=1, keepdim=True)
     p5, p50, p95 = np.percentile(logits.numpy(), [5, 50, 95])
     return {
         "logit_p5": float(p5),
         "logit_p50": float(p50),
         "logit_p95": float(p95),
-        "saturated": float((w32 == 1.0).float().mean()),
+        "saturated": saturated_fraction(w_BN.numpy()),
         "relative_weight_std": float(rel.std()),
         "t_weighted_m": t_err["weighted"],
         "t_uniform_m": t_err["uniform"],

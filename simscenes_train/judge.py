@@ -41,11 +41,10 @@ def _weights(path: Path):
         return {(s, q, int(i)): w for (s, q, i), w in zip(keys, z["w"])}, z["rows"], z["cols"]
 
 
-def saturated_fraction(path: Path) -> float:
-    """Share of the cells of a ``weights.npz`` whose weight is exactly 1.0 in float32: a sigmoid
+def saturated_fraction(w: np.ndarray) -> float:
+    """Share of the cells of weight maps ``w`` whose weight is exactly 1.0 in float32: a sigmoid
     head passes no gradient there, and where every cell is at 1.0 weighted Kabsch is uniform Kabsch."""
-    with np.load(path) as z:
-        return float((z["w"] == 1.0).mean())
+    return float((np.asarray(w) == 1.0).mean())
 
 
 def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overlays: int = 0) -> dict:
@@ -101,7 +100,7 @@ def _weight_metrics(ds, keys, path: Path, out: Path, overlays: int) -> dict:
             shown.append((ds.raw(s, q, i).rgb, w, occ_full, f"{s}/{q}/{i}"))
     m = {"weight_spread": {"cells": int(maps[keys[0]].size), "effective_cells_median": float(np.median(n_eff)),
                            "effective_cells_p10": float(np.percentile(n_eff, 10)),
-                           "saturated_fraction": float(np.mean([(maps[k] == 1.0).mean() for k in keys]))}}  # fmt: skip
+                           "saturated_fraction": saturated_fraction(np.stack([maps[k] for k in keys]))}}  # fmt: skip
     if diag_w:
         m["weights"] = weight_diagnostics(np.concatenate(diag_w), np.concatenate(diag_occ))
     if overlays:

@@ -49,7 +49,8 @@ def rows(plan: Plan) -> list[dict]:
             )
             sat = m.get("weight_spread", {}).get("saturated_fraction")
             if sat is None and (cell / WEIGHTS_FILE).is_file():  # a cell judged before metrics.json recorded it
-                sat = saturated_fraction(cell / WEIGHTS_FILE)
+                with np.load(cell / WEIGHTS_FILE) as z:
+                    sat = saturated_fraction(z["w"])
             if sat is not None:
                 diag["weights_saturated"] = sat
             for e, r in m["estimators"].items():
