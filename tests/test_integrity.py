@@ -327,3 +327,28 @@ def test_a_second_training_into_a_run_being_trained_is_refused(tiny_dataset, tmp
         first.wait()
     assert subprocess.run(cmd, capture_output=True, timeout=600).returncode == 0
     assert len((run / "losses.csv").read_text().splitlines()) == 5  # header + 4 steps, once each
+
+
+def test_a_second_export_into_the_same_out_is_refused_and_a_killed_one_starts_again(tiny_dataset, tmp_path):
+    """While one `export` is frozen at a write, a second one into the same --out (even with
+    --overwrite) is a clear error that removes nothing of the first one's; once the first is
+    killed, the same command starts again and writes what an undisturbed export writes."""
+    from simscenes.export import export
+
+    out, part = tmp_path / "dsac", tmp_path / "dsac.partial"
+    cmd = [*SIM, "export", str(tiny_dataset), "--format", "dsac", "--calibration", "matrix", "--out", str(out)]
+    cmd.append("--quiet")
+    first = _hang_until_temporary(cmd, part, "write:3:hang")
+    try:
+        pending = sorted(part.rglob("*"))
+        r = subprocess.run([*cmd, "--overwrite"], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 2, r.stderr[-2000:]
+        assert f"{part} is being written by another process (simscenes export)" in r.stderr
+        assert "Traceback" not in r.stderr and sorted(part.rglob("*")) == pending and not out.exists()
+    finally:
+        first.kill()
+        first.wait()
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert not part.exists()
+    same_tree(export(tiny_dataset, "dsac", tmp_path / "undisturbed", calibration="matrix"), out)

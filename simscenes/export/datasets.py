@@ -100,30 +100,29 @@ def export(
     for s in ("train", "test"):
         for q in ds.sequences(s) if s in ds.splits() and s in splits else []:
             names[(s, q)] = f"seq-{len(names) + 1:02d}" if fmt == "7scenes" else q
-    writer = (SevenScenesWriter if fmt == "7scenes" else DsacWriter)(
-        ds, names, resample, calibration, init and not queries, depth_camera or DepthCamera.kinect(), queries
-    )
     part = out.with_name(out.name + ".partial")
-    if part.exists():
-        shutil.rmtree(part)  # an interrupted export: start again (exports are cheap)
-    part.mkdir(parents=True)
-    try:
-        jobs = [(s, q, i) for (s, q) in names for i in range(ds.num_frames(s, q))]
-        if progress:
-            from tqdm import tqdm
+    with files.exclusive(part, "simscenes export"):  # a second export into the same --out is refused
+        _clear(part)  # an interrupted export's files: start again (exports are cheap)
+        writer = (SevenScenesWriter if fmt == "7scenes" else DsacWriter)(
+            ds, names, resample, calibration, init and not queries, depth_camera or DepthCamera.kinect(), queries
+        )
+        try:
+            jobs = [(s, q, i) for (s, q) in names for i in range(ds.num_frames(s, q))]
+            if progress:
+                from tqdm import tqdm
 
-            jobs = tqdm(jobs, desc=f"export {fmt}", unit="frame")
-        for s, q, i in jobs:
-            writer.frame(part, s, q, i)
-        writer.finish(part, Path(src))
-    except BaseException:
-        shutil.rmtree(part, ignore_errors=True)  # nothing half-written stays behind
-        raise
-    finally:
-        writer.close()
-    if out.exists():  # --overwrite: the old export goes only once the new one is complete
-        shutil.rmtree(out)
-    part.rename(out)
+                jobs = tqdm(jobs, desc=f"export {fmt}", unit="frame")
+            for s, q, i in jobs:
+                writer.frame(part, s, q, i)
+            writer.finish(part, Path(src))
+        except BaseException:
+            shutil.rmtree(part, ignore_errors=True)  # nothing half-written stays behind
+            raise
+        finally:
+            writer.close()
+        if out.exists():  # --overwrite: the old export goes only once the new one is complete
+            shutil.rmtree(out)
+        part.rename(out)
     log.info("exported %d frames of %s to %s (%s)", len(jobs), src, out, fmt)
     return out
 
@@ -302,6 +301,12 @@ class DsacWriter(_Writer):
             files.write_matrix(sub["calibration"] / f"{stem}.calibration.txt", geo.intrinsics_to_index_convention(K))
         if self.init:
             write_init(sub["init"] / f"{stem}.dat", coords)
+
+
+def _clear(folder: Path) -> None:
+    """Remove what ``folder`` holds, keeping the folder (held by ``files.exclusive``)."""
+    for child in folder.iterdir():
+        shutil.rmtree(child) if child.is_dir() and not child.is_symlink() else child.unlink()
 
 
 def write_init(path: Path, coords_HW3: np.ndarray) -> None:

@@ -7,6 +7,7 @@ a second process from writing the same dataset or run folder at once.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import errno
 import fcntl
@@ -59,6 +60,7 @@ def exclusive(folder: str | Path, what: str, wait: bool = False) -> Iterator[Non
     created = not os.path.exists(key)
     os.makedirs(key, exist_ok=True)
     fd = os.open(key, os.O_RDONLY | os.O_DIRECTORY)
+    ino = os.fstat(fd).st_ino
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
@@ -75,8 +77,10 @@ def exclusive(folder: str | Path, what: str, wait: bool = False) -> Iterator[Non
             yield
         finally:
             _held.discard(key)
-            if created and not os.listdir(key):  # refused before anything was written
-                os.rmdir(key)
+            if created:  # refused before anything was written: remove the folder made for it
+                with contextlib.suppress(OSError):  # written to, renamed or removed by the block: kept as is
+                    if os.stat(key).st_ino == ino:
+                        os.rmdir(key)  # only an empty folder
     finally:
         os.close(fd)  # releases the lock
 
