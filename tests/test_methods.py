@@ -166,9 +166,14 @@ def test_a_sweep_folder_made_before_the_methods_axis_resumes_without_recomputing
     m_old = json.loads((cell / "metrics.json").read_text())
     data = work / "datasets" / (cell / "run.txt").read_text().split()[2].rsplit("/", 1)[1]
     m_new = evaluate(ckpt.parent, data, "test", tmp_path / "again", tuple(m_old["estimators"]))
-    for e, r in m_old["estimators"].items():  # the old numbers were computed on this machine's kind: float noise only
-        assert m_new["estimators"][e]["median_t_m"] == pytest.approx(r["median_t_m"], rel=1e-6), e
-        assert m_new["estimators"][e]["median_r_deg"] == pytest.approx(r["median_r_deg"], rel=1e-6), e
+    # The fixture was made on another CPU: the network's float path differs in the last digits, and
+    # this 6-step model's poses (3 m, 150 deg off) amplify that, measured on a second VM kind
+    # (2026-12-20), to 7e-7 relative for Kabsch and 2e-5 for PnP-RANSAC's rotation. The closest two
+    # estimators here, weighted and uniform Kabsch, differ by 7e-5: the tolerances still tell them apart.
+    rel = {"pnp-ransac": 1e-4}
+    for e, r in m_old["estimators"].items():
+        assert m_new["estimators"][e]["median_t_m"] == pytest.approx(r["median_t_m"], rel=1e-5), e
+        assert m_new["estimators"][e]["median_r_deg"] == pytest.approx(r["median_r_deg"], rel=rel.get(e, 1e-5)), e
 
 
 def test_poses_files_round_trip_exactly_and_malformed_ones_name_the_line(tmp_path):
