@@ -3,7 +3,7 @@
 # mapping frames. Both settings use nearest-cell augmentation labels: exact ones need
 # full-resolution labels, which 15 labelled cells per frame do not have, and the two settings
 # must differ only in sparsity.
-# `--size cpu`: 2 settings x 2 variants x 5 seeds x 10000 steps ~ 7 h on 2 cores (seeds 0-1 run by 2026-12-18, see RESULTS).
+# `--size cpu`: 2 settings x 2 variants x 5 seeds x 10000 steps ~ 3-7 h on 2 cores (35 min a seed on the faster VM; all 5 run, see RESULTS).
 name: sparsity-headline-accurate
 scene: ../scenes/indoor.yaml
 train: ../train/cpu-accurate.yaml
