@@ -306,7 +306,10 @@ class DsacWriter(_Writer):
 def _clear(folder: Path) -> None:
     """Remove what ``folder`` holds, keeping the folder (held by ``files.exclusive``)."""
     for child in folder.iterdir():
-        shutil.rmtree(child) if child.is_dir() and not child.is_symlink() else child.unlink()
+        if child.is_dir() and not child.is_symlink():
+            shutil.rmtree(child)
+        else:
+            child.unlink()
 
 
 def write_init(path: Path, coords_HW3: np.ndarray) -> None:
