@@ -18,7 +18,7 @@ import typer
 from typer.core import TyperGroup
 
 from .engines import ENGINES
-from .errors import ConfigError, SimscenesError
+from .errors import ConfigError, SimscenesError, os_error_message
 from .export import CALIBRATIONS, EXPORT_FORMATS
 from .io.formats import FORMATS
 from .io.labels import LABEL_POLICIES
@@ -33,6 +33,12 @@ class _Commands(TyperGroup):
             return super().invoke(ctx)
         except SimscenesError as err:
             typer.secho(f"error: {err}", fg=typer.colors.RED, err=True)
+            raise typer.Exit(2) from None
+        except OSError as err:  # a full, read-only or forbidden disk, a path through a file: the user's to fix
+            msg = os_error_message(err)
+            if msg is None:
+                raise
+            typer.secho(f"error: {msg}", fg=typer.colors.RED, err=True)
             raise typer.Exit(2) from None
 
 

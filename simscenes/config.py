@@ -427,24 +427,38 @@ def parse_config(model: type[BaseModel], data: Any, source: str) -> Any:
 
 
 def read_yaml(path: str | Path) -> dict:
-    """Read a YAML mapping with a clear error for missing or malformed files."""
+    """Read a YAML mapping; a ``ConfigError`` naming the file when it is missing, not UTF-8 text,
+    not valid YAML, empty (an empty file is no config: nothing is made from defaults by mistake),
+    or not a mapping at its top level."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config file not found: {path}")
     try:
-        data = yaml.safe_load(path.read_text())
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"config file {path} is not UTF-8 text ({err.reason} at byte {err.start})") from None
+    try:
+        data = yaml.safe_load(text)
     except yaml.YAMLError as err:
-        raise ConfigError(f"config file {path} is not valid YAML: {err}") from None
-    return data or {}
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        why = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ConfigError(f"config file {path} is not valid YAML{where}: {why}") from None
+    if data is None:
+        raise ConfigError(f"config file {path} is empty; write the settings to change, or `{{}}` for all defaults")
+    if not isinstance(data, dict):
+        raise ConfigError(f"config file {path}: its top level must be a mapping of settings, not {type(data).__name__}")
+    return data
 
 
 def _resolve_files(data: dict, base: Path) -> dict:
     """Mesh and trajectory paths relative to the config file's folder made absolute."""
     fix = lambda p: str((base / p).resolve()) if isinstance(p, str) and not Path(p).is_absolute() else p  # noqa: E731
-    mesh = (data.get("scene") or {}).get("mesh")
+    section = lambda d, key: d.get(key) if isinstance(d, dict) else None  # noqa: E731  (wrong types: the model says)
+    mesh = section(section(data, "scene"), "mesh")
     if isinstance(mesh, dict) and "path" in mesh:
         mesh["path"] = fix(mesh["path"])
-    given = (data.get("trajectory") or {}).get("from")
+    given = section(section(data, "trajectory"), "from")
     if isinstance(given, dict):
         for split in ("train", "test"):
             v = given.get(split)

@@ -8,6 +8,8 @@ shown with its traceback. The subclasses that report bad values are also ``Value
 
 from __future__ import annotations
 
+import errno
+
 
 class SimscenesError(Exception):
     """A user error; the message says what is wrong and, where it can, how to fix it."""
@@ -69,3 +71,27 @@ class SweepError(SimscenesError, ValueError):
 
 class FolderBusyError(SimscenesError, RuntimeError):
     """Another process is writing the same output folder (a dataset, a run): one writer at a time."""
+
+
+_OS_ERRORS = {
+    errno.ENOSPC: "no space left on the device of {path}: free space and run the same command again (what was "
+    "complete is kept and resumed)",
+    errno.EDQUOT: "disk quota exceeded writing {path}: free space and run the same command again",
+    errno.EROFS: "{path} is on a read-only file system: choose a writable output folder",
+    errno.EACCES: "permission denied: {path}: choose a folder you may write to, or fix its permissions",
+    errno.EPERM: "operation not permitted on {path}: choose a folder you may write to",
+    errno.ENOTDIR: "{path}: a part of this path is a file, not a folder",
+    errno.EISDIR: "{path} is a folder where a file is needed",
+    errno.EEXIST: "{path} exists and is not a folder where one is needed: choose another path",
+    errno.ENAMETOOLONG: "{path}: the name is too long for the file system",
+}
+
+
+def os_error_message(err: OSError) -> str | None:
+    """The one-line message for an I/O failure a user can act on (a full, read-only or forbidden
+    disk, a path through a file), naming the path; None for any other ``OSError`` (a bug)."""
+    msg = _OS_ERRORS.get(err.errno)
+    if msg is None:
+        return None
+    path = err.filename if err.filename is not None else "a file"
+    return msg.format(path=path) + (f" (also {err.filename2})" if err.filename2 else "")

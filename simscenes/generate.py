@@ -31,23 +31,25 @@ log = logging.getLogger(__name__)
 # ------------------------------------------------------------------ driver
 def _check_target(out: Path, cfg: DatasetConfig, overwrite: bool) -> None:
     meta = out / "dataset.json"
-    if overwrite:
-        if meta.is_file() or not any(out.iterdir()):
-            for p in out.iterdir():  # the folder itself stays: its lock is held
-                if p.is_dir() and not p.is_symlink():
-                    shutil.rmtree(p)
-                else:
-                    p.unlink()
-        else:
-            raise GenerationError(f"{out} is not empty and is not a simscenes dataset; refusing to --overwrite it")
+    if overwrite and meta.is_file():
+        for name in layout.OWNED:  # what generate writes; a user's own files beside them stay
+            p = out / name
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p)
+            elif p.exists() or p.is_symlink():
+                p.unlink()
+        files.remove_stale_temporaries(out)
+        return
     if meta.is_file():
         info = files.read_json(meta)
+        if not isinstance(info, dict) or info.get("format") != layout.FORMAT_NAME:
+            raise GenerationError(f"{meta} is not a simscenes dataset's; choose another --out")
         if info.get("config_digest") != cfg.digest():
             raise GenerationError(
                 f"{out} holds another dataset (config digest {info.get('config_digest')} != {cfg.digest()}); "
                 "choose another --out or pass --overwrite"
             )
-        have = (info.get("format_version"), info.get("config", {}).get("output", {}))
+        have = (info.get("format_version"), (info.get("config") or {}).get("output", {}))
         want = (layout.FORMAT_VERSION, cfg.output.model_dump(mode="json"))
         if have != want:
             raise GenerationError(
@@ -55,7 +57,8 @@ def _check_target(out: Path, cfg: DatasetConfig, overwrite: bool) -> None:
                 f"writes version {want[0]} with {want[1]}; resume with the same settings or pass --overwrite"
             )
     elif any(p for p in out.iterdir() if not p.name.startswith(".")):
-        raise GenerationError(f"{out} exists, is not empty and holds no dataset.json; choose an empty folder")
+        why = "refusing to --overwrite a folder no simscenes generate made" if overwrite else "choose an empty folder"
+        raise GenerationError(f"{out} exists, is not empty and holds no dataset.json; {why}")
 
 
 def generate(
@@ -102,12 +105,8 @@ def _write(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress: bo
     )
     tasks = []
     for sp in plans:
-        seq_dir = out / sp.split / sp.name
-        seq_dir.mkdir(parents=True, exist_ok=True)
-        files.write_json(
-            seq_dir / "sequence.json",
-            {"poses": sp.poses.tolist(), "timestamps": sp.timestamps.tolist(), "time_of_day": sp.time_of_day},
-        )
+        (out / sp.split / sp.name).mkdir(parents=True, exist_ok=True)
+        writer.write_sequence(out, sp)
         occ = [o.instance_id for o in sp.occluders]
         size = (cfg.camera.height, cfg.camera.width)
         # a frame counts as done only if all its files are there and match meta.json's records
@@ -140,9 +139,8 @@ def _write(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress: bo
     if files.remove_stale_temporaries(out):  # writers killed mid-file (their chunks were retried)
         log.info("%s: removed temporary files of workers that died", out)
     stats = writer.stats(out, plans)
-    info = writer.dataset_json(cfg, K, plans, "complete", stats, objects)
-    info["manifest_digest"] = manifest.manifest_digest(out, info)
-    files.write_json(out / "dataset.json", info)
+    info = writer.seal(out, writer.dataset_json(cfg, K, plans, "complete", stats, objects))
+    files.write_json(out / layout.DATASET_FILE, info, durable=True)  # the dataset's completion marker
     return out
 
 

@@ -27,6 +27,7 @@ class Report:
     frames: int = 0
     damaged: dict = field(default_factory=dict)  # (split, seq, index) -> [problems]
     dataset: list = field(default_factory=list)  # problems of the folder itself
+    notes: list = field(default_factory=list)  # what is sound but worth saying
 
     @property
     def ok(self) -> bool:
@@ -34,7 +35,7 @@ class Report:
 
     def summary(self) -> str:
         lines = [f"{self.root}: {self.frames} frames checked, {len(self.damaged)} damaged"]
-        lines += [f"  dataset: {x}" for x in self.dataset]
+        lines += [f"  dataset: {x}" for x in self.dataset] + [f"  note: {x}" for x in self.notes]
         for (s, q, i), probs in sorted(self.damaged.items()):
             lines += [f"  {s}/{q}/{i:06d}: {x}" for x in probs]
         return "\n".join(lines)
@@ -59,9 +60,7 @@ def verify(
     """Check every frame of a simscenes dataset folder (see ``check_frame``) and its manifest,
     in ``workers`` processes of the execution engine ``engine``."""
     root = Path(root)
-    info = files.read_json(root / "dataset.json")
-    if info.get("format") != layout.FORMAT_NAME:
-        raise DatasetFileError(f"{root}/dataset.json: not a simscenes dataset")
+    info = manifest.read_dataset_json(root)
     rep = Report(root)
     jobs = list(manifest.frame_jobs(root, info))
     tasks = [(jobs[k : k + CHECK_CHUNK],) for k in range(0, len(jobs), CHECK_CHUNK)]
@@ -71,10 +70,19 @@ def verify(
             for key, probs in results:
                 if probs:
                     rep.damaged[tuple(key)] = probs
+    rep.dataset += manifest.check_files(root, info)
+    if deep:
+        rep.dataset += manifest.cross_check(root, info)
     if info.get("status") != "complete":
         rep.dataset.append(f"status is {info.get('status')!r}, not 'complete' (generation did not finish)")
-    elif (
-        "manifest_digest" in info
+    elif "files" not in info:
+        rep.notes.append(
+            "dataset.json records no checksums of sequence.json and the scene mesh (written before it recorded them); "
+            "readers take the poses from the frames' checksummed pose.txt instead"
+        )
+    if (
+        info.get("status") == "complete"
+        and "manifest_digest" in info
         and not rep.damaged
         and manifest.manifest_digest(root, info) != info["manifest_digest"]
     ):
@@ -97,7 +105,7 @@ def repair(
 
     root = Path(root)
     report = report or verify(root)
-    info = files.read_json(root / "dataset.json")
+    info = manifest.read_dataset_json(root)
     if info.get("format_version") != layout.FORMAT_VERSION:
         raise DatasetFileError(
             f"{root}: repair renders frames in format version {layout.FORMAT_VERSION}, but this dataset is version "

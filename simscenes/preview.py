@@ -30,6 +30,7 @@ def _instance_rgb(inst: np.ndarray) -> np.ndarray:
 
 def contact_sheet(ds: Dataset, out: str | Path, split: str = "train", frames: int = 4) -> Path:
     """Write a PNG grid (one row per frame) and return its path."""
+    _check_out(out)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -70,13 +71,22 @@ def contact_sheet(ds: Dataset, out: str | Path, split: str = "train", frames: in
     return _save(fig, out)
 
 
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg")
+
+
+def _check_out(out) -> None:
+    """The picture's name must say its format (matplotlib picks the writer by the ending)."""
+    if Path(out).suffix.lower() not in IMAGE_SUFFIXES:
+        raise DataError(f"--out {out}: name the picture with one of the endings {', '.join(IMAGE_SUFFIXES)}")
+
+
 def _save(fig, out) -> Path:
     import matplotlib.pyplot as plt
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with files.atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=110)
+        fig.savefig(tmp, dpi=110, format=out.suffix[1:].lower())
     plt.close(fig)
     return out
 
@@ -84,6 +94,7 @@ def _save(fig, out) -> Path:
 def backend_comparison(ds: Dataset, out: str | Path, split: str, seq: str, index: int, spp: int = 64) -> Path:
     """One frame rendered by every RGB backend from the dataset's own config (the scene is
     re-planned from its seed), beside its depth labels; RGB differences are appearance only."""
+    _check_out(out)
     import matplotlib
 
     matplotlib.use("Agg")

@@ -8,6 +8,7 @@ buffered features (``FeatureBuffer``); ``pretrained-finetune`` starts from them 
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
@@ -30,8 +31,9 @@ def save_encoder(path: Path, state: dict, width: int, norm: str, meta: dict) -> 
     Floating-point tensors are stored as float16 (half the file; ``load_encoder`` widens them)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     half = {k: v.half() if v.is_floating_point() else v for k, v in state.items()}
-    with files.atomic_path(path) as tmp:
-        torch.save({"encoder": half, "width": width, "norm": norm, "meta": meta}, tmp)
+    buf = io.BytesIO()  # serialised in memory: a full disk is then Python's OSError naming the file
+    torch.save({"encoder": half, "width": width, "norm": norm, "meta": meta}, buf)
+    files.atomic_write_bytes(path, buf.getvalue(), durable=True)
     files.write_json(path.with_suffix(".json"), {"sha256": file_sha256(path), "width": width, "norm": norm, **meta})
     return path
 

@@ -71,7 +71,10 @@ def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overla
             rows.append({"estimator": e, "split": key[0], "seq": key[1], "index": key[2], "t_err_m": te,
                          "r_err_deg": re, "ms": round(t_ms, 3)})  # fmt: skip
         a = np.array(errs)
-        metrics["estimators"][e] = {**summarize(a[:, 0], a[:, 1], thresholds), "ms_per_frame": float(np.nanmean(ms))}
+        timed = np.array(ms)[~np.isnan(ms)]
+        metrics["estimators"][e] = {**summarize(a[:, 0], a[:, 1], thresholds),
+                                    "ms_per_frame": float(timed.mean()) if timed.size else float("nan"),
+                                    "untimed_frames": int(len(ms) - timed.size)}  # fmt: skip
         metrics["per_sequence"][e] = {
             q: summarize(np.array(v)[:, 0], np.array(v)[:, 1], thresholds) for q, v in per_seq.items()
         }
@@ -79,8 +82,8 @@ def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overla
     if weights.is_file():
         metrics.update(_weight_metrics(ds, keys, weights, out, overlays))
     out.mkdir(parents=True, exist_ok=True)
-    files.write_json(out / "metrics.json", metrics, sort_keys=False)
-    files.write_csv(out / "frames.csv", rows, list(rows[0]))
+    files.write_csv(out / "frames.csv", rows, list(rows[0]), durable=True)
+    files.write_json(out / "metrics.json", metrics, sort_keys=False, durable=True)  # last: a cell's "finished" marker
     return metrics
 
 

@@ -3,10 +3,12 @@
     split seq index T_wc[0,0] ... T_wc[3,3] ms
 
 (the 16 entries of the 4x4 camera-to-world pose, row-major, OpenCV camera, metres; then the
-frame's localization time in ms). A frame the method could not localize has ``nan`` for all 16
-entries (it counts as a failure: infinite error). Lines starting with ``#`` are comments.
-Entries are written with 17 significant digits, so a pose read back is the one written, bit for
-bit. ``read_poses`` checks a file against the frames it must cover and names the first bad line.
+frame's localization time in ms, >= 0, or ``nan`` where it was not measured: ``convert-poses``
+of a log without times; the evaluator counts those frames as ``untimed_frames``). A frame the
+method could not localize has ``nan`` for all 16 entries (it counts as a failure: infinite
+error). Lines starting with ``#`` are comments. Entries are written with 17 significant digits,
+so a pose read back is the one written, bit for bit. ``read_poses`` checks a file against the
+frames it must cover and names the first bad line.
 """
 
 from __future__ import annotations
@@ -61,6 +63,8 @@ def read_poses(path: str | Path, expect: list[Key] | None = None) -> dict[Key, t
             ms = float(f[19])
         except ValueError:
             raise DataError(f"{where}: not numbers where numbers belong: {line.strip()[:120]!r}") from None
+        if not (ms >= 0 and math.isfinite(ms)) and not math.isnan(ms):
+            raise DataError(f"{where}: the time of {key} is {ms} ms; a time is >= 0, or nan where it was not measured")
         if key in out:
             raise DataError(f"{where}: frame {key} appears twice")
         if np.isnan(vals).all():
@@ -69,7 +73,7 @@ def read_poses(path: str | Path, expect: list[Key] | None = None) -> dict[Key, t
         T = vals.reshape(4, 4)
         if not np.isfinite(T).all() or not geo.is_rotation(T[:3, :3], RIGID_TOL) or not np.allclose(T[3], [0, 0, 0, 1]):
             raise DataError(f"{where}: the pose of {key} is not a rigid 4x4 camera-to-world matrix")
-        out[key] = (T, ms if math.isfinite(ms) else float("nan"))
+        out[key] = (T, ms)
     if expect is not None:
         want = set(expect)
         missing, extra = sorted(want - set(out)), sorted(set(out) - want)

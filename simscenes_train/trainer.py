@@ -9,6 +9,7 @@ same losses as an uninterrupted run (CPU; float tolerance). Per-step losses go t
 from __future__ import annotations
 
 import errno
+import io
 import math
 import time
 from contextlib import ExitStack
@@ -54,8 +55,9 @@ def load_checkpoint(path: Path) -> dict:
 def save_checkpoint(path: Path, model, opt, step: int, cfg, **extra) -> None:
     """Weights, optimiser state, step and config (with its digest, the resume identity), atomically."""
     state = {"model": model.state_dict(), "optim": opt.state_dict(), "step": step, **extra}
-    with files.atomic_path(path) as tmp:
-        torch.save({**state, "config": cfg.model_dump(mode="json"), "config_digest": cfg.digest()}, tmp)
+    buf = io.BytesIO()  # serialised in memory, written by Python: a full disk is an OSError naming the file
+    torch.save({**state, "config": cfg.model_dump(mode="json"), "config_digest": cfg.digest()}, buf)
+    files.atomic_write_bytes(path, buf.getvalue(), durable=True)
 
 
 def build_model(cfg: TrainConfig, depth_init: float) -> RelocNet:
@@ -241,6 +243,7 @@ class Trainer:
             self.source.lengths, cfg.sequences_per_batch, cfg.frames_per_sequence, cfg.frame_step, cfg.seed
         )
         self.batches = Batches(self.source, self.sampler, cfg, self.group)
+        self.data_identity = self.source.ds.identity()  # recorded in the checkpoint: a resume on other data is refused
         self.test_source = None
         self.pairs = L.pair_indices(cfg.sequences_per_batch, cfg.frames_per_sequence, self.device)
 
@@ -253,6 +256,12 @@ class Trainer:
                 raise TrainingError(
                     f"{self.ckpt_path} was trained with another config "
                     f"(digest {ck.get('config_digest')} != {cfg.digest()}); use another --out"
+                )
+            have, want = ck.get("data_identity"), self.data_identity
+            if have is not None and have != want:  # checkpoints before 2026-12-21 record none
+                raise TrainingError(
+                    f"{self.ckpt_path} was trained on another dataset (identity {have} != {want} of "
+                    f"{self.source.ds.root}); resume with the --data it was trained on, or use another --out"
                 )
             self.mean, self.step = np.asarray(ck["scene_mean"]), int(ck["step"])
             self.model = build_model(cfg, 1.0)
@@ -340,7 +349,7 @@ class Trainer:
             extra["scaler"] = self.scaler.state_dict()
         save_checkpoint(
             self.ckpt_path, self.model, self.opt, self.step, self.cfg, scene_mean=self.mean.tolist(), **extra,
-            K=self.source.K.tolist(), image_height=self.cfg.image_height,
+            K=self.source.K.tolist(), image_height=self.cfg.image_height, data_identity=self.data_identity,
         )  # fmt: skip
 
     def _evaluate(self, train_seconds: float) -> None:

@@ -105,3 +105,33 @@ def same_tree(a: Path, b: Path) -> None:
 
     _, mismatch, errors = filecmp.cmpfiles(a, b, [str(p) for p in fa], shallow=False)
     assert not mismatch and not errors, (mismatch, errors)
+
+
+def wait_until(cond, what: str, timeout_s: float = 120.0) -> None:
+    """Wait for ``cond()`` to hold (a file appears, a process ends, a lock is waited on); fails
+    naming ``what`` after ``timeout_s``. A wait on a condition, never a sleep of a guessed length."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        assert time.monotonic() < deadline, f"{what}: not after {timeout_s:g} s"
+        time.sleep(0.02)
+
+
+def process_ended(pid: int) -> bool:
+    """Gone, or a zombie not reaped yet (it runs no more)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    except (FileNotFoundError, ProcessLookupError):
+        return True
+
+
+def lock_waited_on(path: Path) -> bool:
+    """Whether some process is blocked waiting for the ``flock`` on ``path`` (``/proc/locks``
+    lists a blocked waiter with ``->``): a second writer is really waiting, not merely slow."""
+    ino = os.stat(path).st_ino
+    for line in Path("/proc/locks").read_text().splitlines():
+        f = line.split()
+        if "->" in f and f[f.index("->") + 1] == "FLOCK" and int(f[-3].rsplit(":", 1)[1]) == ino:
+            return True
+    return False

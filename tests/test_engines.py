@@ -6,10 +6,10 @@ from __future__ import annotations
 import os
 import secrets
 import signal
-import time
 from pathlib import Path
 
 import pytest
+from conftest import process_ended, wait_until
 
 from simscenes.engines import ENGINES, Workers, make_engine
 from simscenes.errors import ConfigError, EngineError
@@ -33,7 +33,7 @@ class Echo:
         return x
 
     def die_flagged(self, flag: str):
-        Path(flag).touch()
+        Path(flag).write_text(f"{os.getpid()}\n")
         os.kill(os.getpid(), signal.SIGKILL)
 
 
@@ -49,11 +49,8 @@ class TasksAfterADeath:
 
     def __iter__(self):
         yield (str(self.flag),)
-        deadline = time.monotonic() + 120
-        while not self.flag.exists():
-            assert time.monotonic() < deadline, "the first worker never ran its task"
-            time.sleep(0.05)
-        time.sleep(2.0)  # the pool notices the death
+        wait_until(lambda: self.flag.is_file() and self.flag.read_text().endswith("\n"), "the first worker's task")
+        wait_until(lambda: process_ended(int(self.flag.read_text())), "the first worker's death")
         yield from [(str(self.flag),)] * (self.n - 1)
 
 

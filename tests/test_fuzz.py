@@ -14,12 +14,13 @@ import shutil
 
 import numpy as np
 import pytest
+import yaml
 from conftest import REPO, TINY
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import simscenes
-from simscenes.config import DatasetConfig, apply_overrides, parse_config, read_yaml
+from simscenes.config import DatasetConfig, apply_overrides, load_config, parse_config, read_yaml
 from simscenes.errors import ConfigError, DatasetFileError
 from simscenes.export import export
 
@@ -105,6 +106,29 @@ def test_random_set_overrides_give_a_config_or_a_named_error(sets):
     if cfg is None:
         return
     assert cfg.digest() == parse_config(DatasetConfig, data, "again").digest()
+
+
+FILE_CONTENTS = st.one_of(
+    st.binary(max_size=64),  # not text, not YAML, empty
+    TREES.map(lambda t: yaml.safe_dump(t).encode()),  # any top level: scalars, lists, mappings
+    st.dictionaries(st.sampled_from(FIELDS), TREES, max_size=5).map(lambda t: yaml.safe_dump(t).encode()),
+)
+
+
+@FUZZ
+@given(content=FILE_CONTENTS)
+def test_random_config_files_give_a_config_or_a_one_line_error_naming_the_file(tmp_path_factory, content):
+    """The file-loading path (``read_yaml``, the relative-path fixing, the validator) of dataset and
+    training configs: any bytes give a config or a ``ConfigError``, never another exception."""
+    from simscenes_train.config import load_train_config
+
+    path = tmp_path_factory.mktemp("cfg") / "c.yaml"
+    path.write_bytes(content)
+    for load in (load_config, load_train_config):
+        try:
+            load(path)
+        except ConfigError as err:
+            assert "\n" not in str(err).strip() or "invalid config" in str(err), str(err)
 
 
 def _damage(path, data: bytes, flip: int | None, cut: float | None) -> None:

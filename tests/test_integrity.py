@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import REPO, TINY, same_tree
+from conftest import REPO, TINY, lock_waited_on, same_tree, wait_until
 from typer.testing import CliRunner
 
 import simscenes
@@ -299,7 +299,7 @@ def test_a_second_generation_into_a_folder_being_written_is_refused_or_waits(tin
         assert sorted(out.rglob(".*.tmp*")) == pending  # the refused runs removed nothing of the first one's
         waiter = threading.Thread(target=generate, args=(tiny_config(), out), kwargs={"progress": False, "wait": True})
         waiter.start()
-        waiter.join(3)
+        wait_until(lambda: lock_waited_on(out), "the second generation waiting for the folder")
         assert waiter.is_alive()  # waits while the first one holds the folder
     finally:
         first.kill()

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import REPO
+from conftest import REPO, lock_waited_on, wait_until
 
 import simscenes
 from simscenes import geometry as geo
@@ -62,7 +62,6 @@ def test_a_view_wanted_while_another_process_makes_one_waits_for_it(tiny_dataset
     import subprocess
     import sys
     import threading
-    import time
 
     cache = tmp_path / "views"
     hold = f"from simscenes.io import files; import time\nwith files.exclusive({str(cache)!r}, 'a test'):\n"
@@ -73,7 +72,7 @@ def test_a_view_wanted_while_another_process_makes_one_waits_for_it(tiny_dataset
         got = {}
         waiter = threading.Thread(target=lambda: got.update(view=training_view(tiny_dataset, cache)))
         waiter.start()
-        time.sleep(2)
+        wait_until(lambda: lock_waited_on(cache), "training_view waiting for the cache folder")
         assert waiter.is_alive() and not list(cache.iterdir())  # nothing built beside the holder
     finally:
         holder.kill()

@@ -23,6 +23,7 @@ The export is written to ``OUT.partial`` and renamed to ``OUT`` when complete.
 
 from __future__ import annotations
 
+import io
 import logging
 import math
 import shutil
@@ -40,6 +41,7 @@ from ..io.formats.sevenscenes import D2RGB, DEPTH_F, RGB_F
 
 EXPORT_FORMATS = ("7scenes", "dsac")
 CALIBRATIONS = ("focal", "matrix")
+WRITTEN_BY = "simscenes export"
 INIT_STRIDE = 8  # DSAC*/ACE network output stride: init targets at cell-centre pixels (8i + 4, 8j + 4)
 log = logging.getLogger(__name__)
 
@@ -94,8 +96,7 @@ def export(
         )
     ds = load_dataset(src, **(labels or {}))
     out = Path(out)
-    if out.exists() and not overwrite:
-        raise ExportError(f"{out} exists; pass --overwrite to replace it")
+    _check_target(Path(src), out, overwrite)
     names = {}
     for s in ("train", "test"):
         for q in ds.sequences(s) if s in ds.splits() and s in splits else []:
@@ -150,6 +151,7 @@ class _Writer:
 
     def finish(self, part: Path, src: Path) -> None:
         side = {
+            "written_by": WRITTEN_BY,  # what --overwrite may remove: an export, never a user's folder
             "name": self.ds.name,
             "scene_kind": self.ds.scene_kind,
             **({} if self.queries else {"exported_from": str(src.resolve())}),  # queries: no path to the truth
@@ -303,6 +305,35 @@ class DsacWriter(_Writer):
             write_init(sub["init"] / f"{stem}.dat", coords)
 
 
+def _check_target(src: Path, out: Path, overwrite: bool) -> None:
+    """Refuse an ``out`` that would overwrite or mix with the source, or that ``--overwrite``
+    would remove although no export made it (it must hold an export's sidecar)."""
+    a, b = src.resolve(), out.resolve()
+    if b == a or b.is_relative_to(a) or a.is_relative_to(b):
+        where = (
+            "is the source dataset" if a == b else "is inside the source" if b.is_relative_to(a) else "holds the source"
+        )
+        raise ExportError(f"--out {out} {where} the source dataset {src}; choose a folder apart from it")
+    if not (out.exists() or out.is_symlink()):
+        return
+    if not overwrite:
+        raise ExportError(f"{out} exists; pass --overwrite to replace an earlier export there")
+    if out.is_symlink() or not out.is_dir() or not _made_by_export(out):
+        raise ExportError(
+            f"{out} was not written by simscenes export (it holds no {SIDECAR} of an export); --overwrite removes "
+            "only an earlier export: choose another --out, or remove that folder yourself"
+        )
+
+
+def _made_by_export(folder: Path) -> bool:
+    """Whether ``folder`` holds an export's sidecar (exports before ``written_by`` have ``source_format``)."""
+    try:
+        side = files.read_json(folder / SIDECAR)
+    except files.DatasetFileError:
+        return False
+    return isinstance(side, dict) and (side.get("written_by") == WRITTEN_BY or "source_format" in side)
+
+
 def _clear(folder: Path) -> None:
     """Remove what ``folder`` holds, keeping the folder (held by ``files.exclusive``)."""
     for child in folder.iterdir():
@@ -324,5 +355,6 @@ def write_init(path: Path, coords_HW3: np.ndarray) -> None:
     rows = np.minimum(np.arange(h) * s + s // 2, H - 1)
     cols = np.minimum(np.arange(w) * s + s // 2, W - 1)
     c = np.nan_to_num(coords_HW3[np.ix_(rows, cols)].astype(np.float32), nan=0.0)
-    with files.atomic_path(path) as tmp:
-        torch.save(torch.from_numpy(np.ascontiguousarray(c.transpose(2, 0, 1))), tmp)
+    buf = io.BytesIO()  # serialised in memory: a full disk is then Python's OSError naming the file
+    torch.save(torch.from_numpy(np.ascontiguousarray(c.transpose(2, 0, 1))), buf)
+    files.atomic_write_bytes(path, buf.getvalue())

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ConfigError, DataError
+from ..hashing import digest
 from ..scene import NO_SURFACE, STATIC_ID, occluder_mask
 from . import files
 from .labels import check_policy
@@ -113,6 +114,21 @@ class Dataset:
     def poses(self, split: str, seq: str) -> np.ndarray:
         """All camera-to-world poses (N, 4, 4) of a sequence."""
         return np.stack([self._pose(split, seq, i) for i in range(self.num_frames(split, seq))])
+
+    def identity(self) -> str:
+        """What identifies this dataset's content for a run trained on it (a resume on other data
+        is refused): its format, splits, frame counts, K, image size and each sequence's first and
+        last pose. The simscenes reader returns its manifest digest instead."""
+        seqs = {
+            f"{s}/{q}": [
+                self.num_frames(s, q),
+                *(self._pose(s, q, i).tolist() for i in sorted({0, self.num_frames(s, q) - 1})),
+            ]
+            for s in self.splits()
+            for q in self.sequences(s)
+            if self.num_frames(s, q)
+        }
+        return digest({"format": self.format, "K": self.K.tolist(), "size": list(self.image_size), "seqs": seqs}, 32)
 
     def frame_K(self, split: str, seq: str, index: int) -> np.ndarray:
         """Intrinsics (3, 3) of one frame, without reading its images (readers whose frames

@@ -30,17 +30,36 @@ _held: set[str] = set()  # folders this process holds through ``exclusive``
 
 
 @contextmanager
-def atomic_path(path: str | Path) -> Iterator[Path]:
+def atomic_path(path: str | Path, durable: bool = False) -> Iterator[Path]:
     """A temporary path beside ``path`` (same extension) to write to; renamed onto ``path``
-    when the block ends without error, removed when it raises. The one atomic-write helper."""
+    when the block ends without error, removed when it raises. The one atomic-write helper.
+    ``durable`` (completion markers, checkpoints): the data and the rename are on disk (fsync of
+    the file, then of its folder) before the block returns, so a power cut cannot leave the name
+    with lost content. Frames need it not: their meta.json records checksums a resume checks."""
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
     try:
         yield tmp
         faults.at_write(path)
+        if durable:
+            _fsync(tmp, os.O_RDONLY)
         os.replace(tmp, path)
+        if durable:
+            _fsync(path.parent, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError as err:
+        if err.filename is None:  # a failed write() names no file: name the one being written
+            raise OSError(err.errno, err.strerror, str(path)) from None
+        raise
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def _fsync(path: Path, flags: int) -> None:
+    fd = os.open(path, flags)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 @contextmanager
@@ -96,11 +115,12 @@ def check_record(path: Path, rec: dict | None) -> None:
         return
     if not path.is_file():
         raise DatasetFileError(f"missing file: {path}")
-    data = path.read_bytes()
-    if len(data) != rec["size"] or hashlib.sha256(data).hexdigest() != rec["sha256"]:
+    if not isinstance(rec, dict) or not isinstance(rec.get("size"), int) or not isinstance(rec.get("sha256"), str):
+        raise DatasetFileError(f"{path}: its record ({rec!r}) is malformed")
+    if path.stat().st_size != rec["size"] or hashlib.sha256(path.read_bytes()).hexdigest() != rec["sha256"]:
         raise DatasetFileError(
-            f"{path}: damaged (size or sha256 differs from the frame's meta.json); `simscenes verify --repair` "
-            "re-renders it"
+            f"{path}: damaged or edited (size or sha256 differs from its record in the frame's meta.json or in "
+            "dataset.json); `simscenes verify --repair` re-renders it"
         )
 
 
@@ -115,24 +135,24 @@ def remove_stale_temporaries(root: Path) -> int:
     return n
 
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> dict:
-    """Write ``data`` atomically; returns its ``record``."""
-    with atomic_path(path) as tmp:
+def atomic_write_bytes(path: str | Path, data: bytes, durable: bool = False) -> dict:
+    """Write ``data`` atomically (``durable``: see ``atomic_path``); returns its ``record``."""
+    with atomic_path(path, durable) as tmp:
         tmp.write_bytes(data)
     return record(data)
 
 
-def atomic_write_text(path: str | Path, text: str) -> dict:
-    return atomic_write_bytes(path, text.encode())
+def atomic_write_text(path: str | Path, text: str, durable: bool = False) -> dict:
+    return atomic_write_bytes(path, text.encode(), durable)
 
 
-def write_json(path: str | Path, obj, sort_keys: bool = True) -> dict:
-    return atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=sort_keys, default=float) + "\n")
+def write_json(path: str | Path, obj, sort_keys: bool = True, durable: bool = False) -> dict:
+    return atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=sort_keys, default=float) + "\n", durable)
 
 
-def write_csv(path: str | Path, rows: list[dict], fieldnames: list[str]) -> None:
-    """Rows of dicts as CSV with a header, written atomically."""
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+def write_csv(path: str | Path, rows: list[dict], fieldnames: list[str], durable: bool = False) -> None:
+    """Rows of dicts as CSV with a header, written atomically (``durable``: see ``atomic_path``)."""
+    with atomic_path(path, durable) as tmp, open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fieldnames)
         w.writeheader()
         w.writerows(rows)
@@ -155,14 +175,35 @@ def resume_csv(path: str | Path, fieldnames: list[str], keep_until: int):
     return f, csv.DictWriter(f, fieldnames=fieldnames)
 
 
+def safe_name(name, source: str) -> str:
+    """``name`` when it is one plain path component (a sequence or frame name read from a dataset
+    file): not empty, no separator, ``.``/``..``, leading dot, NUL or newline, at most 255 bytes;
+    else ``DatasetFileError`` naming ``source``."""
+    ok = isinstance(name, str) and 0 < len(name.encode(errors="replace")) <= 255 and not name.startswith(".")
+    if not ok or any(c in name for c in "/\\\0\n\r"):
+        raise DatasetFileError(f"{source}: {name!r} is not a plain file or folder name; refused")
+    return name
+
+
 def inside(root: Path, name: str, source: str) -> Path:
     """``root / name`` for a path named inside a dataset file (``source``: which file and line);
-    ``DatasetFileError`` when it would leave ``root`` (absolute, ``..``, or a link out of it)."""
+    ``DatasetFileError`` when it would leave ``root`` (absolute, ``..``, or a link out of it) or
+    holds a NUL or newline."""
+    if not isinstance(name, str) or not name or any(c in name for c in "\0\n\r"):
+        raise DatasetFileError(f"{source}: {name!r} is not a usable path; refused")
     root = Path(root).resolve()
     path = (root / name).resolve()
     if not path.is_relative_to(root):
         raise DatasetFileError(f"{source}: {name!r} points outside the dataset folder {root}; refused")
     return path
+
+
+def contained(root: Path, path: Path) -> Path:
+    """``path`` itself when, links followed, it stays inside ``root``; else ``DatasetFileError``."""
+    real, top = os.path.realpath(path), os.path.realpath(root)
+    if real != top and not real.startswith(top.rstrip(os.sep) + os.sep):
+        raise DatasetFileError(f"{path} leads outside the dataset folder {top} (to {real}); refused")
+    return Path(path)
 
 
 def read_text(path: str | Path) -> str:

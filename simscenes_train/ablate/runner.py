@@ -72,8 +72,8 @@ def run_cell(plan: Plan, cell: Cell, cpus: int = 1) -> Path:
         key = f"{qv.name}-{method.layout}-{digest(opts, 8)}"
         loc_data = _export(eval_data, method.layout, views / key, splits=(split,), queries=True, **opts)
     poses = method.localize(read_queries(qv), run, out, data=loc_data)
-    judge(poses, eval_data, split, out, overlays=4 if ev_cfg.occluders.count else 0)
-    files.atomic_write_text(out / "run.txt", f"{run}\n{train_data}\n{eval_data}\n")
+    files.atomic_write_text(out / "run.txt", f"{run}\n{train_data}\n{eval_data}\n", durable=True)
+    judge(poses, eval_data, split, out, overlays=4 if ev_cfg.occluders.count else 0)  # metrics.json last
     return out
 
 

@@ -28,11 +28,15 @@ A command that fails, runs past its timeout or writes a malformed poses file is 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shlex
+import signal
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 from typing import Literal, Optional
 
@@ -40,12 +44,73 @@ from pydantic import Field
 
 from simscenes.config import Strict
 from simscenes.errors import MethodError
+from simscenes.io import files
 
 from ..poses import read_poses
 from .base import Method
 
 TAIL_LINES = 20
+GRACE_S = 5.0  # between SIGTERM and SIGKILL to a command's process group
 LAYOUTS = ("simscenes", "dsac", "7scenes")
+
+
+def run_tree(cmd: str, cwd, env: dict, out, timeout_s: float) -> str | None:
+    """Run shell command ``cmd`` in a process group of its own (output to file ``out``); None when
+    it exits 0, else why it failed. Whatever way this ends (exit, timeout, an exception or a signal
+    that stops the sweep), every process left in the group gets SIGTERM, then SIGKILL after
+    ``GRACE_S``: nothing the command started outlives the cell (except a process that leaves the
+    group itself, as a daemon does with setsid)."""
+    main = threading.current_thread() is threading.main_thread()
+    prev = signal.signal(signal.SIGTERM, _exit_on_term) if main else None  # a stopped sweep ends its commands
+    try:
+        proc = subprocess.Popen(cmd, shell=True, cwd=cwd, env=env, stdout=out, stderr=subprocess.STDOUT,
+                                start_new_session=True)  # fmt: skip
+        try:
+            code = proc.wait(timeout=timeout_s)
+            return f"exited with code {code}" if code else None
+        except subprocess.TimeoutExpired:
+            return f"ran past its timeout of {timeout_s:g} s (its process group killed)"
+        finally:
+            _end_group(proc)
+    finally:
+        if prev is not None:
+            signal.signal(signal.SIGTERM, prev)
+
+
+def _exit_on_term(signum, frame) -> None:
+    raise SystemExit(128 + signum)
+
+
+def _end_group(proc: subprocess.Popen) -> None:
+    """SIGTERM to the process group of ``proc`` (its session leader), then SIGKILL to what is left."""
+    pgid = proc.pid
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(pgid, signal.SIGTERM)
+    deadline = time.monotonic() + GRACE_S
+    while _group_alive(proc, pgid) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(pgid, signal.SIGKILL)
+    proc.wait()
+
+
+def _group_alive(proc: subprocess.Popen, pgid: int) -> bool:
+    """Whether a process of group ``pgid`` still runs (zombies do not: orphans wait for init)."""
+    proc.poll()  # reaps the leader once it has exited
+    if not os.path.isdir("/proc"):
+        try:
+            os.killpg(pgid, 0)
+            return True
+        except ProcessLookupError:
+            return False
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue  # ended meanwhile
+        if fields[0] != "Z" and int(fields[2]) == pgid:
+            return True
+    return False
 
 
 class CommandStanza(Strict):
@@ -114,14 +179,7 @@ class CommandMethod(Method):
             env["VIRTUAL_ENV"] = s.venv
         log.parent.mkdir(parents=True, exist_ok=True)
         with open(log, "w") as f:
-            try:
-                r = subprocess.run(
-                    cmd, shell=True, cwd=s.cwd or values["run"], env=env, stdout=f, stderr=subprocess.STDOUT,
-                    timeout=s.timeout_s,
-                )  # fmt: skip
-                failed = f"exited with code {r.returncode}" if r.returncode else None
-            except subprocess.TimeoutExpired:
-                failed = f"ran past its timeout of {s.timeout_s:g} s (killed)"
+            failed = run_tree(cmd, s.cwd or values["run"], env, f, s.timeout_s)
         if failed:
             tail = "\n".join(log.read_text(errors="replace").splitlines()[-TAIL_LINES:])
             raise MethodError(f"method {s.name}: its {which} command {failed}: {cmd}\n--- last lines ({log}):\n{tail}")
@@ -141,7 +199,7 @@ class CommandMethod(Method):
             return
         run.mkdir(parents=True, exist_ok=True)
         self._run("fit", self._values(train_data, run, "train", run / "unused", seed), run / "fit.log")
-        (run / "done").write_text("ok\n")
+        files.atomic_write_text(run / "done", "ok\n", durable=True)
 
     def localize(self, queries, run: Path, out: Path, data: Path | None = None) -> dict[str, Path]:
         out.mkdir(parents=True, exist_ok=True)

@@ -14,7 +14,9 @@ the dataset's config is kept in the training view (the readers need it).
 
 from __future__ import annotations
 
+import errno
 import os
+import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
@@ -22,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from simscenes.errors import DataError
+from simscenes.errors import DataError, SimscenesError
 from simscenes.io import files
-from simscenes.io.formats.simscenes import layout, manifest
+from simscenes.io.formats.simscenes import layout, manifest, writer
 
 QUERIES_FILE = "queries.json"
 
@@ -33,30 +35,42 @@ def _once(out: Path, done: str, build: Callable[[Path], None]) -> Path:
     """``out``, made by ``build(tmp)`` in a temporary folder renamed onto it, unless its file
     ``done`` is there. The cache folder is held meanwhile (a second sweep process wants the same
     view: it waits, then finds it made)."""
-    if (out / done).is_file():
+    if (out / done).is_file() and not _symlinked(out):
         return out
     with files.exclusive(out.parent, "a sweep making a method's view", wait=True):
-        if not (out / done).is_file():
+        if not (out / done).is_file() or _symlinked(out):
             tmp = out.with_name(f".{out.name}.partial")
             if tmp.exists():  # left by a killed run
-                import shutil
-
                 shutil.rmtree(tmp)
             tmp.mkdir(parents=True)
             build(tmp)
+            if out.exists():  # a view of symbolic links (sweeps before 2026-12-21): made again
+                shutil.rmtree(out)
             tmp.rename(out)
     return out
 
 
+def _symlinked(view: Path) -> bool:
+    """Whether ``view`` is of the older kind, whose files were symbolic links into the dataset."""
+    return any(p.is_symlink() for p in view.rglob("*"))
+
+
 def _link(src: Path, dst: Path) -> None:
+    """``dst`` as a hard link to ``src`` (a copy across file systems): a view holds its files itself,
+    since a reader refuses a link that leads out of its dataset folder."""
     dst.parent.mkdir(parents=True, exist_ok=True)
-    os.symlink(os.path.relpath(src.resolve(), dst.parent.resolve()), dst)
+    try:
+        os.link(src, dst)
+    except OSError as err:
+        if err.errno not in (errno.EXDEV, errno.EPERM, errno.EMLINK):
+            raise
+        shutil.copy2(src, dst)
 
 
 def training_view(dataset: str | Path, cache: str | Path) -> Path:
     """A dataset folder with ``dataset``'s training split only (made once in ``cache``)."""
     dataset = Path(dataset)
-    info = files.read_json(dataset / "dataset.json")
+    info = manifest.read_dataset_json(dataset)
     if info.get("format") != layout.FORMAT_NAME or info.get("status") != "complete":
         raise DataError(f"{dataset}: a method's training view needs a complete simscenes dataset")
 
@@ -67,8 +81,7 @@ def training_view(dataset: str | Path, cache: str | Path) -> Path:
                 _link(p, tmp / "train" / seq / p.name)
         view = {**info, "splits": {"train": info["splits"]["train"]}, "view": "training split only"}
         view.pop("stats", None)
-        view["manifest_digest"] = manifest.manifest_digest(tmp, view)
-        files.write_json(tmp / "dataset.json", view)
+        files.write_json(tmp / "dataset.json", writer.seal(tmp, view))
 
     return _once(Path(cache) / f"{info['config_digest']}-train", "dataset.json", build)
 
@@ -77,7 +90,7 @@ def query_view(dataset: str | Path, split: str, cache: str | Path) -> Path:
     """The frames of ``split`` of a simscenes dataset to localize: ``queries.json`` and the
     images (made once in ``cache``)."""
     dataset = Path(dataset)
-    info = files.read_json(dataset / "dataset.json")
+    info = manifest.read_dataset_json(dataset)
     if info.get("format") != layout.FORMAT_NAME or info.get("status") != "complete":
         raise DataError(f"{dataset}: a method's query view needs a complete simscenes dataset")
 
@@ -120,10 +133,19 @@ def read_queries(view: str | Path) -> list[Query]:
     """The frames of a query view, in order."""
     view = Path(view)
     q = files.read_json(view / QUERIES_FILE)
-    return [
-        Query(q["split"], f["seq"], int(f["index"]), np.array(f["K"], np.float64), partial(_png, view / f["image"]))
-        for f in q["frames"]
-    ]
+    src = f"{view / QUERIES_FILE}"
+    try:
+        return [
+            Query(
+                q["split"], files.safe_name(f["seq"], src), int(f["index"]), np.array(f["K"], np.float64),
+                partial(_png, files.inside(view, f["image"], src)),
+            )
+            for f in q["frames"]
+        ]  # fmt: skip
+    except SimscenesError:
+        raise
+    except (KeyError, TypeError, ValueError) as err:
+        raise DataError(f"{src}: malformed ({type(err).__name__}: {err})") from None
 
 
 def dataset_queries(ds, split: str) -> list[Query]:

@@ -2,12 +2,21 @@
 
 from __future__ import annotations
 
+import functools
+import operator
+import os
 from pathlib import Path
+
+from ... import files
 
 FORMAT_NAME = "simscenes"
 FORMAT_VERSION = 2
 READABLE_VERSIONS = (1, 2)
 SPLITS = ("train", "test")
+DATASET_FILE = "dataset.json"
+SEQUENCE_FILE = "sequence.json"
+#: What generate writes at a dataset's top level: all that ``generate --overwrite`` removes.
+OWNED = (DATASET_FILE, "scene", *SPLITS)
 META_FILE = "meta.json"  # written last: a frame is complete iff it exists
 #: Files of a frame per format version: (always, only in sequences with occluders). Version 2
 #: stores no coordinates (they are the depth back-projected through the pose, derived on load)
@@ -25,8 +34,42 @@ FILES = {
 OPTIONAL_FILES = ("object.png",)  # mesh scenes: static object id per pixel
 
 
+#: Every name a frame's file may have (what meta.json may record): nothing else is ever opened.
+KINDS = frozenset(k for base, occ in FILES.values() for k in (*base, *occ)) | {META_FILE, *OPTIONAL_FILES}
+MAX_FRAMES = 10_000_000  # per sequence: a declared count beyond it is a hostile or corrupt dataset.json
+
+
 def frame_path(root: Path, split: str, seq: str, index: int, kind: str) -> Path:
-    return Path(root) / split / seq / f"frame-{index:06d}.{kind}"
+    """A frame's file; ``DatasetFileError`` for a split, sequence or file name (from a dataset's own
+    files) that is not one of the layout's or that, links followed, would leave ``root``."""
+    try:
+        index = operator.index(index)  # numpy integers too
+    except TypeError:
+        index = -1
+    if kind not in KINDS or not 0 <= index < MAX_FRAMES:
+        raise files.DatasetFileError(f"{root}: no frame file {split!r}/{seq!r}/{index!r}.{kind!r} in this layout")
+    path = _sequence_dir(root, split, seq) / f"frame-{index:06d}.{kind}"
+    return files.contained(root, path) if os.path.islink(path) else path
+
+
+def sequence_file(root: Path, split: str, seq: str) -> Path:
+    """A sequence's ``sequence.json`` (its poses and timestamps), checked as ``frame_path``."""
+    path = _sequence_dir(root, split, seq) / SEQUENCE_FILE
+    return files.contained(root, path) if os.path.islink(path) else path
+
+
+def _sequence_dir(root: Path, split: str, seq: str) -> Path:
+    if split not in SPLITS:
+        raise files.DatasetFileError(f"{root}/{DATASET_FILE}: unknown split {split!r}")
+    _contained_dir(str(root), split, files.safe_name(seq, f"{root}/{DATASET_FILE}"))
+    return Path(root) / split / seq
+
+
+@functools.lru_cache(maxsize=1024)
+def _contained_dir(root: str, split: str, seq: str) -> None:
+    """A sequence folder that, links followed, stays inside ``root`` (checked once a process: a
+    frame's file is then checked only when it is a link itself)."""
+    files.contained(root, Path(root) / split / seq)
 
 
 def frame_files(has_occluders: bool, version: int = FORMAT_VERSION) -> tuple[str, ...]:

@@ -10,7 +10,7 @@ from .... import geometry as geo
 from ....scene import occluder_mask
 from ... import files
 from ...dataset import Dataset, RawFrame
-from . import layout
+from . import layout, manifest
 
 
 class SimscenesDataset(Dataset):
@@ -28,9 +28,7 @@ class SimscenesDataset(Dataset):
         self.root = Path(root)
         if not self.root.is_dir():
             raise files.DatasetFileError(f"dataset folder not found: {self.root}")
-        self.meta = files.read_json(self.root / "dataset.json")
-        if self.meta.get("format") != layout.FORMAT_NAME:
-            raise files.DatasetFileError(f"{self.root}/dataset.json: not a simscenes dataset")
+        self.meta = manifest.read_dataset_json(self.root)
         self.version = self.meta.get("format_version")
         if self.version not in layout.READABLE_VERSIONS:
             raise files.DatasetFileError(
@@ -51,13 +49,34 @@ class SimscenesDataset(Dataset):
         self.image_size = (int(self.meta["image_size"]["height"]), int(self.meta["image_size"]["width"]))
         self._splits = {s: {q: int(v["frames"]) for q, v in seqs.items()} for s, seqs in self.meta["splits"].items()}
 
+    def identity(self) -> str:
+        """The manifest digest over every frame's records (a dataset still being written has none)."""
+        return self.meta.get("manifest_digest") or super().identity()
+
     def has_occluders(self, split: str, seq: str) -> bool:
         self._check_seq(split, seq)
         return bool(self.meta["splits"][split][seq]["occluders"])
 
     def poses(self, split: str, seq: str) -> np.ndarray:
+        """A sequence's T_wc (N, 4, 4): its sequence.json, checked against dataset.json's record of it;
+        a dataset written before those records takes them from its frames' pose.txt (each checked
+        against its meta.json) instead, so the poses the judge reads are always checksummed."""
         self._check_seq(split, seq)
-        return np.array(files.read_json(self.root / split / seq / "sequence.json")["poses"], dtype=np.float64)
+        path = layout.sequence_file(self.root, split, seq)
+        records = self.meta.get("files")
+        if records is None:
+            return np.stack([self._checked_pose(split, seq, i) for i in range(self.num_frames(split, seq))])
+        files.check_record(path, records.get(f"{split}/{seq}/{layout.SEQUENCE_FILE}") or {"size": -1, "sha256": ""})
+        T = np.array(files.read_json(path)["poses"], dtype=np.float64)
+        if T.shape != (self.num_frames(split, seq), 4, 4):
+            raise files.DatasetFileError(f"{path}: {T.shape} poses for {self.num_frames(split, seq)} frames")
+        return T
+
+    def _checked_pose(self, split: str, seq: str, index: int) -> np.ndarray:
+        p = layout.frame_path(self.root, split, seq, index, "pose.txt")
+        meta = files.read_json(layout.frame_path(self.root, split, seq, index, layout.META_FILE))
+        files.check_record(p, (meta.get("files") or {}).get("pose.txt") if isinstance(meta, dict) else None)
+        return files.read_pose(p)
 
     def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
         return files.read_pose(layout.frame_path(self.root, split, seq, index, "pose.txt"))

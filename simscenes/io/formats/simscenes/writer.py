@@ -12,7 +12,7 @@ import numpy as np
 from .... import geometry as geo
 from ....scene import occluder_coverage, occluder_mask
 from ... import files
-from . import layout
+from . import layout, manifest
 
 
 def write_frame(root: Path, sp, i: int, rgb, gt, enc) -> None:
@@ -42,6 +42,34 @@ def write_frame(root: Path, sp, i: int, rgb, gt, enc) -> None:
             "files": rec,  # size and sha256 of each file: verify, resume and the reader check them
         },
     )
+
+
+def write_sequence(root: Path, sp) -> None:
+    """A sequence's ``sequence.json``: every frame's pose and timestamp, and its time of day."""
+    files.write_json(
+        layout.sequence_file(root, sp.split, sp.name),
+        {"poses": sp.poses.tolist(), "timestamps": sp.timestamps.tolist(), "time_of_day": sp.time_of_day},
+    )
+
+
+def seal(root: Path, info: dict) -> dict:
+    """Complete ``info`` (a dataset.json being written as complete): the size and sha256 of every
+    file beside the frames that a reader or the judge uses (each ``sequence.json``, the scene
+    mesh), the manifest digest over the frames, and the digest of dataset.json itself."""
+    root = Path(root)
+    recs = {}
+    for split, seqs in info["splits"].items():
+        for seq in seqs:
+            recs[f"{split}/{seq}/{layout.SEQUENCE_FILE}"] = files.record(
+                layout.sequence_file(root, split, seq).read_bytes()
+            )
+    mesh = root / info.get("scene_mesh", "scene/static.ply")
+    if mesh.is_file():
+        recs[info.get("scene_mesh", "scene/static.ply")] = files.record(mesh.read_bytes())
+    info["files"] = recs
+    info["manifest_digest"] = manifest.manifest_digest(root, info)
+    info["dataset_sha256"] = manifest.dataset_digest(info)
+    return info
 
 
 def dataset_json(cfg, K, plans, status, stats=None, objects=None) -> dict:
