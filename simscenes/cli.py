@@ -377,6 +377,13 @@ def evaluate(
             f"{name:<16} median {v['median_t_m']:.3f} m {v['median_r_deg']:.2f} deg  failures {v['failures']}  "
             f"{v['ms_per_frame']:.1f} ms/frame  recall {v['recall']}"
         )
+    for name, v in m.get("references", {}).items():
+        typer.echo(f"{name:<16} median {v['median_t_m']:.3f} m {v['median_r_deg']:.2f} deg  (a mapping camera's pose)")
+    if "references" in m and not any(v["beats_nearest_position"] for v in m["estimators"].values()):
+        typer.echo(
+            "note: no estimator beats the pose of the nearest mapping camera: at this level a method retrieves a "
+            "view, it does not localize from scene structure"
+        )
     if "weight_spread" in m:
         ws = m["weight_spread"]
         typer.echo(

@@ -6,7 +6,10 @@ counts as infinite error), and writes ``metrics.json`` (medians, means, recalls,
 ms/frame, per sequence) and ``frames.csv``. When the method left its weight maps
 (``weights.npz``: our network's weight head), the evaluator adds what only it can know: how the
 weights sit on the occluders of the test frames (``weights`` in metrics.json), the weights'
-spread and saturation (``weight_spread``), and optional overlays (``weights.png``).
+spread and saturation (``weight_spread``), and optional overlays (``weights.png``). Beside the
+estimators, ``references`` holds what retrieval could at best return (the pose of the mapping
+camera nearest to each test camera, by position and in pose; ``metrics.retrieval_references``),
+and each estimator says whether it ``beats_nearest_position``.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from simscenes import geometry as geo
 from simscenes.io import files
 from simscenes.io.formats import load_dataset
 
-from .metrics import effective_cells, summarize, thresholds_for, weight_diagnostics
+from .metrics import effective_cells, retrieval_references, summarize, thresholds_for, weight_diagnostics
 from .poses import read_poses
 
 WEIGHTS_FILE = "weights.npz"
@@ -78,6 +81,11 @@ def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overla
         metrics["per_sequence"][e] = {
             q: summarize(np.array(v)[:, 0], np.array(v)[:, 1], thresholds) for q, v in per_seq.items()
         }
+    refs = _references(ds, split, keys, truth, thresholds)
+    if refs:
+        metrics["references"] = refs
+        for r in metrics["estimators"].values():  # below the nearest mapping camera's error, or retrieval-level
+            r["beats_nearest_position"] = r["median_t_m"] < refs["nearest-position"]["median_t_m"]
     weights = out / WEIGHTS_FILE
     if weights.is_file():
         metrics.update(_weight_metrics(ds, keys, weights, out, overlays))
@@ -85,6 +93,16 @@ def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overla
     files.write_csv(out / "frames.csv", rows, list(rows[0]), durable=True)
     files.write_json(out / "metrics.json", metrics, sort_keys=False, durable=True)  # last: a cell's "finished" marker
     return metrics
+
+
+def _references(ds, split: str, keys, truth, thresholds) -> dict:
+    """The retrieval references (``metrics.retrieval_references``) of the judged frames against the
+    dataset's training split, the mapping cameras; none when the judged split is that split."""
+    if split == "train" or "train" not in ds.splits():
+        return {}
+    T_map = np.concatenate([ds.poses("train", q) for q in ds.sequences("train")])
+    refs = retrieval_references(T_map, np.stack([truth[k] for k in keys]))
+    return {name: summarize(t, r, thresholds) for name, (t, r) in refs.items()}
 
 
 def _weight_metrics(ds, keys, path: Path, out: Path, overlays: int) -> dict:

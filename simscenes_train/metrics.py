@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.stats import rankdata
 
+from simscenes import geometry as geo
 from simscenes.errors import DataError
 
 INDOOR_THRESHOLDS = ((0.02, 2.0), (0.05, 5.0), (0.10, 5.0))
@@ -36,6 +37,28 @@ def summarize(t_err: np.ndarray, r_err: np.ndarray, thresholds) -> dict:
         "recall": {recall_key(a, b): float(np.mean((t_err <= a) & (r_err <= b))) for a, b in thresholds},
         "failures": int(np.sum(~np.isfinite(t_err))),
     }
+
+
+#: "Nearest in pose" weighs rotation against position as 1 m per this many degrees.
+DEG_PER_M = 30.0
+REFERENCES = ("nearest-position", "nearest-pose")
+
+
+def retrieval_references(T_map_N44: np.ndarray, T_query_M44: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per query, the errors (m, deg) of what image retrieval could at best return without
+    refinement: the known pose of the mapping camera nearest to it by position
+    (``nearest-position``), and nearest in pose, position plus 1 m per ``DEG_PER_M`` degrees
+    (``nearest-pose``). A relocalizer that does not beat them does not localize from scene
+    structure (Sattler et al., CVPR 2019)."""
+    if len(T_map_N44) == 0 or len(T_query_M44) == 0:
+        raise DataError("the retrieval references need mapping and query cameras")
+    t, r = geo.pose_errors(np.asarray(T_map_N44)[None], np.asarray(T_query_M44)[:, None])  # (M, N) each
+    rows = np.arange(len(T_query_M44))
+    out = {}
+    for name, score in zip(REFERENCES, (t, t + r / DEG_PER_M)):
+        j = np.argmin(score, axis=1)
+        out[name] = (t[rows, j], r[rows, j])
+    return out
 
 
 def roc_auc(scores: np.ndarray, positive: np.ndarray) -> float:

@@ -164,3 +164,50 @@ def test_poselib_rejects_outliers_like_opencv():
     for est in (pnp_poselib, pnp_ransac):
         te, re = geo.pose_errors(est(coords, ones, ones, uv, c.K), c.T_wc)
         assert te < 0.05 and re < 0.5, (est.__name__, te, re)
+
+
+def test_retrieval_references_pick_the_nearest_mapping_camera_by_position_and_in_pose():
+    from simscenes_train.metrics import retrieval_references
+
+    yaw = lambda deg, x: geo.make_pose(geo.rot_z(np.radians(deg)), np.array([x, 0.0, 0.0]))  # noqa: E731
+    T_map = np.stack([yaw(0, 0.0), yaw(90, 1.0), yaw(0, 2.0)])
+    refs = retrieval_references(T_map, np.stack([yaw(0, 0.9)]))
+    t, r = refs["nearest-position"]  # camera 1: 0.1 m away, but turned 90 deg
+    np.testing.assert_allclose([t[0], r[0]], [0.1, 90.0], atol=1e-9)
+    t, r = refs["nearest-pose"]  # camera 0: 0.9 m + 0 deg beats 0.1 m + 90 deg / 30
+    np.testing.assert_allclose([t[0], r[0]], [0.9, 0.0], atol=1e-9)
+
+
+def test_every_judgement_reports_the_retrieval_references_and_whether_a_method_beats_them(tiny_dataset, tmp_path):
+    """The truth beats the nearest mapping camera; returning that camera's pose does not, and the
+    CLI says so."""
+    from typer.testing import CliRunner
+
+    import simscenes
+    from simscenes.cli import app
+    from simscenes_train.metrics import retrieval_references
+    from simscenes_train.poses import write_poses
+
+    ds = simscenes.load_dataset(tiny_dataset)
+    T_map = np.concatenate([ds.poses("train", q) for q in ds.sequences("train")])
+    keys = [("test", q, i) for q in ds.sequences("test") for i in range(ds.num_frames("test", q))]
+    T_test = np.stack([ds.poses("test", q)[i] for _, q, i in keys])
+    truth = write_poses(tmp_path / "truth.txt", [(k, T, 1.0) for k, T in zip(keys, T_test)])
+    t, _ = geo.pose_errors(T_map[None], T_test[:, None])
+    nearest = T_map[np.argmin(t, axis=1)]
+    retrieved = write_poses(tmp_path / "nearest.txt", [(k, T, 1.0) for k, T in zip(keys, nearest)])
+    r = CliRunner().invoke(
+        app, ["evaluate", "--poses", str(truth), "--data", str(tiny_dataset), "--out", str(tmp_path / "a")]
+    )
+    assert r.exit_code == 0 and "nearest-position" in r.output and "note: no estimator" not in r.output, r.output
+    m = json.loads((tmp_path / "a" / "metrics.json").read_text())
+    want = np.median(retrieval_references(T_map, T_test)["nearest-position"][0])
+    assert m["references"]["nearest-position"]["median_t_m"] == pytest.approx(want) and want > 0.01
+    assert m["estimators"]["truth"]["beats_nearest_position"] is True
+    r = CliRunner().invoke(
+        app, ["evaluate", "--poses", str(retrieved), "--data", str(tiny_dataset), "--out", str(tmp_path / "b")]
+    )
+    assert r.exit_code == 0 and "note: no estimator beats the pose of the nearest mapping camera" in r.output, r.output
+    m = json.loads((tmp_path / "b" / "metrics.json").read_text())
+    assert m["estimators"]["nearest"]["median_t_m"] == pytest.approx(want)
+    assert m["estimators"]["nearest"]["beats_nearest_position"] is False

@@ -118,7 +118,8 @@ def test_command_methods_run_in_a_sweep_and_their_failures_are_recorded(tmp_path
     ).run()
     rows = [r for r in rep["rows"] if r["setting"] == "cov00" and r["variant"] == "train-clean"]
     status = {r["method"]: r["status"] for r in rows}
-    assert status == {"nearest-frame": "ok", "crash": "crashed", "slow": "crashed", "malformed": "crashed"}, status
+    assert status == {"nearest-frame": "ok", "crash": "crashed", "slow": "crashed", "malformed": "crashed",
+                      "nearest-position": "ok", "nearest-pose": "ok"}, status  # fmt: skip
     errors = {
         m: (out / f"cells/cov00/train-clean/seed0-{m}/error.txt").read_text() for m in ("crash", "slow", "malformed")
     }
@@ -130,6 +131,9 @@ def test_command_methods_run_in_a_sweep_and_their_failures_are_recorded(tmp_path
     assert (
         "| nearest-frame ¹ | train-clean | nearest-frame |" in rep["markdown"] and "¹ uses no labels" in rep["markdown"]
     )
+    ref = next(r for r in rep["rows"] if r["method"] == "nearest-position" and r["setting"] == "cov00")
+    assert "| nearest-position ² | train-clean | reference |" in rep["markdown"] and "² a reference" in rep["markdown"]
+    assert 0 < ref["median_t_m"] < 1 and sum(r["method"] == "nearest-position" for r in rows) == 1
 
 
 def test_the_cli_runs_an_external_method_beside_ours_in_the_quick_sweep(tmp_path):

@@ -17,6 +17,7 @@ import numpy as np
 from simscenes.io import files
 
 from ..judge import SATURATED, WEIGHTS_FILE, saturated_fraction
+from ..metrics import DEG_PER_M, REFERENCES
 from .plan import OURS, Cell, Plan
 
 KEY_COLUMNS = ("method", "setting", "value", "variant", "estimator", "seed", "status")
@@ -34,7 +35,7 @@ def _uses_labels(plan: Plan, method: str) -> bool | None:
 
 
 def rows(plan: Plan) -> list[dict]:
-    out = []
+    out, refs = [], {}
     for c in plan.cells(plan.report_seeds, methods_reported(plan)):
         cell = plan.cell_dir(c)
         base = {"method": c.method, "setting": c.setting.name, "value": c.setting.value, "variant": c.variant.name,
@@ -54,16 +55,20 @@ def rows(plan: Plan) -> list[dict]:
             if sat is not None:
                 diag["weights_saturated"] = sat
             for e, r in m["estimators"].items():
-                out.append({
-                    **base, "estimator": e, "status": "ok", "median_t_m": r["median_t_m"],
-                    "median_r_deg": r["median_r_deg"], "mean_t_m": r["mean_t_m"], "mean_r_deg": r["mean_r_deg"],
-                    "failures": r["failures"], "test_coverage": cov,
-                    **{f"recall_{k}": x for k, x in r["recall"].items()}, **diag,
-                })  # fmt: skip
+                out.append({**base, "estimator": e, **_numbers(r), "test_coverage": cov, **diag})
+            for name, r in m.get("references", {}).items():  # one row per evaluation dataset, whichever cell
+                ref = {**base, "method": name, "uses_labels": False, "estimator": "reference"}
+                refs.setdefault((name, c.setting.name, c.variant.name, c.seed), {**ref, **_numbers(r)})
         else:
             status = "crashed" if (cell / "error.txt").is_file() else "missing"
             out += [{**base, "estimator": e, "status": status} for e in plan.estimators(c)]
-    return out
+    return out + list(refs.values())
+
+
+def _numbers(r: dict) -> dict:
+    """A row's numbers from a metrics.json entry (an estimator's or a reference's)."""
+    keys = ("median_t_m", "median_r_deg", "mean_t_m", "mean_r_deg", "failures")
+    return {"status": "ok", **{k: r[k] for k in keys}, **{f"recall_{k}": x for k, x in r["recall"].items()}}
 
 
 def write(plan: Plan) -> dict:
@@ -94,6 +99,8 @@ def _lines(plan: Plan, rs) -> list[tuple[str, str, str]]:
 
 
 def _method_label(plan: Plan, m: str) -> str:
+    if m in REFERENCES:
+        return f"{m} ²"
     return m if _uses_labels(plan, m) is not False else f"{m} ¹"
 
 
@@ -108,13 +115,22 @@ def table(plan: Plan, rs, value) -> list[str]:
 
 
 def _footnote(plan: Plan, rs) -> list[str]:
-    if any(_uses_labels(plan, r["method"]) is False for r in rs):
-        return [
+    out = []
+    if any(_uses_labels(plan, r["method"]) is False for r in rs if r["method"] not in REFERENCES):
+        out += [
             "",
             "¹ uses no labels: the settings' sparsity, label policy and label noise do not apply to it (one map "
             "per training dataset); a variant's training overrides and estimators are our network's alone.",
         ]
-    return []
+    if any(r["method"] in REFERENCES for r in rs):
+        out += [
+            "",
+            "² a reference, not a method: the known pose of the mapping camera nearest to each test camera by "
+            f"position, or in pose (position + 1 m per {DEG_PER_M:g} deg), what image retrieval could at best "
+            "return without refinement. A method that does not beat nearest-position localizes no better than "
+            "retrieval: it does not localize from scene structure.",
+        ]
+    return out
 
 
 def markdown(plan: Plan, rs) -> str:
