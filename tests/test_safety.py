@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -207,6 +208,39 @@ def test_links_out_of_the_folder_and_hostile_records_are_refused(ds, tmp_path):
     with pytest.raises(DatasetFileError, match="declares 1000000000000 frames"):
         integrity.verify(ds)
     assert tree(victim) == before
+
+
+def _edit_dataset_json(edit):
+    def mutate(ds: Path) -> None:
+        info = json.loads((ds / "dataset.json").read_text())
+        info.pop("dataset_sha256")  # a hostile folder need not carry a digest
+        edit(info)
+        (ds / "dataset.json").write_text(json.dumps(info))
+
+    return mutate
+
+
+MALFORMED = {
+    "dataset.json a list": (lambda ds: (ds / "dataset.json").write_text("[]"), "not a simscenes dataset"),
+    "no config": (_edit_dataset_json(lambda i: i.pop("config")), "malformed (KeyError: 'config')"),
+    "a 2x2 K": (_edit_dataset_json(lambda i: i.update(K=[[1, 2], [3, 4]])), "K must be a finite 3x3"),
+    "a huge image": (_edit_dataset_json(lambda i: i.update(image_size={"height": 10**9, "width": 3})), "65535"),
+    "splits a list": (_edit_dataset_json(lambda i: i.update(splits=[])), "'splits' must map"),
+    "meta.json a list": (lambda ds: frame_path(ds, "train", "seq-00", 0, "meta.json").write_text("[]"), "metadata"),
+    "meta files a number": (
+        lambda ds: frame_path(ds, "train", "seq-00", 0, "meta.json").write_text('{"files": 5}'),
+        "metadata",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", MALFORMED)
+def test_malformed_metadata_is_refused_by_name(ds, case):
+    mutate, word = MALFORMED[case]
+    mutate(ds)
+    with pytest.raises(DatasetFileError, match=re.escape(word)):
+        d = simscenes.load_dataset(ds)
+        d.frame("train", "seq-00", 0)
 
 
 def test_a_hostile_queries_json_cannot_name_a_file_outside_its_view(tmp_path):

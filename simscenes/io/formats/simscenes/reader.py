@@ -40,14 +40,23 @@ class SimscenesDataset(Dataset):
                 f"{self.root}: generation did not finish (status "
                 f"{self.meta.get('status')!r}); re-run `simscenes generate` to resume"
             )
-        self.name = self.meta["name"]
-        scene = self.meta["config"]["scene"]
-        self.scene_kind = scene["kind"]
-        if self.scene_kind == "mesh":  # a mesh room is indoor; an open mesh scene outdoor
-            self.scene_kind = "indoor" if scene["mesh"]["enclosed"] else "outdoor"
-        self.K = np.array(self.meta["K"], dtype=np.float64)
-        self.image_size = (int(self.meta["image_size"]["height"]), int(self.meta["image_size"]["width"]))
-        self._splits = {s: {q: int(v["frames"]) for q, v in seqs.items()} for s, seqs in self.meta["splits"].items()}
+        try:
+            self.name = str(self.meta["name"])
+            scene = self.meta["config"]["scene"]
+            self.scene_kind = scene["kind"]
+            if self.scene_kind == "mesh":  # a mesh room is indoor; an open mesh scene outdoor
+                self.scene_kind = "indoor" if scene["mesh"]["enclosed"] else "outdoor"
+            self.K = np.array(self.meta["K"], dtype=np.float64)
+            self.image_size = (int(self.meta["image_size"]["height"]), int(self.meta["image_size"]["width"]))
+            if self.K.shape != (3, 3) or not np.isfinite(self.K).all() or min(self.K[0, 0], self.K[1, 1]) <= 0:
+                raise ValueError(f"K must be a finite 3x3 matrix with positive focal lengths, got {self.meta['K']}")
+            if not all(1 <= n <= 65535 for n in self.image_size):
+                raise ValueError(f"image size {self.image_size} is not 1..65535 pixels a side")
+        except (KeyError, TypeError, ValueError, IndexError) as err:
+            raise files.DatasetFileError(
+                f"{self.root}/{layout.DATASET_FILE}: malformed ({type(err).__name__}: {err})"
+            ) from None
+        self._splits = {s: {q: v["frames"] for q, v in seqs.items()} for s, seqs in self.meta["splits"].items()}
 
     def identity(self) -> str:
         """The manifest digest over every frame's records (a dataset still being written has none)."""
@@ -84,6 +93,8 @@ class SimscenesDataset(Dataset):
     def _read(self, split: str, seq: str, index: int) -> RawFrame:
         p = lambda kind: layout.frame_path(self.root, split, seq, index, kind)  # noqa: E731
         meta = files.read_json(p(layout.META_FILE))
+        if not isinstance(meta, dict) or not isinstance(meta.get("files", {}), dict):
+            raise files.DatasetFileError(f"{p(layout.META_FILE)}: not a frame's metadata mapping")
         for kind, rec in meta.get("files", {}).items():  # version 2 records every file: no silent damage
             files.check_record(p(kind), rec)
         rgb = files.read_png(p("color.png"), 3, np.uint8)
