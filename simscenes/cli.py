@@ -192,10 +192,11 @@ def export(
         None,
         help="7scenes: 4x4 text, depth-camera points -> RGB-camera points (default: the setup scripts' LIRIS one).",
     ),
-    overwrite: bool = typer.Option(False, help="Replace an existing --out."),
+    text: bool = typer.Option(False, help="colmap: the model as text files (cameras.txt, ...) instead of binary."),
+    overwrite: bool = typer.Option(False, help="Replace an earlier export in --out (never another folder)."),
     quiet: bool = typer.Option(False, help="No progress bar."),
 ):
-    """Write a dataset in the 7Scenes or DSAC*/ACE layout, as those tools' own loaders read it."""
+    """Write a dataset in the 7Scenes, DSAC*/ACE or COLMAP layout, as those tools' own readers read it."""
     from .export import DepthCamera
     from .export import export as run
     from .io import files
@@ -212,6 +213,7 @@ def export(
         calibration=calibration.value,
         init=init,
         depth_camera=rig,
+        text=text,
     )
     typer.echo(f"wrote {done}")
 

@@ -1,5 +1,5 @@
-"""Writing what simscenes made in other tools' layouts: datasets as DSAC*/ACE or raw 7-Scenes
-folders (``datasets``; ``rerender`` renders frames again at a camera those tools describe) and a
+"""Writing what simscenes made in other tools' layouts: datasets as DSAC*/ACE, raw 7-Scenes or
+COLMAP folders (``datasets``, ``colmap``; ``rerender`` renders frames again at a camera those tools describe) and a
 scene as GLB with its trajectories (``scene``). Exporters sit above rendering: they re-plan and
 render; ``io`` (the readers and the simscenes format) never renders.
 """

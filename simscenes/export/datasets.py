@@ -1,4 +1,5 @@
-"""Export a dataset to the layouts the field's tools read: 7-Scenes (raw Kinect) and DSAC*/ACE.
+"""Export a dataset to the layouts the field's tools read: 7-Scenes (raw Kinect), DSAC*/ACE and
+COLMAP (``colmap.py``; the writers share ``base.Writer``).
 
 Both follow the published conventions exactly (docs/FORMAT.md, "Exported layouts", names the
 script and line of each): depth as uint16 millimetres (rounded; 0 = no measurement or beyond
@@ -38,10 +39,11 @@ from ..io import files
 from ..io.formats import load_dataset
 from ..io.formats.common import SIDECAR
 from ..io.formats.sevenscenes import D2RGB, DEPTH_F, RGB_F
+from .base import WRITTEN_BY, Writer
+from .colmap import ColmapWriter
 
-EXPORT_FORMATS = ("7scenes", "dsac")
+EXPORT_FORMATS = ("7scenes", "dsac", "colmap")
 CALIBRATIONS = ("focal", "matrix")
-WRITTEN_BY = "simscenes export"
 INIT_STRIDE = 8  # DSAC*/ACE network output stride: init targets at cell-centre pixels (8i + 4, 8j + 4)
 log = logging.getLogger(__name__)
 
@@ -76,6 +78,7 @@ def export(
     splits: tuple[str, ...] = ("train", "test"),
     labels: dict | None = None,
     queries: bool = False,
+    text: bool = False,
 ) -> Path:
     """Write dataset ``src`` to ``out`` in layout ``fmt`` (see the module docstring); return ``out``.
 
@@ -83,13 +86,17 @@ def export(
     written, ``load_dataset``'s ``sparsity``, ``labels``, ``label_stride``, ``seed`` and
     ``label_noise`` (default: every pixel's exact depth). ``queries``: frames to localize only:
     their images and calibration, and the identity as a placeholder pose (the tools' loaders
-    want a pose file); no depth."""
+    want a pose file); no depth. ``text``: ``colmap``'s model as text files instead of binary."""
     if fmt not in EXPORT_FORMATS:
         raise ConfigError(f"unknown export format {fmt!r}; use one of {EXPORT_FORMATS}")
     if calibration not in CALIBRATIONS:
         raise ConfigError(f"unknown calibration form {calibration!r}; use one of {CALIBRATIONS}")
-    if fmt == "7scenes" and (init or calibration != "focal"):
+    if fmt != "dsac" and (init or calibration != "focal"):
         raise ConfigError("--init and --calibration apply to --format dsac only")
+    if fmt == "colmap" and resample:
+        raise ConfigError("--resample does not apply to --format colmap: a COLMAP PINHOLE camera holds any K")
+    if text and fmt != "colmap":
+        raise ConfigError("--text applies to --format colmap only")
     if fmt == "7scenes" and labels and str(labels.get("sparsity", "dense")) != "dense":
         raise ConfigError(
             "the 7scenes layout's depth is rendered densely by its depth camera: it cannot carry sparse labels"
@@ -104,8 +111,8 @@ def export(
     part = out.with_name(out.name + ".partial")
     with files.exclusive(part, "simscenes export"):  # a second export into the same --out is refused
         _clear(part)  # an interrupted export's files: start again (exports are cheap)
-        writer = (SevenScenesWriter if fmt == "7scenes" else DsacWriter)(
-            ds, names, resample, calibration, init and not queries, depth_camera or DepthCamera.kinect(), queries
+        writer = WRITERS[fmt](
+            ds, names, resample, calibration, init and not queries, depth_camera or DepthCamera.kinect(), queries, text
         )
         try:
             jobs = [(s, q, i) for (s, q) in names for i in range(ds.num_frames(s, q))]
@@ -128,52 +135,7 @@ def export(
     return out
 
 
-class _Writer:
-    def __init__(self, ds, names, resample, calibration, init, depth_camera, queries=False):
-        self.ds, self.names, self.resample, self.queries = ds, names, resample, queries
-        self.calibration, self.init, self.depth_camera = calibration, init, depth_camera
-        self.rerender = None
-        self.sidecar_extra: dict = {}
-        self._poses: dict = {}
-
-    def pose(self, s: str, q: str, i: int) -> np.ndarray:
-        """T_wc of a frame (a sequence's poses read once)."""
-        if (s, q) not in self._poses:
-            self._poses[(s, q)] = self.ds.poses(s, q)
-        return self._poses[(s, q)][i]
-
-    def _rerenderer(self):
-        from .rerender import Rerenderer
-
-        if self.rerender is None:
-            self.rerender = Rerenderer(self.ds)
-        return self.rerender
-
-    def finish(self, part: Path, src: Path) -> None:
-        side = {
-            "written_by": WRITTEN_BY,  # what --overwrite may remove: an export, never a user's folder
-            "name": self.ds.name,
-            "scene_kind": self.ds.scene_kind,
-            **({} if self.queries else {"exported_from": str(src.resolve())}),  # queries: no path to the truth
-            "source_format": self.ds.format,
-            **(
-                {"queries": "frames to localize: images and calibration only; poses are identity placeholders"}
-                if self.queries
-                else {}
-            ),
-            "K": self.K0.tolist(),
-            "K_convention": "pixel centre at (j + 0.5, i + 0.5) (simscenes); calibration files use integer centres",
-            "sequences": {f"{s}/{v}": f"{s}/{q}" for (s, q), v in self.names.items()},
-            **self.sidecar_extra,
-        }
-        files.write_json(part / SIDECAR, side)
-
-    def close(self) -> None:
-        if self.rerender is not None:
-            self.rerender.close()
-
-
-class SevenScenesWriter(_Writer):
+class SevenScenesWriter(Writer):
     """``seq-XX/frame-NNNNNN.{color.png,depth.png,pose.txt}`` + ``TrainSplit.txt``/``TestSplit.txt``,
     depth and pose from the simulated depth camera."""
 
@@ -234,7 +196,7 @@ class SevenScenesWriter(_Writer):
         super().finish(part, src)
 
 
-class DsacWriter(_Writer):
+class DsacWriter(Writer):
     """``<split>/{rgb,depth,poses,calibration[,init]}/<seq>-frame-NNNNNN.*``."""
 
     def __init__(self, *a):
@@ -303,6 +265,9 @@ class DsacWriter(_Writer):
             files.write_matrix(sub["calibration"] / f"{stem}.calibration.txt", geo.intrinsics_to_index_convention(K))
         if self.init:
             write_init(sub["init"] / f"{stem}.dat", coords)
+
+
+WRITERS = {"7scenes": SevenScenesWriter, "dsac": DsacWriter, "colmap": ColmapWriter}  # by format name
 
 
 def _check_target(src: Path, out: Path, overwrite: bool) -> None:
