@@ -6,9 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
 import simscenes
 from simscenes import geometry as geo
+from simscenes.cli import app
+from simscenes.errors import DatasetFileError
 from simscenes.export import export
 
 pycolmap = pytest.importorskip("pycolmap")
@@ -102,3 +105,38 @@ def test_colmap_export_options_that_do_not_apply_are_refused(tiny_dataset, tmp_p
             export(tiny_dataset, "colmap", tmp_path / "x", **kw)
     with pytest.raises(ConfigError, match="--text applies to --format colmap only"):
         export(tiny_dataset, "dsac", tmp_path / "y", text=True)
+
+
+def test_an_exported_model_reads_back_as_a_dataset_with_the_same_poses_k_and_labelled_cells(tiny_dataset, exported):
+    ds, orig = simscenes.load_dataset(exported["bin"]), simscenes.load_dataset(tiny_dataset)
+    assert ds.format == "colmap" and ds.splits() == ["train"] and ds.sequences("train") == orig.sequences("train")
+    rec = pycolmap.Reconstruction(str(exported["bin"] / "sparse" / "0"))
+    for q in ds.sequences("train"):
+        np.testing.assert_allclose(ds.poses("train", q), orig.poses("train", q), rtol=0, atol=1e-12)
+        for i in range(ds.num_frames("train", q)):
+            f, g = ds.frame("train", q, i), orig.frame("train", q, i)
+            np.testing.assert_allclose(f.K, g.K, rtol=0, atol=1e-12)
+            assert np.array_equal(f.rgb, g.rgb)
+            im = next(m for m in rec.images.values() if m.name == f"train/{q}/frame-{i:06d}.png")
+            observed = {(int(p.xy[1]), int(p.xy[0])) for p in im.points2D if p.has_point3D()}
+            assert set(zip(*np.nonzero(f.label_mask))) == observed  # a labelled pixel where a point is observed
+            r, c = np.nonzero(f.label_mask)
+            np.testing.assert_allclose(f.depth[r, c], g.observed_depth[r, c], rtol=0.02)  # the surface seen there
+    r = CliRunner().invoke(app, ["info", str(exported["bin"])])
+    assert r.exit_code == 0 and "colmap" in r.output, r.output
+
+
+def test_a_distorted_camera_is_refused_by_name_and_a_test_list_picks_the_test_split(exported, tmp_path):
+    import shutil
+
+    root = tmp_path / "m"
+    shutil.copytree(exported["text"], root)
+    (root / "test_list.txt").write_text("train/seq-01/frame-000000.png\ntrain/seq-01/frame-000001.png\n")
+    ds = simscenes.load_dataset(root)
+    assert ds.splits() == ["test", "train"] and ds.num_frames("test", "seq-01") == 2
+    cams = root / "sparse" / "0" / "cameras.txt"
+    lines = [ln if ln.startswith("#") else ln.replace("PINHOLE", "SIMPLE_RADIAL").rsplit(" ", 1)[0] + " 0.1"
+             for ln in cams.read_text().splitlines()]  # fmt: skip
+    cams.write_text("\n".join(lines) + "\n")
+    with pytest.raises(DatasetFileError, match="SIMPLE_RADIAL camera"):
+        simscenes.load_dataset(root)

@@ -49,9 +49,12 @@ def _reader_dataset(fmt: str, tiny_dataset, tmp_path):
     if fmt == "simscenes":
         return tiny_dataset
     root = tmp_path / fmt
-    {"7scenes": write_7scenes, "12scenes": write_12scenes, "cambridge": write_cambridge}.get(
-        fmt, lambda r: export(tiny_dataset, "dsac", r, calibration="matrix")
-    )(root)
+    {
+        "7scenes": write_7scenes,
+        "12scenes": write_12scenes,
+        "cambridge": write_cambridge,
+        "colmap": lambda r: export(tiny_dataset, "colmap", r),
+    }.get(fmt, lambda r: export(tiny_dataset, "dsac", r, calibration="matrix"))(root)
     return root
 
 
@@ -59,7 +62,9 @@ def _reader_dataset(fmt: str, tiny_dataset, tmp_path):
 def test_every_reader_yields_frames_that_keep_the_label_conventions(fmt, tiny_dataset, tmp_path):
     """Camera-to-world rigid poses, a pinhole K; every label's world point lies in front of the
     camera at z = its depth, and projects into its pixel (within half a pixel of the centre)."""
-    assert {"simscenes", "7scenes", "12scenes", "cambridge", "dsac"} >= set(READERS), "a reader without a case"
+    assert {"simscenes", "7scenes", "12scenes", "cambridge", "dsac", "colmap"} >= set(READERS), (
+        "a reader without a case"
+    )
     ds = simscenes.load_dataset(_reader_dataset(fmt, tiny_dataset, tmp_path))
     assert ds.format == fmt
     seen = 0

@@ -13,6 +13,7 @@ from ...errors import ConfigError, DatasetFileError
 from ..dataset import Dataset
 from ..noise import LabelNoise
 from .cambridge import CambridgeDataset
+from .colmap import ColmapDataset
 from .dsac import DsacDataset
 from .sevenscenes import SevenScenesDataset
 from .simscenes import SimscenesDataset
@@ -24,6 +25,7 @@ READERS: dict[str, type[Dataset]] = {
     "12scenes": TwelveScenesDataset,
     "cambridge": CambridgeDataset,
     "dsac": DsacDataset,
+    "colmap": ColmapDataset,
 }
 FORMATS = ("auto",) + tuple(READERS)
 
