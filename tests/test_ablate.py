@@ -25,7 +25,12 @@ def sparsity_sweep(tmp_path_factory):
 def test_quick_sparsity_sweep_has_every_cell(sparsity_sweep):
     out, rep = sparsity_sweep
     rows = list(csv.DictReader(open(out / "results.csv")))
-    assert len(rows) == 4 * 5 and all(r["status"] == "ok" for r in rows), [r for r in rows if r["status"] != "ok"]
+    assert all(r["status"] == "ok" for r in rows), [r for r in rows if r["status"] != "ok"]
+    refs = [r for r in rows if r["estimator"] == "reference"]
+    assert len(rows) - len(refs) == 4 * 5  # every cell; the variants share one evaluation dataset per setting:
+    assert sorted((r["method"], r["setting"], r["variant"]) for r in refs) == sorted(
+        (m, s, "-") for m in ("nearest-position", "nearest-pose") for s in ("dense", "10pct", "1pct", "count15")
+    )  # one reference row each
     md = (out / "results.md").read_text()
     for name in (
         "dense",
@@ -176,7 +181,7 @@ def test_crashed_cell_is_recorded_and_sweep_goes_on(tmp_path):
         ],
     )
     rep = Sweep(p, tmp_path / "out", "quick", progress=False).run()
-    status = {r["variant"]: r["status"] for r in rep["rows"]}
+    status = {r["variant"]: r["status"] for r in rep["rows"] if r["estimator"] != "reference"}
     assert status == {"ok": "ok", "too-many-seqs": "crashed"}
     err = (tmp_path / "out/cells/dense/too-many-seqs/seed0/error.txt").read_text()
     assert "only 2" in err
@@ -203,7 +208,7 @@ def test_setting_and_variant_filters_run_only_those_cells(tmp_path):
     assert r.exit_code == 0, r.output
     assert "3 cell(s) not run yet" in r.output and "crashed" not in r.output
     rows = list(csv.DictReader(open(tmp_path / "out/results.csv")))
-    status = {(r["setting"], r["variant"]): r["status"] for r in rows}
+    status = {(r["setting"], r["variant"]): r["status"] for r in rows if r["estimator"] != "reference"}
     assert status == {
         ("dense", "a"): "missing",
         ("dense", "b"): "missing",

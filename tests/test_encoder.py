@@ -192,7 +192,7 @@ def test_a_sweep_runs_in_the_frozen_encoder_regime_in_its_own_folder(tmp_path):
     sweep = REPO / "configs/ablations/sparsity.yaml"
     only = {"settings": ["dense"], "variants": ["full"], "progress": False}
     rep = Sweep(sweep, tmp_path / "frozen", "quick", encoder="pretrained", **only).run()
-    done = [r for r in rep["rows"] if r["status"] == "ok"]
+    done = [r for r in rep["rows"] if r["status"] == "ok" and r["estimator"] != "reference"]
     assert len(done) == 1 and np.isfinite(float(done[0]["median_t_m"]))
     (cfg,) = [json.loads(p.read_text()) for p in (tmp_path / "frozen/runs").glob("*/train_config.json")]
     enc = load_encoder(None)

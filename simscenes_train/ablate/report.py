@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import replace
 
 import numpy as np
 
@@ -56,13 +57,21 @@ def rows(plan: Plan) -> list[dict]:
                 diag["weights_saturated"] = sat
             for e, r in m["estimators"].items():
                 out.append({**base, "estimator": e, **_numbers(r), "test_coverage": cov, **diag})
+            variant = _reference_variant(plan, c)
             for name, r in m.get("references", {}).items():  # one row per evaluation dataset, whichever cell
-                ref = {**base, "method": name, "uses_labels": False, "estimator": "reference"}
-                refs.setdefault((name, c.setting.name, c.variant.name, c.seed), {**ref, **_numbers(r)})
+                ref = {**base, "method": name, "variant": variant, "uses_labels": False, "estimator": "reference"}
+                refs.setdefault((name, c.setting.name, variant, c.seed), {**ref, **_numbers(r)})
         else:
             status = "crashed" if (cell / "error.txt").is_file() else "missing"
             out += [{**base, "estimator": e, "status": status} for e in plan.estimators(c)]
     return out + list(refs.values())
+
+
+def _reference_variant(plan: Plan, c: Cell) -> str:
+    """The variant a reference row stands under: ``-`` where every variant of the setting is
+    judged on the same evaluation dataset (the references depend on it alone), else its own."""
+    digests = {plan.configs(replace(c, variant=v))[1].digest() for v in plan.cfg.variants}
+    return "-" if len(digests) == 1 else c.variant.name
 
 
 def _numbers(r: dict) -> dict:
@@ -269,6 +278,8 @@ def plots(plan: Plan, rs) -> None:
     axes[0].legend(fontsize=7)
     last = plan.cfg.settings[-1]
     for m, v, e in _lines(plan, rs):
+        if m in REFERENCES:  # no frames of their own
+            continue
         errs = []
         for seed in plan.report_seeds:
             variant = next(x for x in plan.cfg.variants if x.name == v)
