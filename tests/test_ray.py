@@ -274,7 +274,8 @@ def test_a_quick_sweep_on_ray_reports_the_same_numbers_as_local(tmp_path, auth):
     r = _in_loopback_namespace(script, tmp_path, auth, timeout=900, start=False)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     ok = [row for row in _rows(local) if row["status"] == "ok"]
-    assert ok and _rows(out) == _rows(local) and {row["method"] for row in ok} == {"scr-paper", "nearest-frame"}
+    assert ok and _rows(out) == _rows(local)
+    assert {row["method"] for row in ok} == {"scr-paper", "nearest-frame", "nearest-position", "nearest-pose"}
     assert len(list((out / "runs").iterdir())) == len(list((local / "runs").iterdir()))  # shared runs trained once
 
 
