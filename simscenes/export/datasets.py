@@ -42,7 +42,6 @@ from ..io.formats.sevenscenes import D2RGB, DEPTH_F, RGB_F
 from .base import WRITTEN_BY, Writer
 from .colmap import ColmapWriter
 
-EXPORT_FORMATS = ("7scenes", "dsac", "colmap")
 CALIBRATIONS = ("focal", "matrix")
 INIT_STRIDE = 8  # DSAC*/ACE network output stride: init targets at cell-centre pixels (8i + 4, 8j + 4)
 log = logging.getLogger(__name__)
@@ -268,6 +267,7 @@ class DsacWriter(Writer):
 
 
 WRITERS = {"7scenes": SevenScenesWriter, "dsac": DsacWriter, "colmap": ColmapWriter}  # by format name
+EXPORT_FORMATS = tuple(WRITERS)
 
 
 def _check_target(src: Path, out: Path, overwrite: bool) -> None:
