@@ -77,7 +77,8 @@ def training_view(dataset: str | Path, cache: str | Path) -> Path:
     def build(tmp: Path) -> None:
         _link(dataset / "scene" / "static.ply", tmp / "scene" / "static.ply")
         for seq in info["splits"]["train"]:
-            for p in sorted((dataset / "train" / seq).iterdir()):
+            folder = layout.sequence_file(dataset, "train", seq).parent  # checked: inside the dataset
+            for p in sorted(folder.iterdir()):
                 _link(p, tmp / "train" / seq / p.name)
         view = {**info, "splits": {"train": info["splits"]["train"]}, "view": "training split only"}
         view.pop("stats", None)
