@@ -2,7 +2,8 @@
 # The package as a user installs it: build the wheel, install it into a fresh venv outside the
 # checkout, and run there (the checkout is never on sys.path): the CLI, a tiny generate + verify,
 # a few steps of the frozen-encoder preset (the encoder read from the installed package), evaluate,
-# and examples/test_opencv_pnp.py through the installed pytest plugin. Run by `make test`.
+# and examples/test_opencv_pnp.py through the installed pytest plugin; `view` without the optional
+# rerun extra is a one-line error. Run by `make test`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 REPO=$(pwd)
@@ -33,7 +34,10 @@ EOF
 "$S" train cpu-frozen --data ds --out run --quiet --set steps=4 --set image_height=32 \
   --set frames_per_sequence=3 --set frame_step=1 --set buffer_augmentations=1 --set eval_every=0 --set ckpt_every=4
 "$S" evaluate run --data ds --out eval --estimator kabsch-weighted >/dev/null
-test -s eval/metrics.json
+test -s eval/metrics.json && test -s eval/trajectories.png
+if "$S" view ds --out view.rrd 2>view.err; then echo "view ran without the view extra"; exit 1; fi
+grep -q "pip install 'simscenes\[view\]'" view.err  # without rerun: one line naming the extra
+test ! -e view.rrd
 cp "$REPO/examples/test_opencv_pnp.py" .
 "$work/venv/bin/python" -m pytest -q -o cache_dir="$work/pytest-cache" test_opencv_pnp.py
 echo "package check ok: installed wheel runs the CLI, training on the shipped encoder, and the pytest plugin"

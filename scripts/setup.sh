@@ -25,6 +25,6 @@ PIP="$VENV/bin/pip --disable-pip-version-check -q"
 if ! "$VENV/bin/python" -c "import torch" >/dev/null 2>&1; then
   $PIP install "torch==2.13.0" || $PIP install torch
 fi
-$PIP install -e ".[test]"
+$PIP install -e ".[test,view]"
 $PIP install --no-deps "PyOpenGL==3.1.10"
 "$VENV/bin/python" -c "import mitsuba, pyrender, OpenEXR, torch, cv2; print('simscenes setup ok: torch', torch.__version__)"

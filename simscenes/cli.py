@@ -1,4 +1,4 @@
-"""``simscenes <verb>``: generate, info, preview, export, train, localize, evaluate, ablate.
+"""``simscenes <verb>``: generate, info, preview, view, export, undistort, train, localize, evaluate, ablate.
 
 User errors (``SimscenesError``) are caught in one place, ``_Commands.invoke``: the message is
 printed and the exit code is 2. Any other exception is a bug and keeps its traceback.
@@ -6,6 +6,7 @@ printed and the exit code is 2. Any other exception is a bug and keeps its trace
 
 from __future__ import annotations
 
+import json
 import logging
 import sys
 import traceback
@@ -19,7 +20,7 @@ from typer.core import TyperGroup
 
 from .engines import ENGINES
 from .errors import ConfigError, SimscenesError, os_error_message
-from .export import CALIBRATIONS, EXPORT_FORMATS
+from .export import CALIBRATIONS, COLMAP_POINTS, EXPORT_FORMATS
 from .io.formats import FORMATS
 from .io.labels import LABEL_POLICIES
 from .io.sparsity import MODES, spec_help
@@ -50,6 +51,7 @@ def _choices(name: str, values) -> type[Enum]:
 DatasetFormat = _choices("DatasetFormat", FORMATS)
 ExportFormat = _choices("ExportFormat", EXPORT_FORMATS)
 Calibration = _choices("Calibration", CALIBRATIONS)
+ColmapPoints = _choices("ColmapPoints", COLMAP_POINTS)
 LabelPolicy = _choices("LabelPolicy", LABEL_POLICIES)
 Split = _choices("Split", ("train", "test"))
 Device = _choices("Device", ("auto", "cpu", "cuda"))
@@ -193,6 +195,9 @@ def export(
         help="7scenes: 4x4 text, depth-camera points -> RGB-camera points (default: the setup scripts' LIRIS one).",
     ),
     text: bool = typer.Option(False, help="colmap: the model as text files (cameras.txt, ...) instead of binary."),
+    points: ColmapPoints = typer.Option(
+        "depth", help="colmap: points3D from the exact depth at corners, or from a pycolmap SfM of the images."
+    ),
     overwrite: bool = typer.Option(False, help="Replace an earlier export in --out (never another folder)."),
     quiet: bool = typer.Option(False, help="No progress bar."),
 ):
@@ -214,6 +219,7 @@ def export(
         init=init,
         depth_camera=rig,
         text=text,
+        points=points.value,
     )
     typer.echo(f"wrote {done}")
 
@@ -358,6 +364,7 @@ def evaluate(
     ),
     device: Device = typer.Option("auto", help="Where the network runs."),
     overlays: int = typer.Option(0, help="Also write weights.png: weight heat maps over RGB for this many frames."),
+    as_json: bool = typer.Option(False, "--json", help="Print metrics.json instead of the table."),
 ):
     """Median/mean errors, recalls, failures and ms/frame of each pose estimator on a run's
     predictions, or of any method's poses file (--poses)."""
@@ -374,13 +381,10 @@ def evaluate(
         m = run_eval(
             run, data, split.value, out, tuple(estimator) or tuple(ESTIMATORS), device.value, overlays=overlays
         )
-    for name, v in m["estimators"].items():
-        typer.echo(
-            f"{name:<16} median {v['median_t_m']:.3f} m {v['median_r_deg']:.2f} deg  failures {v['failures']}  "
-            f"{v['ms_per_frame']:.1f} ms/frame  recall {v['recall']}"
-        )
-    for name, v in m.get("references", {}).items():
-        typer.echo(f"{name:<16} median {v['median_t_m']:.3f} m {v['median_r_deg']:.2f} deg  (a mapping camera's pose)")
+    if as_json:
+        typer.echo(json.dumps(m, indent=2))
+        return
+    typer.echo(metrics_table(m))
     if "references" in m and not any(v["beats_nearest_position"] for v in m["estimators"].values()):
         typer.echo(
             "note: no estimator beats the pose of the nearest mapping camera: at this level a method retrieves a "
@@ -399,6 +403,62 @@ def evaluate(
             )
 
 
+@app.command()
+def undistort(
+    path: Path = typer.Argument(..., help="COLMAP folder (images/, sparse/0/) whose cameras have lens distortion."),
+    out: Path = typer.Option(..., "--out", help="New folder: undistorted images/ and a PINHOLE sparse/ model."),
+):
+    """Make a COLMAP model with distorted cameras (OPENCV, RADIAL, ...) readable as a dataset:
+    pycolmap's undistorter, same poses and points, PINHOLE cameras."""
+    from .export.undistort import undistort as run
+
+    typer.echo(f"wrote {run(path, out)}")
+
+
+@app.command()
+def view(
+    data: Path = typer.Argument(..., help="Dataset folder (any format a reader opens)."),
+    eval_dir: Optional[Path] = typer.Option(
+        None, "--eval", help="An evaluate --out folder: each estimator's poses beside the truth."
+    ),
+    out: Optional[Path] = typer.Option(
+        None, "--out", help="Write a rerun recording (.rrd) instead of opening the viewer."
+    ),
+    split: List[Split] = typer.Option([], "--split", help="Splits to log (repeatable; default: all)."),
+    every: int = typer.Option(1, help="Log every Nth frame of each sequence."),
+    sparsity: str = typer.Option("dense", help="GT sparsity whose labelled pixels are shown. " + SPARSITY_HELP),
+):
+    """RGB, depth, scene coordinates, instances, occluders, labels and camera frusta of every
+    sequence, the static map and (--eval) the estimates, in rerun (pip install 'simscenes[view]')."""
+    from .view import view as run_view
+
+    got = run_view(data, eval_dir, out, [s.value for s in split] or None, every, sparsity)
+    n = sum(got["frames"].values())
+    where = f"wrote {out}" if out is not None else "sent to the viewer"
+    est = f", estimates of {', '.join(got['estimators'])}" if got["estimators"] else ""
+    typer.echo(f"{where}: {n} frames of {len(got['frames'])} sequences{est}")
+
+
+def metrics_table(m: dict) -> str:
+    """A judgement as a person reads it: one aligned row per estimator and reference, errors with
+    units, recalls as percentages."""
+    rows = [(n, v, "") for n, v in m["estimators"].items()]
+    rows += [(n, v, "a mapping camera's pose") for n, v in m.get("references", {}).items()]
+    recalls = list(rows[0][1]["recall"])
+    head = ["", "median t", "median r", *(f"<= {k.replace('_', ', ').replace('cm', ' cm').replace('deg', ' deg')}"
+                                          for k in recalls), "failures", "ms/frame", ""]  # fmt: skip
+    body = [
+        [n, f"{v['median_t_m']:.3f} m", f"{v['median_r_deg']:.2f} deg", *(f"{v['recall'][k]:.0%}" for k in recalls),
+         f"{v['failures']} of {v['frames']}", "-" if note else f"{v['ms_per_frame']:.1f}", note]
+        for n, v, note in rows
+    ]  # fmt: skip
+    widths = [max(len(r[j]) for r in [head, *body]) for j in range(len(head))]
+    last = len(head) - 1
+    lines = ["  ".join(c.ljust(w) if j in (0, last) else c.rjust(w) for j, (c, w) in enumerate(zip(r, widths)))
+             for r in [head, *body]]  # fmt: skip
+    return "\n".join(line.rstrip() for line in lines)
+
+
 @app.command("convert-poses")
 def convert_poses(
     log: Path = typer.Argument(
@@ -410,7 +470,7 @@ def convert_poses(
 ):
     """Turn DSAC*'s or ACE's pose log (file name, world-to-camera quaternion and translation) into
     a simscenes poses file, naming frames as the export did."""
-    from simscenes_train.poses import from_dsac_log
+    from simscenes.bench.poses import from_dsac_log
 
     rows = from_dsac_log(log, data, split.value, out)
     typer.echo(f"wrote {out}: {rows} frames")

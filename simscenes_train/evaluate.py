@@ -5,7 +5,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from simscenes.bench.poses import read_poses
 from simscenes.errors import ConfigError
+from simscenes.io import files
 from simscenes.io.formats import load_dataset
 
 from .config import TrainConfig
@@ -32,5 +34,12 @@ def evaluate(
 
 
 def evaluate_poses(poses: Path, data, split: str, out, name: str | None = None) -> dict:
-    """Judge one poses file (any method's) against ``data``'s ``split``."""
-    return judge({name or Path(poses).stem: Path(poses)}, data, split, out)
+    """Judge one poses file (any method's) against ``data``'s ``split``; a copy of it is kept as
+    ``out/poses/NAME.txt``, as ``evaluate`` keeps its estimators' (``simscenes view --eval`` reads them)."""
+    read_poses(poses)  # its own errors name the file the user gave
+    name = name or Path(poses).stem
+    kept = Path(out) / "poses" / f"{name}.txt"
+    if not kept.exists() or not kept.samefile(poses):
+        kept.parent.mkdir(parents=True, exist_ok=True)
+        files.atomic_write_text(kept, files.read_text(poses))
+    return judge({name: kept}, data, split, out)

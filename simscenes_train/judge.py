@@ -1,12 +1,15 @@
 """Judging poses: every method is judged by its poses files alone, against the dataset's poses.
 
-``judge`` reads one poses file per estimator (``poses.py``; each must cover every frame of the
+``judge`` reads one poses file per estimator (``simscenes.bench.poses``; each must cover every frame of the
 split once), computes per-frame camera-centre and rotation errors (a frame without a pose
 counts as infinite error), and writes ``metrics.json`` (medians, means, recalls, failures,
 ms/frame, per sequence) and ``frames.csv``. When the method left its weight maps
 (``weights.npz``: our network's weight head), the evaluator adds what only it can know: how the
 weights sit on the occluders of the test frames (``weights`` in metrics.json), the weights'
-spread and saturation (``weight_spread``), and optional overlays (``weights.png``). Beside the
+spread and saturation (``weight_spread``), and optional overlays (``weights.png``). It draws
+``trajectories.png`` (a top view of the mapping cameras, the test path and each estimate by its
+error) and ``errors.png`` (the error along each sequence, occluder coverage beside it;
+``simscenes.bench.plots``). Beside the
 estimators, ``references`` holds what retrieval could at best return (the pose of the mapping
 camera nearest to each test camera, by position and in pose; ``metrics.retrieval_references``),
 and each estimator says whether it ``beats_nearest_position``.
@@ -19,11 +22,13 @@ from pathlib import Path
 import numpy as np
 
 from simscenes import geometry as geo
+from simscenes.bench import plots
+from simscenes.bench.poses import read_poses
 from simscenes.io import files
 from simscenes.io.formats import load_dataset
+from simscenes.scene import occluder_coverage
 
 from .metrics import effective_cells, retrieval_references, summarize, thresholds_for, weight_diagnostics
-from .poses import read_poses
 
 WEIGHTS_FILE = "weights.npz"
 SATURATED = 0.99  # share of cells at exactly 1.0 from which the weight head is reported saturated
@@ -61,10 +66,11 @@ def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overla
     truth = {(split, q, i): T for q in ds.sequences(split) for i, T in enumerate(ds.poses(split, q))}
     metrics = {"split": split, "scene_kind": kind, "thresholds": [list(t) for t in thresholds], "estimators": {},
                "per_sequence": {}}  # fmt: skip
-    rows = []
+    rows, estimates, t_err, r_err = [], {}, {}, {}
     for e, path in poses.items():
         got = read_poses(path, expect=keys)
         errs, per_seq, ms = [], {}, []
+        estimates[e] = np.stack([np.full((4, 4), np.nan) if got[k][0] is None else got[k][0] for k in keys])
         for key in keys:
             T, t_ms = got[key]
             te, re = (np.inf, np.inf) if T is None else (float(v) for v in geo.pose_errors(T, truth[key]))
@@ -74,6 +80,7 @@ def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overla
             rows.append({"estimator": e, "split": key[0], "seq": key[1], "index": key[2], "t_err_m": te,
                          "r_err_deg": re, "ms": round(t_ms, 3)})  # fmt: skip
         a = np.array(errs)
+        t_err[e], r_err[e] = a[:, 0], a[:, 1]
         timed = np.array(ms)[~np.isnan(ms)]
         metrics["estimators"][e] = {**summarize(a[:, 0], a[:, 1], thresholds),
                                     "ms_per_frame": float(timed.mean()) if timed.size else float("nan"),
@@ -90,9 +97,21 @@ def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overla
     if weights.is_file():
         metrics.update(_weight_metrics(ds, keys, weights, out, overlays))
     out.mkdir(parents=True, exist_ok=True)
+    _plots(ds, split, keys, truth, estimates, t_err, r_err, out)
     files.write_csv(out / "frames.csv", rows, list(rows[0]), durable=True)
     files.write_json(out / "metrics.json", metrics, sort_keys=False, durable=True)  # last: a cell's "finished" marker
     return metrics
+
+
+def _plots(ds, split: str, keys, truth, estimates, t_err, r_err, out: Path) -> None:
+    """``trajectories.png`` and ``errors.png`` of the judged frames."""
+    T_true = np.stack([truth[k] for k in keys])
+    mapping = split if split == "train" or "train" not in ds.splits() else "train"
+    T_map = np.concatenate([ds.poses(mapping, q) for q in ds.sequences(mapping)])
+    plots.trajectories_png(ds, T_map, T_true, estimates, t_err, out / "trajectories.png")
+    occluded = {q for q in ds.sequences(split) if ds.has_occluders(split, q)}
+    coverage = {k: occluder_coverage(ds.raw(*k).instance) for k in keys if k[1] in occluded} if occluded else None
+    plots.errors_png(keys, t_err, r_err, coverage, out / "errors.png")
 
 
 def _references(ds, split: str, keys, truth, thresholds) -> dict:

@@ -9,12 +9,12 @@ import numpy as np
 import torch
 
 from simscenes import geometry as geo
+from simscenes.bench.poses import write_poses
 
 from . import losses as L
 from .config import TrainConfig
 from .data import FrameSource, collate
 from .distributed import resolve_device
-from .poses import write_poses
 from .trainer import build_model, load_checkpoint, network_maps
 
 
@@ -50,7 +50,7 @@ class Localizer:
 
 
 def localize(run, data, split: str, out: str | Path, device: str = "auto") -> dict:
-    """Write the poses file of ``split`` (``poses.py``: one line per frame) to ``out``; return the
+    """Write the poses file of ``split`` (``simscenes.bench.poses``: one line per frame) to ``out``; return the
     median errors against the dataset's poses."""
     loc = Localizer(run, device)
     src = FrameSource(data, split, loc.cfg.image_height, "dense", "observed", loc.cfg.seed)

@@ -48,6 +48,11 @@ def test_quick_sparsity_sweep_has_every_cell(sparsity_sweep):
     assert "weight head saturation" not in md  # 6 steps leave every weight head short of 1.0
     assert all(0 <= float(r["weights_saturated"]) < 0.5 for r in rows if r["method"] == "scr-paper")
     assert_figure_png(out / "plots.png", (15, 4), 100)
+    import re
+
+    linked = re.findall(r"\]\((cells/[^)]+\.png)\)", md)  # every judged cell's two pictures, linked
+    assert len(linked) == 2 * 4 * 5 and all((out / p).is_file() for p in linked), linked[:4]
+    assert "cells/count15/full/seed0/trajectories.png" in linked
     # the count15 cell really trained on 15 labelled cells per frame (same code as simscenes info)
     m = json.loads((out / "cells/count15/full/seed0/metrics.json").read_text())
     assert m["estimators"]["kabsch-weighted"]["frames"] == 4

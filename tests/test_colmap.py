@@ -103,7 +103,7 @@ def test_colmap_export_options_that_do_not_apply_are_refused(tiny_dataset, tmp_p
     for kw, word in (({"init": True}, "--init"), ({"resample": True}, "--resample")):
         with pytest.raises(ConfigError, match=word):
             export(tiny_dataset, "colmap", tmp_path / "x", **kw)
-    with pytest.raises(ConfigError, match="--text applies to --format colmap only"):
+    with pytest.raises(ConfigError, match="--text and --points apply to --format colmap only"):
         export(tiny_dataset, "dsac", tmp_path / "y", text=True)
 
 
@@ -140,3 +140,155 @@ def test_a_distorted_camera_is_refused_by_name_and_a_test_list_picks_the_test_sp
     cams.write_text("\n".join(lines) + "\n")
     with pytest.raises(DatasetFileError, match="SIMPLE_RADIAL camera"):
         simscenes.load_dataset(root)
+
+
+@pytest.fixture(scope="module")
+def textured_dataset(tmp_path_factory):
+    """The tiny room at 160x120: frames SIFT can match (40x32 cannot)."""
+    from conftest import tiny_config
+
+    from simscenes.generate import generate
+
+    out = tmp_path_factory.mktemp("colmap-sfm") / "ds"
+    cfg = tiny_config("camera.width=160", "camera.height=120", "trajectory.train.frames=8", "trajectory.test.frames=2")
+    generate(cfg, out, progress=False)
+    return out
+
+
+def _reprojection_px(rec) -> np.ndarray:
+    errs = []
+    for im in rec.images.values():
+        cam = rec.cameras[im.camera_id]
+        for p2 in im.points2D:
+            if p2.has_point3D():
+                uv = cam.img_from_cam((im.cam_from_world() * rec.points3D[p2.point3D_id].xyz)[None])[0]
+                errs.append(float(np.linalg.norm(uv - p2.xy)))
+    return np.array(errs)
+
+
+def test_sfm_points_are_pycolmaps_triangulation_on_the_true_surface(textured_dataset, tmp_path):
+    """--points sfm: the exact poses, points3D from a real SfM whose observations reproject as
+    COLMAP's triangulation left them (median well under 0.5 px, none past its 4 px filter), and
+    which lie near the rendered surface (real SfM error: centimetres, not float rounding)."""
+    ds = simscenes.load_dataset(textured_dataset)
+    out = export(textured_dataset, "colmap", tmp_path / "sfm", points="sfm")
+    rec = pycolmap.Reconstruction(str(out / "sparse" / "0"))
+    assert len(rec.images) == sum(ds.num_frames("train", q) for q in ds.sequences("train"))
+    for im in rec.images.values():
+        _, q, stem = im.name.split("/")
+        np.testing.assert_allclose(_T_wc(im), ds.poses("train", q)[int(stem[6:12])], rtol=0, atol=1e-12)
+    err = _reprojection_px(rec)
+    assert len(rec.points3D) > 100 and np.median(err) < 0.5 and err.max() <= 4.0 + 1e-6
+    side = simscenes.io.formats.common.read_sidecar(out)
+    assert side["sfm"]["points"] >= len(rec.points3D) and "SfM" in side["points3D"]
+    gaps = []  # each point's depth against the true depth around its first observation (3x3 pixels: edges)
+    for pt in rec.points3D.values():
+        el = pt.track.elements[0]
+        im = rec.images[el.image_id]
+        _, q, stem = im.name.split("/")
+        f = ds.frame("train", q, int(stem[6:12]))
+        x, y = im.points2D[el.point2D_idx].xy
+        z = (im.cam_from_world() * pt.xyz)[2]
+        win = f.observed_depth[max(int(y) - 1, 0) : int(y) + 2, max(int(x) - 1, 0) : int(x) + 2]
+        gaps.append(np.abs(z - win).min())
+    # measured: median 5.3 cm, 68% within 10 cm (short baselines along the sequences at 160x120)
+    assert np.median(gaps) < 0.1 and np.mean(np.array(gaps) < 0.1) > 0.5, (
+        np.median(gaps),
+        np.mean(np.array(gaps) < 0.1),
+    )
+    with pytest.raises(simscenes.errors.ConfigError, match="--text and --points apply to --format colmap only"):
+        export(textured_dataset, "dsac", tmp_path / "x", points="sfm")
+
+
+def test_a_distorted_model_is_undistorted_by_pycolmap_into_one_the_reader_takes(exported, tmp_path):
+    """``simscenes undistort``: an OPENCV camera (k1 = 0.05) becomes PINHOLE, the poses stay as
+    they were, the points reproject into the undistorted keypoints, and the folder reads as a
+    dataset; a second run into the same folder is refused, and nothing else is left behind."""
+    import shutil
+
+    root = tmp_path / "distorted"
+    shutil.copytree(exported["bin"], root)
+    rec = pycolmap.Reconstruction(str(root / "sparse" / "0"))  # the same views through a lens with k1 = 0.05:
+    for cid, cam in list(rec.cameras.items()):  # its keypoints where that lens puts them
+        fx, fy, cx, cy = cam.params
+        rec.cameras[cid] = pycolmap.Camera(model="OPENCV", width=cam.width, height=cam.height,
+                                           params=[fx, fy, cx, cy, 0.05, 0, 0, 0], camera_id=cid)  # fmt: skip
+    for im in rec.images.values():
+        for p2 in im.points2D:
+            if p2.has_point3D():
+                p3 = im.cam_from_world() * rec.points3D[p2.point3D_id].xyz
+                p2.xy = rec.cameras[im.camera_id].img_from_cam(p3[None])[0]
+    rec.write(str(root / "sparse" / "0"))
+    with pytest.raises(DatasetFileError, match="OPENCV camera.*simscenes undistort"):
+        simscenes.load_dataset(root)
+    r = CliRunner().invoke(app, ["undistort", str(root), "--out", str(tmp_path / "pinhole")])
+    assert r.exit_code == 0, r.output
+    ds = simscenes.load_dataset(tmp_path / "pinhole")
+    src = pycolmap.Reconstruction(str(root / "sparse" / "0"))
+    rec = pycolmap.Reconstruction(str(tmp_path / "pinhole" / "sparse"))
+    assert {c.model.name for c in rec.cameras.values()} == {"PINHOLE"}
+    by_name = {im.name: im for im in src.images.values()}
+    for im in rec.images.values():
+        np.testing.assert_allclose(_T_wc(im), _T_wc(by_name[im.name]), rtol=0, atol=1e-9)
+    assert _reprojection_px(rec).max() < 0.5
+    q = ds.sequences("train")[0]
+    assert ds.frame("train", q, 0).rgb.shape[:2] == ds.image_size
+    r = CliRunner().invoke(app, ["undistort", str(root), "--out", str(tmp_path / "pinhole")])
+    assert r.exit_code == 2 and "exists" in r.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["distorted", "pinhole"]
+
+
+def test_a_model_pycolmap_reconstructs_from_the_images_alone_is_a_dataset_that_trains(textured_dataset, tmp_path):
+    """A user's own capture: COLMAP's incremental SfM of the training images alone (unknown poses,
+    SIFT, exhaustive matching; not our poses or points), brought to metres by its camera centres
+    (COLMAP's scale is arbitrary; the method works in metres), reads as a dataset whose poses are
+    the true ones to SfM error and whose SfM-like labels reproject, and `tiny` trains a few steps
+    on it (one sequence a batch: COLMAP registered one sequence of the two here)."""
+    import shutil
+
+    from conftest import REPO
+
+    from simscenes.export.undistort import undistort
+    from simscenes_train.config import load_train_config
+    from simscenes_train.trainer import Trainer
+
+    pycolmap.logging.minloglevel = 2
+    images = tmp_path / "capture" / "images"
+    shutil.copytree(export(textured_dataset, "colmap", tmp_path / "exp") / "images" / "train", images / "train")
+    db = tmp_path / "database.db"
+    pycolmap.extract_features(db, images, camera_mode=pycolmap.CameraMode.SINGLE, device=pycolmap.Device.cpu)
+    pycolmap.match_exhaustive(db, device=pycolmap.Device.cpu)
+    opts = pycolmap.IncrementalPipelineOptions()
+    opts.num_threads, opts.random_seed = 1, 0
+    models = pycolmap.incremental_mapping(db, images, tmp_path / "sfm", options=opts)
+    best = max(models.values(), key=lambda r: r.num_reg_images())
+    n = best.num_reg_images()
+    assert n >= 8, f"pycolmap registered {n} images"
+    truth = simscenes.load_dataset(textured_dataset)  # metric scale, as a user's GPS or tape would give it:
+    names = sorted(im.name for im in best.images.values())  # COLMAP's own frame and scale are arbitrary
+    where = np.array([truth.poses("train", n.split("/")[1])[int(n.split("/")[2][6:12])][:3, 3] for n in names])
+    ransac = pycolmap.RANSACOptions()
+    ransac.max_error = 0.05
+    best.transform(pycolmap.align_reconstruction_to_locations(best, names, where, 3, ransac))
+    (tmp_path / "capture" / "sparse" / "0").mkdir(parents=True)
+    best.write(str(tmp_path / "capture" / "sparse" / "0"))
+    model = {c.model.name for c in best.cameras.values()}
+    root = tmp_path / "capture"
+    if model != {"PINHOLE"} and model != {"SIMPLE_PINHOLE"}:  # COLMAP's default SIMPLE_RADIAL: undistort first
+        with pytest.raises(DatasetFileError, match="simscenes undistort"):
+            simscenes.load_dataset(root)
+        root = undistort(root, tmp_path / "pinhole")
+    ds = simscenes.load_dataset(root, label_stride=8)
+    assert ds.format == "colmap" and sum(ds.num_frames("train", q) for q in ds.sequences("train")) == n
+    got = np.concatenate([ds.poses("train", q)[:, :3, 3] for q in ds.sequences("train")])
+    assert np.median(np.linalg.norm(got - where, axis=1)) < 0.05  # the reader's T_wc of COLMAP's own poses
+    f = ds.frame("train", ds.sequences("train")[0], 0)
+    uv, z = geo.project(f.K, f.T_wc, f.coords[f.label_mask].astype(np.float64))
+    assert f.label_mask.sum() > 10 and (z > 0).all()
+    rows, cols = np.nonzero(f.label_mask)  # each label (at its cell's centre pixel) reprojects into its cell
+    assert (np.floor(uv[:, 0] / 8) == cols // 8).all() and (np.floor(uv[:, 1] / 8) == rows // 8).all()
+    cfg = load_train_config(
+        REPO / "configs/train/tiny.yaml", ["steps=3", "eval_every=0", "image_height=120", "sequences_per_batch=1"]
+    )
+    Trainer(cfg, root, tmp_path / "run", progress=False).train()
+    assert (tmp_path / "run" / "checkpoint.pt").is_file()

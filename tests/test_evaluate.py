@@ -184,9 +184,9 @@ def test_every_judgement_reports_the_retrieval_references_and_whether_a_method_b
     from typer.testing import CliRunner
 
     import simscenes
+    from simscenes.bench.poses import write_poses
     from simscenes.cli import app
     from simscenes_train.metrics import retrieval_references
-    from simscenes_train.poses import write_poses
 
     ds = simscenes.load_dataset(tiny_dataset)
     T_map = np.concatenate([ds.poses("train", q) for q in ds.sequences("train")])

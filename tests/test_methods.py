@@ -18,13 +18,13 @@ from conftest import REPO, lock_waited_on, wait_until
 
 import simscenes
 from simscenes import geometry as geo
+from simscenes.bench.poses import from_dsac_log, read_poses, write_poses
 from simscenes.errors import DataError
 from simscenes.generate import generate
 from simscenes_train.ablate import Sweep
 from simscenes_train.judge import judge
 from simscenes_train.methods.sift_pnp import SiftPnp
 from simscenes_train.methods.views import query_view, read_queries, training_view
-from simscenes_train.poses import from_dsac_log, read_poses, write_poses
 
 EXAMPLE = REPO / "examples/command_method/nearest-frame.yaml"
 FIXTURE = REPO / "tests/fixtures/sweep-631cd6c"
@@ -222,3 +222,43 @@ def test_dsac_and_ace_pose_logs_convert_to_the_poses_they_hold(tmp_path):
     for i, T in enumerate(T_wc):
         t_err, r_err = geo.pose_errors(got[("test", "seq-00", i)][0], T)
         assert t_err < 1e-5 and r_err < 1e-3  # the logs' 6 decimals
+
+
+def test_a_command_method_reads_the_colmap_layout_as_it_reads_ours(tmp_path):
+    """``layout: colmap``: the example method reading only the COLMAP model, images and hloc's
+    query list returns the poses it returns from the simscenes view (same images, same poses to
+    float rounding), each the pose of a mapping camera; an hloc pose log of those poses converts
+    back to them."""
+    from scipy.spatial.transform import Rotation
+
+    from simscenes import geometry as geo
+
+    colmap = EXAMPLE.with_name("nearest-frame-colmap.yaml")
+    out = tmp_path / "sweep"
+    sweep = REPO / "configs/ablations/occlusion.yaml"
+    rep = Sweep(sweep, out, "quick", progress=False, settings=["cov00"], variants=["train-clean"],
+                methods=[str(EXAMPLE), str(colmap)]).run()  # fmt: skip
+    status = {r["method"]: r["status"] for r in rep["rows"] if (r["setting"], r["variant"]) == ("cov00", "train-clean")}
+    assert status["nearest-frame"] == status["nearest-frame-colmap"] == "ok", status
+    cells = out / "cells/cov00/train-clean"
+    a = read_poses(cells / "seed0-nearest-frame/poses/nearest-frame.txt")
+    b = read_poses(cells / "seed0-nearest-frame-colmap/poses/nearest-frame-colmap.txt")
+    assert set(a) == set(b) and len(a) > 0
+    train = simscenes.load_dataset(next((out / "datasets").iterdir()))
+    T_map = np.concatenate([train.poses("train", q) for q in train.sequences("train")])
+    for k in a:
+        np.testing.assert_allclose(b[k][0], a[k][0], rtol=0, atol=1e-9)
+        assert np.abs(T_map - a[k][0]).max(axis=(1, 2)).min() < 1e-9  # a mapping camera's pose
+    log = tmp_path / "hloc_results.txt"  # localize_sfm --prepend_camera_name: NAME qw qx qy qz tx ty tz
+    lines = []
+    for (_, q, i), (T, _) in a.items():
+        T_cw = geo.invert_pose(T)
+        qx, qy, qz, qw = Rotation.from_matrix(T_cw[:3, :3]).as_quat()
+        vals = [qw, qx, qy, qz, *T_cw[:3, 3]]
+        lines.append(f"{q}/frame-{i:06d}.png " + " ".join(f"{v:.17g}" for v in vals))
+    log.write_text("\n".join(lines) + "\n")
+    view = next((out / "views").glob("*-test-queries-colmap-*"))  # the folder the colmap method localized
+    assert from_dsac_log(log, view, "test", tmp_path / "back.txt") == len(a)
+    back = read_poses(tmp_path / "back.txt")
+    for k in a:
+        np.testing.assert_allclose(back[k][0], a[k][0], rtol=0, atol=1e-9)

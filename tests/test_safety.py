@@ -412,8 +412,8 @@ def test_a_real_full_or_read_only_disk_is_a_one_line_error_with_nothing_half_wri
 def test_a_cell_killed_before_its_marker_is_not_finished(tiny_dataset, tmp_path):
     """``frames.csv`` and ``run.txt`` are written before ``metrics.json``, so a kill between them
     leaves a cell that is redone, never a finished one with missing files."""
+    from simscenes.bench.poses import write_poses
     from simscenes_train.judge import judge
-    from simscenes_train.poses import write_poses
 
     ds = simscenes.load_dataset(tiny_dataset)
     rows = [(("test", q, i), T, 1.0) for q in ds.sequences("test") for i, T in enumerate(ds.poses("test", q))]
@@ -440,8 +440,8 @@ def test_durable_writes_reach_the_disk_before_the_name_does(tmp_path, monkeypatc
 
 
 def test_poses_files_with_impossible_times_are_refused(tmp_path):
+    from simscenes.bench.poses import read_poses, write_poses
     from simscenes.errors import DataError
-    from simscenes_train.poses import read_poses, write_poses
 
     for ms in (-1.0, float("inf")):
         p = write_poses(tmp_path / "p.txt", [(("test", "s", 0), np.eye(4), ms)])

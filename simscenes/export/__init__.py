@@ -4,7 +4,8 @@ scene as GLB with its trajectories (``scene``). Exporters sit above rendering: t
 render; ``io`` (the readers and the simscenes format) never renders.
 """
 
+from .colmap import POINTS as COLMAP_POINTS
 from .datasets import CALIBRATIONS, EXPORT_FORMATS, DepthCamera, export
 from .scene import export_scene
 
-__all__ = ["CALIBRATIONS", "EXPORT_FORMATS", "DepthCamera", "export", "export_scene"]
+__all__ = ["CALIBRATIONS", "COLMAP_POINTS", "EXPORT_FORMATS", "DepthCamera", "export", "export_scene"]

@@ -16,8 +16,9 @@ class Writer:
     """What every layout writer shares: the dataset, the exported sequences' names, the options;
     ``frame`` writes one frame into the partial folder, ``finish`` the rest and the sidecar."""
 
-    def __init__(self, ds, names, resample, calibration, init, depth_camera, queries=False, text=False):
+    def __init__(self, ds, names, resample, calibration, init, depth_camera, queries=False, text=False, points="depth"):
         self.ds, self.names, self.resample, self.queries, self.text = ds, names, resample, queries, text
+        self.points = points
         self.calibration, self.init, self.depth_camera = calibration, init, depth_camera
         self.rerender = None
         self.sidecar_extra: dict = {}

@@ -40,7 +40,7 @@ from ..io.formats import load_dataset
 from ..io.formats.common import SIDECAR
 from ..io.formats.sevenscenes import D2RGB, DEPTH_F, RGB_F
 from .base import WRITTEN_BY, Writer
-from .colmap import ColmapWriter
+from .colmap import POINTS, ColmapWriter
 
 CALIBRATIONS = ("focal", "matrix")
 INIT_STRIDE = 8  # DSAC*/ACE network output stride: init targets at cell-centre pixels (8i + 4, 8j + 4)
@@ -78,6 +78,7 @@ def export(
     labels: dict | None = None,
     queries: bool = False,
     text: bool = False,
+    points: str = "depth",
 ) -> Path:
     """Write dataset ``src`` to ``out`` in layout ``fmt`` (see the module docstring); return ``out``.
 
@@ -85,7 +86,8 @@ def export(
     written, ``load_dataset``'s ``sparsity``, ``labels``, ``label_stride``, ``seed`` and
     ``label_noise`` (default: every pixel's exact depth). ``queries``: frames to localize only:
     their images and calibration, and the identity as a placeholder pose (the tools' loaders
-    want a pose file); no depth. ``text``: ``colmap``'s model as text files instead of binary."""
+    want a pose file); no depth. ``text``: ``colmap``'s model as text files instead of binary.
+    ``points``: ``colmap``'s points3D, from the exact depth (``depth``) or a pycolmap SfM (``sfm``)."""
     if fmt not in EXPORT_FORMATS:
         raise ConfigError(f"unknown export format {fmt!r}; use one of {EXPORT_FORMATS}")
     if calibration not in CALIBRATIONS:
@@ -94,8 +96,10 @@ def export(
         raise ConfigError("--init and --calibration apply to --format dsac only")
     if fmt == "colmap" and resample:
         raise ConfigError("--resample does not apply to --format colmap: a COLMAP PINHOLE camera holds any K")
-    if text and fmt != "colmap":
-        raise ConfigError("--text applies to --format colmap only")
+    if (text or points != "depth") and fmt != "colmap":
+        raise ConfigError("--text and --points apply to --format colmap only")
+    if points not in POINTS:
+        raise ConfigError(f"unknown --points {points!r}; use one of {POINTS}")
     if fmt == "7scenes" and labels and str(labels.get("sparsity", "dense")) != "dense":
         raise ConfigError(
             "the 7scenes layout's depth is rendered densely by its depth camera: it cannot carry sparse labels"
@@ -109,9 +113,17 @@ def export(
             names[(s, q)] = f"seq-{len(names) + 1:02d}" if fmt == "7scenes" else q
     part = out.with_name(out.name + ".partial")
     with files.exclusive(part, "simscenes export"):  # a second export into the same --out is refused
-        _clear(part)  # an interrupted export's files: start again (exports are cheap)
+        files.clear(part)  # an interrupted export's files: start again (exports are cheap)
         writer = WRITERS[fmt](
-            ds, names, resample, calibration, init and not queries, depth_camera or DepthCamera.kinect(), queries, text
+            ds,
+            names,
+            resample,
+            calibration,
+            init and not queries,
+            depth_camera or DepthCamera.kinect(),
+            queries,
+            text,
+            points,
         )
         try:
             jobs = [(s, q, i) for (s, q) in names for i in range(ds.num_frames(s, q))]
@@ -297,15 +309,6 @@ def _made_by_export(folder: Path) -> bool:
     except files.DatasetFileError:
         return False
     return isinstance(side, dict) and (side.get("written_by") == WRITTEN_BY or "source_format" in side)
-
-
-def _clear(folder: Path) -> None:
-    """Remove what ``folder`` holds, keeping the folder (held by ``files.exclusive``)."""
-    for child in folder.iterdir():
-        if child.is_dir() and not child.is_symlink():
-            shutil.rmtree(child)
-        else:
-            child.unlink()
 
 
 def write_init(path: Path, coords_HW3: np.ndarray) -> None:

@@ -74,10 +74,13 @@ class Dataset:
     recall thresholds), ``K`` (the intrinsics of the first frame; ``Frame.K`` is per frame),
     ``image_size`` (H, W; the same for every frame), ``meta`` and ``_splits``
     (``{split: {seq: n_frames}}``), and implement ``_read`` and ``_pose`` (the pose alone,
-    without reading images).
+    without reading images). A reader that knows the world's z axis is up sets ``z_up``; one whose
+    dataset has a static scene mesh gives its checked path as ``scene_mesh()`` (the bench draws
+    the room's outline from it).
     """
 
     format = "?"
+    z_up = False
 
     def __init__(self, sparsity: str = "dense", labels: str = "observed", label_stride: int = 1, seed: int = 0):
         if label_stride < 1:
@@ -110,6 +113,10 @@ class Dataset:
     def has_occluders(self, split: str, seq: str) -> bool:
         self._check_seq(split, seq)
         return False
+
+    def scene_mesh(self):
+        """The path of the dataset's static scene mesh (a file trimesh reads), or None."""
+        return None
 
     def poses(self, split: str, seq: str) -> np.ndarray:
         """All camera-to-world poses (N, 4, 4) of a sequence."""

@@ -15,6 +15,7 @@ import hashlib
 import json
 import logging
 import os
+import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -102,6 +103,15 @@ def exclusive(folder: str | Path, what: str, wait: bool = False) -> Iterator[Non
                         os.rmdir(key)  # only an empty folder
     finally:
         os.close(fd)  # releases the lock
+
+
+def clear(folder: Path) -> None:
+    """Remove what ``folder`` holds, keeping the folder (one held by ``exclusive``)."""
+    for child in Path(folder).iterdir():
+        if child.is_dir() and not child.is_symlink():
+            shutil.rmtree(child)
+        else:
+            child.unlink()
 
 
 def record(data: bytes) -> dict:

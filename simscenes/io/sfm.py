@@ -222,8 +222,8 @@ def reconstruct(ds, opts: SfmOptions, features: bool = False) -> tuple[SfmModel,
         ids = sorted(out.points3D)
         if not ids:
             raise DataError(
-                f"SfM labels: triangulating the {len(frames)} training frames of {ds.root} gave 0 points (too little "
-                "texture to match: plain textures?); use another sparsity spec"
+                f"SfM: triangulating the {len(frames)} training frames of {ds.root} gave 0 points (too little "
+                "texture or too small images to match); SfM labels or points need frames it can match"
             )
         index = {pid: k for k, pid in enumerate(ids)}
         pts = np.array([out.points3D[p].xyz for p in ids], np.float64)

@@ -85,7 +85,7 @@ def write(plan: Plan) -> dict:
     rs = rows(plan)
     keys = sorted({k for r in rs for k in r}, key=lambda k: (k not in KEY_COLUMNS, k))
     files.write_csv(plan.out / "results.csv", rs, keys)
-    md = markdown(plan, rs) + per_sequence_markdown(plan)
+    md = markdown(plan, rs) + per_sequence_markdown(plan) + pictures_markdown(plan)
     files.atomic_write_text(plan.out / "results.md", md)
     plots(plan, rs)
     return {"rows": rs, "markdown": md}
@@ -237,6 +237,26 @@ def per_sequence_markdown(plan: Plan) -> str:
         lines += ["", "## achieved occluder coverage of the test split, per sequence (mean over frames)", ""]
         lines += _variant_table(plan, [v.name for v in plan.cfg.variants], coverage)
     return "\n".join(lines) + "\n"
+
+
+def pictures_markdown(plan: Plan) -> str:
+    """Links to each judged cell's ``trajectories.png`` (t) and ``errors.png`` (e), one entry per
+    seed, in a table per method."""
+    lines = []
+    for m in methods_reported(plan):
+        links = {}
+        for c in plan.cells(plan.report_seeds, [m]):
+            cell = plan.cell_dir(c)
+            if (cell / "trajectories.png").is_file():
+                rel = cell.relative_to(plan.out).as_posix()
+                links.setdefault((c.variant.name, c.setting.name), []).append(
+                    f"seed {c.seed}: [t]({rel}/trajectories.png) [e]({rel}/errors.png)"
+                )
+        if links:
+            lines += ["", f"## {m}: each cell's trajectories (t) and errors along the test sequences (e)", ""]
+            lines += _variant_table(plan, [v.name for v in plan.cfg.variants],
+                                    lambda v, s, links=links: ", ".join(links.get((v, s.name), [])) or "-")  # fmt: skip
+    return "\n".join(lines) + "\n" if lines else ""
 
 
 def plots(plan: Plan, rs) -> None:

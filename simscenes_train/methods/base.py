@@ -3,7 +3,7 @@
 A method **fits** on a training view (``views.training_view``: the training split alone; labels
 under the cell's sparsity, label policy and noise for methods that learn from labels, and the
 training poses), writing what it needs into a run folder, and **localizes** queries
-(``views.Query``: images and intrinsics only), writing poses files (``poses.py``). Every
+(``views.Query``: images and intrinsics only), writing poses files (``simscenes.bench.poses``). Every
 method is judged by its poses alone (``judge.py``), so rows of different methods compare.
 """
 

@@ -14,10 +14,11 @@ layout they read, their environment and a timeout; simscenes runs them on the ce
     uses_labels: true               # sparsity, label policy and noise apply (false: shared fits)
 
 Placeholders: ``{data}`` (fit: the training split in the layout, with labels under the cell's
-spec for ``dsac``; localize: the frames to localize, images and intrinsics only), ``{data_name}``
-(its folder's name), ``{run}`` (the method's run folder), ``{split}``, ``{poses}`` (the poses
-file ``localize`` must write, ``poses.py``; ``simscenes convert-poses`` turns DSAC*'s and ACE's
-pose logs into it), ``{python}``, ``{simscenes}`` (this simscenes' CLI, whatever environment the
+spec for ``dsac`` and ``colmap`` (its points3D from labelled pixels); localize: the frames to
+localize, images and intrinsics only), ``{data_name}`` (its folder's name), ``{run}`` (the
+method's run folder), ``{split}``, ``{poses}`` (the poses file ``localize`` must write,
+``simscenes.bench.poses``; ``simscenes convert-poses`` turns DSAC*'s, ACE's and hloc's pose logs
+into it), ``{python}``, ``{simscenes}`` (this simscenes' CLI, whatever environment the
 command runs in), and the cell's label spec ``{sparsity}``, ``{label_policy}``,
 ``{label_noise}`` (JSON) and ``{seed}``, also in the environment as ``SIMSCENES_SPARSITY``,
 ``SIMSCENES_LABEL_POLICY``, ``SIMSCENES_LABEL_NOISE``, ``SIMSCENES_SEED`` (with the simscenes
@@ -38,20 +39,21 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Literal, Optional
+from typing import Optional
 
-from pydantic import Field
+from pydantic import Field, field_validator, model_validator
 
+from simscenes.bench.poses import read_poses
 from simscenes.config import Strict
 from simscenes.errors import MethodError
+from simscenes.export import CALIBRATIONS, COLMAP_POINTS, EXPORT_FORMATS
 from simscenes.io import files
 
-from ..poses import read_poses
 from .base import Method
 
 TAIL_LINES = 20
 GRACE_S = 5.0  # between SIGTERM and SIGKILL to a command's process group
-LAYOUTS = ("simscenes", "dsac", "7scenes")
+LAYOUTS = ("simscenes", *EXPORT_FORMATS)  # simscenes: the view itself; the others: exported on demand
 
 
 def run_tree(cmd: str, cwd, env: dict, out, timeout_s: float) -> str | None:
@@ -117,7 +119,7 @@ class CommandStanza(Strict):
     name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
     fit: str
     localize: str
-    layout: Literal["simscenes", "dsac", "7scenes"] = "simscenes"
+    layout: str = "simscenes"
     python: Optional[str] = None
     venv: Optional[str] = None
     cwd: Optional[str] = None
@@ -128,8 +130,36 @@ class CommandStanza(Strict):
     uses_labels: bool = True
     label_stride: int = Field(8, ge=1)  # dsac layout: the grid the label spec is applied on (dataset pixels)
     resample: bool = False  # dsac / 7scenes: render the frames again at a camera those tools describe
-    calibration: Literal["focal", "matrix"] = "focal"  # dsac: one focal length, or the 3x3 K
+    calibration: str = "focal"  # dsac: one focal length, or the 3x3 K
     init: bool = False  # dsac: also write init/ (DSAC*'s scene-coordinate targets at stride 8) under the label spec
+    points: str = "depth"  # colmap: points3D from the exact depth at corners, or a pycolmap SfM (export --points)
+
+    @field_validator("layout")
+    @classmethod
+    def _layout(cls, v: str) -> str:
+        if v not in LAYOUTS:
+            raise ValueError(f"unknown layout {v!r}; use one of {LAYOUTS}")
+        return v
+
+    @field_validator("calibration")
+    @classmethod
+    def _calibration(cls, v: str) -> str:
+        if v not in CALIBRATIONS:
+            raise ValueError(f"unknown calibration {v!r}; use one of {CALIBRATIONS}")
+        return v
+
+    @field_validator("points")
+    @classmethod
+    def _points(cls, v: str) -> str:
+        if v not in COLMAP_POINTS:
+            raise ValueError(f"unknown points {v!r}; use one of {COLMAP_POINTS}")
+        return v
+
+    @model_validator(mode="after")
+    def _points_need_colmap(self) -> CommandStanza:
+        if self.points != "depth" and self.layout != "colmap":
+            raise ValueError(f"points: {self.points} applies to layout: colmap only")
+        return self
 
     def resolved(self, base: Path) -> CommandStanza:
         """Paths (python, venv, cwd) relative to the folder of the file that holds the stanza."""
@@ -146,7 +176,8 @@ class CommandMethod(Method):
         self.uses_labels, self.cpus, self.gpus = stanza.uses_labels, stanza.cpus, int(stanza.gpu)
 
     def identity(self) -> dict:
-        ident = {"method": "command", **self.stanza.model_dump(mode="json", exclude={"timeout_s", "cpus"})}
+        later = {k for k, v in (("points", "depth"),) if getattr(self.stanza, k) == v}  # keys older runs lack
+        ident = {"method": "command", **self.stanza.model_dump(mode="json", exclude={"timeout_s", "cpus", *later})}
         if self.uses_labels:
             ident["labels"] = self.labels
         return ident
@@ -155,7 +186,8 @@ class CommandMethod(Method):
         """How the runner exports the training view for ``fit`` (layouts other than simscenes)."""
         s = self.stanza
         spec = {**self.labels, "label_stride": s.label_stride} if self.uses_labels else None
-        return {"labels": spec, "resample": s.resample, "calibration": s.calibration, "init": s.init}
+        opts = {"labels": spec, "resample": s.resample, "calibration": s.calibration, "init": s.init}
+        return {**opts, "points": s.points} if s.points != "depth" else opts  # older views' keys stay valid
 
     def _python(self) -> str:
         s = self.stanza

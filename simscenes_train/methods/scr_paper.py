@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from simscenes.bench.poses import write_poses
 from simscenes.errors import ConfigError
 from simscenes.io import files
 
@@ -20,7 +21,6 @@ from ..data import InputGrid
 from ..estimators import ESTIMATORS
 from ..judge import WEIGHTS_FILE, save_weights
 from ..localize import Localizer
-from ..poses import write_poses
 from .base import Method
 
 

@@ -26,12 +26,12 @@ from pathlib import Path
 import numpy as np
 
 from simscenes import geometry as geo
+from simscenes.bench.poses import write_poses
 from simscenes.errors import DataError
 from simscenes.io import files
 from simscenes.io.formats import load_dataset
 from simscenes.io.sfm import SfmOptions, extraction_options, reconstruct
 
-from ..poses import write_poses
 from .base import Method
 
 MAP_FILE = "map.npz"

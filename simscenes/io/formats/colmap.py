@@ -5,7 +5,8 @@ images, or ``simscenes export --format colmap``.
 Every registered image of the model is a frame: its pose is ``T_wc = cam_from_world^-1``; its
 K comes from its camera (``PINHOLE``, or ``SIMPLE_PINHOLE`` with fx = fy; COLMAP's pixel
 convention is this package's, so K is read as it is); any other camera model, which has lens
-distortion, is refused naming it (undistort first, e.g. ``colmap image_undistorter``). Labels
+distortion, is refused naming it (``simscenes undistort`` makes a PINHOLE copy through pycolmap's
+undistorter). Labels
 are SfM-like: the points3D the image observes, each at the stride cell its keypoint falls in
 (the nearest per cell), depth the point's z in the camera. Splits: the images named in
 ``test_list.txt`` (one name a line), else those whose name starts with ``test/``, are the test
@@ -70,7 +71,7 @@ class ColmapDataset(Dataset):
             if model not in PINHOLE_MODELS:
                 raise files.DatasetFileError(
                     f"{folder}: image {im.name} has a {model} camera (lens distortion); this reader takes "
-                    f"{' or '.join(PINHOLE_MODELS)}: undistort the model first (colmap image_undistorter)"
+                    f"{' or '.join(PINHOLE_MODELS)}: undistort it first (simscenes undistort {self.root} --out NEW)"
                 )
             p = cam.params
             K = geo.intrinsics(p[0], p[0], p[1], p[2]) if model == "SIMPLE_PINHOLE" else geo.intrinsics(*p[:4])

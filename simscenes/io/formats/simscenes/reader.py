@@ -18,6 +18,7 @@ class SimscenesDataset(Dataset):
 
     format = "simscenes"
     signature = "dataset.json"
+    z_up = True  # scenes are built z-up, floor at z = 0 (docs/FORMAT.md)
 
     @staticmethod
     def detect(root: Path) -> bool:
@@ -65,6 +66,17 @@ class SimscenesDataset(Dataset):
     def has_occluders(self, split: str, seq: str) -> bool:
         self._check_seq(split, seq)
         return bool(self.meta["splits"][split][seq]["occluders"])
+
+    def scene_mesh(self):
+        """``scene/static.ply``, checked against its record in dataset.json; None where absent."""
+        name = self.meta.get("scene_mesh")
+        if not name:
+            return None
+        path = files.contained(self.root, files.inside(self.root, name, f"{self.root}/{layout.DATASET_FILE}"))
+        if not path.is_file():
+            return None
+        files.check_record(path, (self.meta.get("files") or {}).get(name))
+        return path
 
     def poses(self, split: str, seq: str) -> np.ndarray:
         """A sequence's T_wc (N, 4, 4): its sequence.json, checked against dataset.json's record of it;

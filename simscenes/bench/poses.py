@@ -85,10 +85,12 @@ def read_poses(path: str | Path, expect: list[Key] | None = None) -> dict[Key, t
 
 
 def from_dsac_log(log: str | Path, data: str | Path, split: str, out: str | Path) -> int:
-    """Write the poses of a DSAC* (``test.py``) or ACE (``test_ace.py``) pose log as a simscenes
-    poses file; returns the number of frames. Their lines are ``FILE qw qx qy qz tx ty tz ...``
-    with (q, t) the world-to-camera pose and FILE ``SEQ-frame-NNNNNN.color.png`` as our ``dsac``
-    export names it (the 7scenes export's sequences are mapped back through its sidecar)."""
+    """Write the poses of a DSAC* (``test.py``), ACE (``test_ace.py``) or hloc (``localize_sfm``
+    with ``--prepend_camera_name``) pose log as a simscenes poses file; returns the number of
+    frames. Their lines are ``FILE qw qx qy qz tx ty tz ...`` with (q, t) the world-to-camera pose
+    and FILE ``SEQ-frame-NNNNNN.color.png`` as our ``dsac`` export names it (the 7scenes export's
+    sequences are mapped back through its sidecar) or ``[SPLIT/]SEQ/frame-NNNNNN.png`` as the
+    ``colmap`` export does."""
     import re
 
     from scipy.spatial.transform import Rotation
@@ -98,15 +100,16 @@ def from_dsac_log(log: str | Path, data: str | Path, split: str, out: str | Path
     seqs = {k.split("/", 1)[1]: v.split("/", 1)[1] for k, v in read_sidecar(Path(data)).get("sequences", {}).items()
             if k.startswith(f"{split}/")}  # fmt: skip
     name = re.compile(r"^(?P<seq>.+?)-frame-(?P<index>\d+)(?:\.color)?\.png$")
+    colmap = re.compile(r"^(?:.*/)?(?P<seq>[^/]+)/frame-(?P<index>\d+)\.png$")
     rows = []
     for n, line in enumerate(files.read_text(log).splitlines(), 1):
         f = line.split()
         if not f:
             continue
-        m = name.match(Path(f[0]).name)
+        m = (name.match(Path(f[0]).name) or colmap.match(f[0])) if f else None
         if not m or len(f) < 8:
             raise DataError(
-                f"{log}:{n}: not a DSAC*/ACE pose line (FILE qw qx qy qz tx ty tz ...): {line.strip()[:100]!r}"
+                f"{log}:{n}: not a DSAC*/ACE/hloc pose line (FILE qw qx qy qz tx ty tz ...): {line.strip()[:100]!r}"
             )
         try:
             qw, qx, qy, qz, tx, ty, tz = (float(v) for v in f[1:8])
