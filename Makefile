@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 SIM := $(VENV)/bin/simscenes
 OUT ?= out/demo
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup demo test test-fast lint bench clean
 
 $(VENV)/.setup-done: pyproject.toml scripts/setup.sh
 	VENV=$(VENV) bash scripts/setup.sh
@@ -21,17 +21,21 @@ demo: setup
 	$(SIM) localize $(OUT)/run --data $(OUT)/data --split train --out $(OUT)/poses_train.txt
 	$(SIM) localize $(OUT)/run --data $(OUT)/data --split test --out $(OUT)/poses_test.txt
 	$(SIM) evaluate $(OUT)/run --data $(OUT)/data --split test --out $(OUT)/report --overlays 2
-	@echo "demo written to $(OUT)/ (report: $(OUT)/report/metrics.json, frames.csv, weights.png; preview.png)"
+	@echo "demo written to $(OUT)/ (report: $(OUT)/report/metrics.json, frames.csv, trajectories.png, errors.png, weights.png; preview.png)"
 
 test: setup lint
 	$(PY) -m pytest -q --durations=15 tests  # the slowest tests named: the suite must stay well under 15 min
 	VENV=$(VENV) bash scripts/check_package.sh
 
+test-fast: setup  # the edit-test loop: everything but the slow, Ray and sweep tests (make test runs them all)
+	$(PY) -m pytest -q -m "not slow and not ray and not sweep" tests
+
 lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-bench: setup
+bench: setup  # the VM's raw speed first: every time below is read beside it
+	$(PY) benchmarks/vm_speed.py
 	$(PY) benchmarks/render.py
 	$(PY) benchmarks/render.py --path
 	$(PY) benchmarks/memory.py

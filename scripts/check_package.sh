@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The package as a user installs it: build the wheel, install it into a fresh venv outside the
-# checkout, and run there (the checkout is never on sys.path): the CLI, a tiny generate + verify,
+# The package as a user installs it: build the wheel (it must hold every module of the checkout),
+# install it into a fresh venv outside the checkout, and run there (the checkout is never on
+# sys.path): the CLI, a tiny generate + verify,
 # a few steps of the frozen-encoder preset (the encoder read from the installed package), evaluate,
 # and examples/test_opencv_pnp.py through the installed pytest plugin; `view` without the optional
 # rerun extra is a one-line error. Run by `make test`.
@@ -16,6 +17,15 @@ PIP="$work/venv/bin/pip --disable-pip-version-check -q"
 rm -rf build simscenes.egg-info
 wheel=$(ls "$work"/dist/simscenes-*.whl)
 echo "package: $(basename "$wheel"), $(du -k "$wheel" | cut -f1) KB"
+python3 - "$REPO" "$wheel" <<'EOF'
+import pathlib, sys, zipfile
+repo, wheel = pathlib.Path(sys.argv[1]), sys.argv[2]
+have = set(zipfile.ZipFile(wheel).namelist())
+want = {p.relative_to(repo).as_posix() for pkg in ("simscenes", "simscenes_train") for p in (repo / pkg).rglob("*.py")}
+missing = sorted(want - have)
+assert not missing, f"the wheel lacks modules of the checkout: {missing}"
+print(f"wheel holds all {len(want)} modules of the checkout")
+EOF
 python3 -m venv "$work/venv"
 $PIP install "torch==2.13.0" || $PIP install torch
 $PIP install "$wheel" pytest

@@ -46,6 +46,15 @@ def tiny_dataset(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def textured_dataset(tmp_path_factory):
+    """The tiny room at 160x120, 2 x 8 training frames: frames SIFT can match (40x32 cannot)."""
+    out = tmp_path_factory.mktemp("textured") / "ds"
+    cfg = tiny_config("camera.width=160", "camera.height=120", "trajectory.train.frames=8", "trajectory.test.frames=2")
+    generate(cfg, out, progress=False)
+    return out
+
+
+@pytest.fixture(scope="session")
 def occluded_dataset(tmp_path_factory):
     """Tiny dataset with 2 occluders in both splits, test frames steered to 20% coverage."""
     out = tmp_path_factory.mktemp("occ") / "ds"

@@ -142,19 +142,6 @@ def test_a_distorted_camera_is_refused_by_name_and_a_test_list_picks_the_test_sp
         simscenes.load_dataset(root)
 
 
-@pytest.fixture(scope="module")
-def textured_dataset(tmp_path_factory):
-    """The tiny room at 160x120: frames SIFT can match (40x32 cannot)."""
-    from conftest import tiny_config
-
-    from simscenes.generate import generate
-
-    out = tmp_path_factory.mktemp("colmap-sfm") / "ds"
-    cfg = tiny_config("camera.width=160", "camera.height=120", "trajectory.train.frames=8", "trajectory.test.frames=2")
-    generate(cfg, out, progress=False)
-    return out
-
-
 def _reprojection_px(rec) -> np.ndarray:
     errs = []
     for im in rec.images.values():

@@ -16,16 +16,8 @@ from simscenes.io.sparsity import sfm as sfm_sparsity
 STRIDE = 8
 
 
-@pytest.fixture(scope="module")
-def sfm_dataset(tmp_path_factory):
-    out = tmp_path_factory.mktemp("sfm") / "ds"
-    cfg = tiny_config("camera.width=160", "camera.height=120", "trajectory.train.frames=8", "trajectory.test.frames=2")
-    generate(cfg, out, progress=False)
-    return out
-
-
-def test_sfm_labels_are_triangulated_points_z_buffered_per_cell(sfm_dataset):
-    ds = simscenes.load_dataset(sfm_dataset, sparsity="sfm", label_stride=STRIDE)
+def test_sfm_labels_are_triangulated_points_z_buffered_per_cell(textured_dataset):
+    ds = simscenes.load_dataset(textured_dataset, sparsity="sfm", label_stride=STRIDE)
     model = sfm_sparsity.model(ds)
     assert len(model.points) > 100 and (model.track_length >= 2).all()
     rows, cols = geo.label_grid_indices(120, 160, STRIDE)
@@ -46,11 +38,11 @@ def test_sfm_labels_are_triangulated_points_z_buffered_per_cell(sfm_dataset):
                 assert f.depth[rows[ci], cols[cj]] == pytest.approx(zk, rel=1e-6)
                 np.testing.assert_allclose(f.coords[rows[ci], cols[cj]], p, rtol=1e-6)
             assert np.array_equal(f.label_mask, want)
-    assert simscenes.load_dataset(sfm_dataset, sparsity="sfm").frame("test", "seq-00", 0).label_mask.sum() == 0
+    assert simscenes.load_dataset(textured_dataset, sparsity="sfm").frame("test", "seq-00", 0).label_mask.sum() == 0
 
 
-def test_the_report_states_the_label_error_against_the_exact_surface(sfm_dataset):
-    ds = simscenes.load_dataset(sfm_dataset, sparsity="sfm", label_stride=STRIDE)
+def test_the_report_states_the_label_error_against_the_exact_surface(textured_dataset):
+    ds = simscenes.load_dataset(textured_dataset, sparsity="sfm", label_stride=STRIDE)
     rep = sfm.report(ds, sfm_sparsity.model(ds))
     errs = []
     for q in ds.sequences("train"):
@@ -68,9 +60,9 @@ def test_the_report_states_the_label_error_against_the_exact_surface(sfm_dataset
     assert rep["points"] == len(sfm_sparsity.model(ds).points)
 
 
-def test_sfm_is_deterministic_and_cached(sfm_dataset, tmp_path):
+def test_sfm_is_deterministic_and_cached(textured_dataset, tmp_path):
     copy = tmp_path / "ds"
-    shutil.copytree(sfm_dataset, copy, ignore=shutil.ignore_patterns("sfm"))
+    shutil.copytree(textured_dataset, copy, ignore=shutil.ignore_patterns("sfm"))
     a = sfm_sparsity.model(simscenes.load_dataset(copy, sparsity="sfm"))
     shutil.rmtree(copy / "sfm")
     b = sfm_sparsity.model(simscenes.load_dataset(copy, sparsity="sfm"))
@@ -91,9 +83,9 @@ def test_a_textureless_scene_is_a_clear_error_naming_the_dataset(tmp_path):
         simscenes.load_dataset(out, sparsity="sfm").frame("train", "seq-00", 0)
 
 
-def test_sfm_exact_keeps_the_sfm_cells_with_exact_labels(sfm_dataset):
-    noisy = simscenes.load_dataset(sfm_dataset, sparsity="sfm", label_stride=STRIDE)
-    exact = simscenes.load_dataset(sfm_dataset, sparsity="sfm-exact", label_stride=STRIDE)
+def test_sfm_exact_keeps_the_sfm_cells_with_exact_labels(textured_dataset):
+    noisy = simscenes.load_dataset(textured_dataset, sparsity="sfm", label_stride=STRIDE)
+    exact = simscenes.load_dataset(textured_dataset, sparsity="sfm-exact", label_stride=STRIDE)
     for i in range(4):
         a, b = noisy.frame("train", "seq-01", i), exact.frame("train", "seq-01", i)
         assert np.array_equal(a.label_mask, b.label_mask) and a.label_mask.any()

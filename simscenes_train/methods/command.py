@@ -134,25 +134,12 @@ class CommandStanza(Strict):
     init: bool = False  # dsac: also write init/ (DSAC*'s scene-coordinate targets at stride 8) under the label spec
     points: str = "depth"  # colmap: points3D from the exact depth at corners, or a pycolmap SfM (export --points)
 
-    @field_validator("layout")
+    @field_validator("layout", "calibration", "points")
     @classmethod
-    def _layout(cls, v: str) -> str:
-        if v not in LAYOUTS:
-            raise ValueError(f"unknown layout {v!r}; use one of {LAYOUTS}")
-        return v
-
-    @field_validator("calibration")
-    @classmethod
-    def _calibration(cls, v: str) -> str:
-        if v not in CALIBRATIONS:
-            raise ValueError(f"unknown calibration {v!r}; use one of {CALIBRATIONS}")
-        return v
-
-    @field_validator("points")
-    @classmethod
-    def _points(cls, v: str) -> str:
-        if v not in COLMAP_POINTS:
-            raise ValueError(f"unknown points {v!r}; use one of {COLMAP_POINTS}")
+    def _one_of(cls, v: str, info) -> str:
+        choices = {"layout": LAYOUTS, "calibration": CALIBRATIONS, "points": COLMAP_POINTS}[info.field_name]
+        if v not in choices:
+            raise ValueError(f"unknown {info.field_name} {v!r}; use one of {choices}")
         return v
 
     @model_validator(mode="after")
