@@ -136,17 +136,17 @@ def info(
         if not seqs:
             continue
         frac, per = ds.labelled_fraction(split)
-        line = (
-            f"{split:<6} {len(seqs)} sequences, {len(per)} frames; labelled [{sparsity}, {labels.value}, "
-            f"stride {label_stride}] mean {frac:.5f} (min {min(per):.5f}, max {max(per):.5f})"
+        typer.echo(f"{split:<11} {len(seqs)} sequences, {len(per)} frames")
+        typer.echo(
+            f"{'':<11} labelled {100 * frac:.3f}% of pixels ({sparsity}, {labels.value}, stride {label_stride}; "
+            f"per frame {100 * min(per):.3f}-{100 * max(per):.3f}%)"
         )
         if st:
             cov = [c for q in seqs for c in st["per_sequence"][f"{split}/{q}"]["occluder_coverage"]]
-            line += (
-                f"; surface pixels {st['labelled_fraction'][split]:.4f}; occluder coverage mean "
-                f"{np.mean(cov):.4f} (min {min(cov):.4f}, max {max(cov):.4f})"
+            typer.echo(
+                f"{'':<11} surface {100 * st['labelled_fraction'][split]:.1f}% of pixels; occluders "
+                f"{100 * np.mean(cov):.1f}% (per frame {100 * min(cov):.1f}-{100 * max(cov):.1f}%)"
             )
-        typer.echo(line)
     about = MODES[ds.sparsity.mode].describe(ds)  # a mode's state (sfm: the reconstruction)
     if about:
         typer.echo(about)

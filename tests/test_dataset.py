@@ -139,7 +139,7 @@ def test_cli_info_and_preview(tiny_dataset, tmp_path):
 
     r = CliRunner().invoke(app, ["info", str(tiny_dataset), "--sparsity", "count:15"])
     assert r.exit_code == 0, r.output
-    assert "train  2 sequences, 12 frames" in r.output and "mean 0.01172" in r.output  # 15 / (32*40)
+    assert "train       2 sequences, 12 frames" in r.output and "labelled 1.172% of pixels" in r.output  # 15 / (32*40)
     r = CliRunner().invoke(app, ["preview", str(tiny_dataset), "--out", str(tmp_path / "p.png")])
     assert r.exit_code == 0, r.output
     assert_figure_png(tmp_path / "p.png", (12, 2.4 * 4), 110)  # 4 frames: 2 per sequence
