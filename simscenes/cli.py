@@ -11,6 +11,7 @@ import logging
 import sys
 import traceback
 from enum import Enum
+from importlib.metadata import entry_points
 from pathlib import Path
 from typing import List, Optional
 
@@ -25,7 +26,8 @@ from .io.formats import FORMATS
 from .io.labels import LABEL_POLICIES
 from .io.sparsity import MODES, spec_help
 
-METHODS = ("scr-paper", "sift-pnp")  # listed in --help (simscenes_train.methods.METHODS; not imported at start-up)
+# the registered methods' names, for --help, from the entry points (their code is not imported at start-up)
+METHODS = tuple(sorted(entry_points(group="simscenes.methods").names))
 
 
 class _Commands(TyperGroup):
@@ -500,7 +502,7 @@ def ablate(
     ),
     methods: Optional[str] = typer.Option(
         None,
-        help="Comma-separated methods (default: the sweep's `methods`, scr-paper): built-in "
+        help="Comma-separated methods (default: the sweep's `methods`, scr-paper): registered "
         f"({', '.join(METHODS)}), a stanza of the sweep, or a YAML file holding a command stanza.",
     ),
     quiet: bool = typer.Option(False, help="No progress bar."),

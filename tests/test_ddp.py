@@ -92,7 +92,7 @@ def test_two_processes_match_one_and_resume_after_rank_0_is_killed_with_any_proc
     # The first step's gradient is compared per parameter by the test above. The logged losses carry
     # the float noise of the training trajectory itself (reduction order, amplified by the relative
     # terms' small differences of nearly equal poses). Measured on the 2-core VM, 2026-12-17
-    # (benchmarks/ddp_spread.py, 5 seeds x 1 and 2 threads): 1 vs 2 processes differ by up to 0.25%,
+    # (experiments/ddp_spread.py, 5 seeds x 1 and 2 threads): 1 vs 2 processes differ by up to 0.25%,
     # one process run with 1 vs 2 threads by up to 0.36% (the same noise without DDP); CI once saw
     # 0.30%. Bound: 1%, about 3x the largest spread seen.
     np.testing.assert_allclose(b, a, rtol=1e-2)
@@ -128,7 +128,7 @@ def test_bad_process_counts_are_refused_before_anything_is_written(tiny_dataset,
 def test_gpu_check_runs_its_code_path_on_cpu_and_skips_without_a_gpu(tmp_path):
     from conftest import assert_figure_png
 
-    script = [sys.executable, str(REPO / "benchmarks/gpu_check.py")]
+    script = [sys.executable, str(REPO / "experiments/gpu_check.py")]
     out = tmp_path / "gc.json"
     small = ["--device", "cpu", "--size", "80x64", "--steps", "4", "--frames", "8", "--out", str(out)]
     r = subprocess.run([*script, *small], capture_output=True, text=True, timeout=600)

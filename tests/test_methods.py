@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -262,3 +263,63 @@ def test_a_command_method_reads_the_colmap_layout_as_it_reads_ours(tmp_path):
     back = read_poses(tmp_path / "back.txt")
     for k in a:
         np.testing.assert_allclose(back[k][0], a[k][0], rtol=0, atol=1e-9)
+
+
+THIRD_PARTY = '''"""A third party's relocalizer: every query gets the pose of the first training frame."""
+from pathlib import Path
+
+import numpy as np
+
+import simscenes
+from simscenes.bench.poses import write_poses
+from simscenes_train.methods import Method
+
+
+class FirstPose(Method):
+    name = "first-pose"
+    uses_labels = False
+
+    def identity(self) -> dict:
+        return {"method": self.name}
+
+    def fit(self, train_view: Path, run: Path, seed: int) -> None:
+        ds = simscenes.load_dataset(train_view)
+        run.mkdir(parents=True, exist_ok=True)
+        np.save(run / "pose.npy", ds.poses("train", ds.sequences("train")[0])[0])
+
+    def localize(self, queries, run: Path, out: Path, data=None) -> dict:
+        T = np.load(run / "pose.npy")
+        rows = [(q.key, T, 0.0) for q in queries]
+        return {self.name: write_poses(out / "poses" / f"{self.name}.txt", rows)}
+'''
+
+
+def test_a_third_party_method_registers_by_entry_point_and_runs_in_a_sweep(tmp_path):
+    """A package outside ours (a module and its dist-info, 30 lines) registers a method in the
+    ``simscenes.methods`` entry-point group; the CLI lists it and a sweep runs it beside ours, no
+    other file changed; its error is the known distance from each test camera to its answer."""
+    site = tmp_path / "site"
+    (site / "mymethod-0.1.dist-info").mkdir(parents=True)
+    (site / "mymethod.py").write_text(THIRD_PARTY)
+    (site / "mymethod-0.1.dist-info" / "METADATA").write_text("Metadata-Version: 2.1\nName: mymethod\nVersion: 0.1\n")
+    (site / "mymethod-0.1.dist-info" / "entry_points.txt").write_text(
+        "[simscenes.methods]\nfirst-pose = mymethod:FirstPose\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    cli = [sys.executable, "-m", "simscenes.cli"]
+    r = subprocess.run([*cli, "ablate", "--help"], capture_output=True, text=True, env=env, timeout=120)
+    assert "first-pose" in r.stdout, r.stdout[-2000:]
+    out = tmp_path / "sweep"
+    cmd = [*cli, "ablate", "occlusion", "--quick", "--quiet", "--out", str(out), "--setting", "cov00",
+           "--variant", "train-clean", "--methods", "first-pose"]  # fmt: skip
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    with open(out / "results.csv") as f:
+        row = next(x for x in csv.DictReader(f) if x["method"] == "first-pose" and x["setting"] == "cov00")
+    assert row["status"] == "ok" and row["uses_labels"] == "False"
+    cell = out / "cells/cov00/train-clean/seed0-first-pose"
+    data = [Path(p) for p in (cell / "run.txt").read_text().split()]
+    train, test = simscenes.load_dataset(data[1]), simscenes.load_dataset(data[2])
+    answer = train.poses("train", train.sequences("train")[0])[0][:3, 3]
+    dist = [np.linalg.norm(T[:3, 3] - answer) for q in test.sequences("test") for T in test.poses("test", q)]
+    assert float(row["median_t_m"]) == pytest.approx(np.median(dist), abs=1e-9)

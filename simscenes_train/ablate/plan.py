@@ -19,10 +19,8 @@ from simscenes.io import files
 from simscenes.resources import config_path
 
 from ..config import TrainConfig
-from ..methods import MethodSpec, resolve
+from ..methods import Method, MethodSpec, resolve
 from .config import Setting, Size, Variant, deep_merge, load_sweep
-
-OURS = "scr-paper"  # our network: its cells keep the folders they had before the methods axis
 
 
 @dataclass(frozen=True)
@@ -165,21 +163,21 @@ class Plan:
         return spec.make(self.configs(cell)[2], tuple(cell.variant.estimators), cpus)
 
     def estimators(self, cell: Cell) -> list[str]:
-        """The names a cell's rows carry: the variant's estimators for our network, else the method."""
-        return list(cell.variant.estimators) if cell.method == OURS else [cell.method]
+        """The names a cell's rows carry (the method says: our network's are the variant's estimators)."""
+        spec = self.methods.get(cell.method)
+        return spec.row_names(cell.variant.estimators) if spec else Method.row_names(cell.method, ())
 
     def run_dir(self, cell: Cell) -> Path:
         """The method's run a cell uses (cells that differ only in evaluation share it; a method
-        that uses no labels shares it across label settings). Our network's keeps its old key (its
-        training digest with the step count: another step count is another run)."""
-        ds_cfg, _, tcfg = self.configs(cell)
-        if cell.method == OURS:
-            return self.out / "runs" / _digest([ds_cfg.digest(), tcfg.result_fields(with_steps=True), cell.seed])
+        that uses no labels shares it across label settings): keyed by the training data, the
+        method's identity and the seed."""
+        ds_cfg = self.configs(cell)[0]
         return self.out / "runs" / _digest([ds_cfg.digest(), self.method(cell).identity(), cell.seed])
 
     def cell_dir(self, cell: Cell) -> Path:
-        base = self.out / "cells" / cell.setting.name / cell.variant.name
-        return base / (f"seed{cell.seed}" if cell.method == OURS else f"seed{cell.seed}-{cell.method}")
+        spec = self.methods.get(cell.method)  # a method found only by its folders: the default name
+        name = spec.cell_folder(cell.seed) if spec else Method.cell_folder(cell.method, cell.seed)
+        return self.out / "cells" / cell.setting.name / cell.variant.name / name
 
     def dataset_dir(self, cfg: DatasetConfig) -> Path:
         return self.out / "datasets" / cfg.digest()

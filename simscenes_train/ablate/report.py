@@ -19,7 +19,7 @@ from simscenes.io import files
 
 from ..judge import SATURATED, WEIGHTS_FILE, saturated_fraction
 from ..metrics import DEG_PER_M, REFERENCES
-from .plan import OURS, Cell, Plan
+from .plan import Cell, Plan
 
 KEY_COLUMNS = ("method", "setting", "value", "variant", "estimator", "seed", "status")
 
@@ -168,8 +168,9 @@ def markdown(plan: Plan, rs) -> str:
             sd = f" ± {auc.std():.3f}" if len(got) > 1 else ""
             return f"{wo.mean():.3f} / {ws.mean():.3f}, AUC {auc.mean():.3f}{sd}"
 
-        lines += ["", "## weight head on occluded test frames (scr-paper): mean weight on occluder / static cells, "
-                  "ROC-AUC of (1 - w) for occluder cells (0.5 = chance), mean ± std over seeds", ""]  # fmt: skip
+        lines += ["", "## weight head on occluded test frames (methods that leave weight maps): mean weight on "
+                  "occluder / static cells, ROC-AUC of (1 - w) for occluder cells (0.5 = chance), mean ± std over "
+                  "seeds", ""]  # fmt: skip
         lines += _variant_table(plan, variants, weights)
     sat = [r for r in rs if r.get("weights_saturated") is not None]
     if any(r["weights_saturated"] >= SATURATED for r in sat):
@@ -183,8 +184,9 @@ def markdown(plan: Plan, rs) -> str:
                 return "-"
             return f"{np.mean(got):.0%} ({sum(x >= SATURATED for x in got)} of {len(got)} seeds saturated)"
 
-        head = ("## weight head saturation (scr-paper): share of test cells whose weight is exactly 1.0, mean over "
-                "seeds; a saturated head passes no gradient, and its kabsch-weighted is kabsch-uniform")  # fmt: skip
+        head = ("## weight head saturation (methods that leave weight maps): share of test cells whose weight is "
+                "exactly 1.0, mean over seeds; a saturated head passes no gradient, and its kabsch-weighted is "
+                "kabsch-uniform")  # fmt: skip
         lines += ["", head, ""]
         lines += _variant_table(plan, [v.name for v in plan.cfg.variants], saturated)
     return "\n".join(lines) + "\n"
@@ -259,6 +261,10 @@ def pictures_markdown(plan: Plan) -> str:
     return "\n".join(lines) + "\n" if lines else ""
 
 
+def _line_label(method: str, variant: str, estimator: str) -> str:
+    return f"{method}: {variant}" + (f" [{estimator}]" if estimator != method else "")
+
+
 def plots(plan: Plan, rs) -> None:
     import matplotlib
 
@@ -282,7 +288,7 @@ def plots(plan: Plan, rs) -> None:
                 rs_.append(a.mean())
                 rsd.append(a.std())
         if xs:
-            label = f"{v} [{e}]" if m == OURS else f"{m}: {v}"
+            label = _line_label(m, v, e)
             order = np.argsort(xs)  # settings need not be listed in axis order
             xs, ts, tsd, rs_, rsd = (np.asarray(a)[order] for a in (xs, ts, tsd, rs_, rsd))
             axes[0].errorbar(xs, ts, yerr=tsd, marker="o", capsize=3, label=label)
@@ -309,7 +315,7 @@ def plots(plan: Plan, rs) -> None:
                     errs += [float(r["t_err_m"]) for r in csv.DictReader(f) if r["estimator"] == e]
         if errs:
             x = np.sort(np.array(errs))
-            axes[2].plot(x, np.arange(1, len(x) + 1) / len(x), label=f"{v} [{e}]" if m == OURS else f"{m}: {v}")
+            axes[2].plot(x, np.arange(1, len(x) + 1) / len(x), label=_line_label(m, v, e))
     axes[2].set_xscale("log")
     axes[2].set_xlabel(f"translation error (m), setting {last.name}")
     axes[2].set_ylabel("fraction of frames (CDF)")

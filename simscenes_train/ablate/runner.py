@@ -24,7 +24,7 @@ from simscenes.io import files
 
 from ..judge import judge
 from ..methods.views import query_view, read_queries, training_view
-from .plan import OURS, Cell, Plan
+from .plan import Cell, Plan
 
 VIEWS = "views"  # cache of the methods' views and exports, in the sweep folder
 
@@ -120,7 +120,7 @@ def run_cells(plan: Plan, cells: list[Cell], engine: str = "local", address: str
         gpus, cpus = {}, {}
         for run, group in groups.items():  # checked before anything is generated or trained
             m = plan.method(group[0], cell_cpus)
-            wants = m.gpus or (group[0].method == OURS and plan.configs(group[0])[2].device == "auto" and have_gpus)
+            wants = m.wants_gpu(have_gpus)
             gpus[run], cpus[run] = int(bool(wants)), m.cpus
             if m.gpus and not have_gpus:
                 raise SweepError(

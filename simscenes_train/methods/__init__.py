@@ -1,28 +1,48 @@
-"""Relocalization methods, by name: each built-in is one file here and one entry in ``METHODS``;
-a user's own method is a command stanza (``command.py``), in a sweep's ``methods:`` list or in a
-YAML file of its own. ``resolve`` turns what a sweep or ``--methods`` names into ``MethodSpec``s,
-which make the method of each sweep cell.
+"""Relocalization methods, by name: each is a ``Method`` class registered as an entry point of
+the group ``simscenes.methods`` (the built-ins in this package's pyproject.toml; a third-party
+package registers its own the same way); a user's own method may also be a command stanza
+(``command.py``), in a sweep's ``methods:`` list or in a YAML file of its own. ``resolve`` turns
+what a sweep or ``--methods`` names into ``MethodSpec``s, which make the method of each cell.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from importlib.metadata import entry_points
 from pathlib import Path
 
 from simscenes.config import parse_config, read_yaml
 from simscenes.errors import SweepError
 
-from .base import Method
+from .base import CellSpec, LabelSpec, Method
 from .command import CommandMethod, CommandStanza
-from .scr_paper import ScrPaper
-from .sift_pnp import SiftPnp, SiftPnpOptions
 
-METHODS: dict[str, type[Method]] = {ScrPaper.name: ScrPaper, SiftPnp.name: SiftPnp}
+GROUP = "simscenes.methods"
+
+
+def registered() -> dict[str, type[Method]]:
+    """Every method registered in the ``simscenes.methods`` entry-point group, by name."""
+    out = {}
+    for ep in entry_points(group=GROUP):
+        cls = ep.load()
+        if not (isinstance(cls, type) and issubclass(cls, Method)) or cls.name != ep.name:
+            raise SweepError(f"entry point {ep.name} = {ep.value} ({GROUP}) is not a Method named {ep.name!r}")
+        out[ep.name] = cls
+    return out
+
+
+METHODS: dict[str, type[Method]] = registered()
+
+
+def label_spec(tcfg) -> LabelSpec:
+    """The labels of a cell, from the training config its setting and variant made."""
+    noise = tcfg.label_noise.model_dump(mode="json") if tcfg.label_noise.active else None
+    return LabelSpec(tcfg.sparsity, tcfg.labels, noise, tcfg.seed)
 
 
 @dataclass(frozen=True)
 class MethodSpec:
-    """A method as a sweep names it: a built-in (with options) or a command stanza."""
+    """A method as a sweep names it: a registered one (with options) or a command stanza."""
 
     name: str
     options: dict = field(default_factory=dict)
@@ -36,39 +56,42 @@ class MethodSpec:
     def uses_variants(self) -> bool:
         return False if self.stanza else METHODS[self.name].uses_variants
 
+    @property
+    def cls(self) -> type[Method]:
+        return CommandMethod if self.stanza is not None else METHODS[self.name]
+
+    def row_names(self, variant_estimators) -> list[str]:
+        return self.cls.row_names(self.name, tuple(variant_estimators))
+
+    def cell_folder(self, seed: int) -> str:
+        return self.cls.cell_folder(self.name, seed)
+
     def make(self, tcfg, estimators, cpus: int = 1) -> Method:
-        """The method of one cell: ``tcfg`` is the cell's training config (our network's, and the
-        label spec of every method that learns from labels), ``estimators`` the variant's."""
+        """The method of one cell: ``tcfg`` is the cell's training config (our network's, from
+        which the cell's ``LabelSpec`` comes), ``estimators`` the variant's."""
+        labels = label_spec(tcfg)
         if self.stanza is not None:
-            noise = tcfg.label_noise.model_dump(mode="json") if tcfg.label_noise.active else None
-            labels = {"sparsity": tcfg.sparsity, "labels": tcfg.labels, "seed": tcfg.seed, "label_noise": noise}
-            return CommandMethod(self.stanza, labels)
-        if self.name == ScrPaper.name:
-            return ScrPaper(tcfg, estimators, cpus)
-        try:
-            opts = SiftPnpOptions(**self.options)
-        except TypeError as err:
-            raise SweepError(f"method {self.name}: bad options {self.options}: {err}") from None
-        return SiftPnp(opts, cpus)
+            return CommandMethod(self.stanza, labels.as_dict())
+        return self.cls.from_cell(CellSpec(dict(self.options), labels, tcfg, tuple(estimators), cpus))
 
 
 def _spec(entry, base: Path) -> MethodSpec:
     if isinstance(entry, str):
         if entry not in METHODS:
-            raise SweepError(f"unknown method {entry!r}; built-in methods are {sorted(METHODS)}")
+            raise SweepError(f"unknown method {entry!r}; registered methods are {sorted(METHODS)}")
         return MethodSpec(entry)
     if isinstance(entry, CommandStanza):
         if entry.name in METHODS:
-            raise SweepError(f"a command method may not take a built-in method's name ({entry.name!r})")
+            raise SweepError(f"a command method may not take a registered method's name ({entry.name!r})")
         return MethodSpec(entry.name, stanza=entry.resolved(base))
     if entry.name not in METHODS:
-        raise SweepError(f"unknown method {entry.name!r}; built-in methods are {sorted(METHODS)}")
+        raise SweepError(f"unknown method {entry.name!r}; registered methods are {sorted(METHODS)}")
     return MethodSpec(entry.name, dict(entry.options))
 
 
 def resolve(entries: list, base: Path, wanted: list[str] | None = None) -> dict[str, MethodSpec]:
     """The methods a sweep runs: its own ``entries`` (paths relative to ``base``, the sweep file's
-    folder), or those ``wanted`` names: built-ins, entries of the sweep, or YAML files holding one
+    folder), or those ``wanted`` names: registered methods, entries of the sweep, or YAML files holding one
     command stanza each."""
     known = {s.name: s for s in (_spec(e, base) for e in entries)}
     if not wanted:
@@ -85,9 +108,9 @@ def resolve(entries: list, base: Path, wanted: list[str] | None = None) -> dict[
             out[stanza.name] = _spec(stanza, path.resolve().parent)
         else:
             raise SweepError(
-                f"unknown method {w!r}: not built in ({sorted(METHODS)}), not in the sweep, not a .yaml stanza"
+                f"unknown method {w!r}: not registered ({sorted(METHODS)}), not in the sweep, not a .yaml stanza"
             )
     return out
 
 
-__all__ = ["METHODS", "Method", "MethodSpec", "resolve"]
+__all__ = ["METHODS", "CellSpec", "LabelSpec", "Method", "MethodSpec", "registered", "resolve"]

@@ -9,14 +9,44 @@ method is judged by its poses alone (``judge.py``), so rows of different methods
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 from .views import Query
 
 
+@dataclass(frozen=True)
+class LabelSpec:
+    """The labels a sweep cell gives a method that learns from labels: GT sparsity spec, label
+    policy, label noise (``simscenes.io.noise`` fields; None: exact) and the cell's seed."""
+
+    sparsity: str = "dense"
+    labels: str = "observed"
+    label_noise: dict | None = None
+    seed: int = 0
+
+    def as_dict(self) -> dict:
+        return {"sparsity": self.sparsity, "labels": self.labels, "seed": self.seed, "label_noise": self.label_noise}
+
+
+@dataclass(frozen=True)
+class CellSpec:
+    """What a sweep knows of one cell when it makes the cell's method: the method's options from
+    the sweep file, the cell's labels, our network's training config under the cell's setting and
+    variant (``train``: for a method that trains it), the variant's estimators, and its CPUs."""
+
+    options: dict
+    labels: LabelSpec
+    train: object
+    estimators: tuple[str, ...]
+    cpus: int = 1
+
+
 class Method:
-    """Base of the methods (one file each, one entry in ``METHODS``; command methods are made
-    from a YAML stanza)."""
+    """Base of the methods. A built-in is one file and one entry point (``simscenes.methods`` in
+    pyproject.toml); a third-party package registers its own the same way; command methods are
+    made from a YAML stanza. A method describes itself: the class attributes below and
+    ``from_cell``, ``row_names``, ``cell_folder``, ``wants_gpu``; no sweep code names one."""
 
     name = "?"
     #: sparsity, label policy and label noise apply to it (a method that uses no labels shows
@@ -28,6 +58,25 @@ class Method:
     #: the layout its commands read (``command`` methods): the runner exports the views in it;
     #: None: it reads the views themselves (in this process)
     layout: str | None = None
+
+    @classmethod
+    def from_cell(cls, cell: CellSpec) -> Method:
+        """The method of one sweep cell (default: made from the sweep file's options alone)."""
+        return cls(**cell.options)
+
+    @classmethod
+    def row_names(cls, name: str, variant_estimators: tuple[str, ...]) -> list[str]:
+        """The estimator names the rows of method ``name`` carry (default: one, its name)."""
+        return [name]
+
+    @classmethod
+    def cell_folder(cls, name: str, seed: int) -> str:
+        """The folder of its cell of ``seed`` under ``cells/SETTING/VARIANT/``."""
+        return f"seed{seed}-{name}"
+
+    def wants_gpu(self, have_gpus: int) -> bool:
+        """Whether its cells go to a GPU, given how many the engine has."""
+        return bool(self.gpus)
 
     def identity(self) -> dict:
         """Everything that changes what ``fit`` computes (with the training data's digest and the

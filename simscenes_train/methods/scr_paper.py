@@ -21,12 +21,27 @@ from ..data import InputGrid
 from ..estimators import ESTIMATORS
 from ..judge import WEIGHTS_FILE, save_weights
 from ..localize import Localizer
-from .base import Method
+from .base import CellSpec, Method
 
 
 class ScrPaper(Method):
     name = "scr-paper"
     uses_labels, uses_variants = True, True
+
+    @classmethod
+    def from_cell(cls, cell: CellSpec) -> ScrPaper:
+        return cls(cell.train, cell.estimators, cell.cpus)
+
+    @classmethod
+    def row_names(cls, name: str, variant_estimators: tuple[str, ...]) -> list[str]:
+        return list(variant_estimators)
+
+    @classmethod
+    def cell_folder(cls, name: str, seed: int) -> str:
+        return f"seed{seed}"  # the folders its cells had before sweeps ran other methods
+
+    def wants_gpu(self, have_gpus: int) -> bool:
+        return bool(self.gpus) or (self.cfg.device == "auto" and have_gpus > 0)
 
     def __init__(self, cfg: TrainConfig, estimators=("kabsch-weighted",), cpus: int = 1, device: str | None = None):
         bad = [e for e in estimators if e not in ESTIMATORS]

@@ -27,12 +27,12 @@ import numpy as np
 
 from simscenes import geometry as geo
 from simscenes.bench.poses import write_poses
-from simscenes.errors import DataError
+from simscenes.errors import DataError, SweepError
 from simscenes.io import files
 from simscenes.io.formats import load_dataset
 from simscenes.io.sfm import SfmOptions, extraction_options, reconstruct
 
-from .base import Method
+from .base import CellSpec, Method
 
 MAP_FILE = "map.npz"
 
@@ -102,6 +102,13 @@ class SiftPnp(Method):
 
     def __init__(self, options: SiftPnpOptions = SiftPnpOptions(), cpus: int = 1):
         self.opts, self.cpus = options, cpus
+
+    @classmethod
+    def from_cell(cls, cell: CellSpec) -> SiftPnp:
+        try:
+            return cls(SiftPnpOptions(**cell.options), cell.cpus)
+        except TypeError as err:
+            raise SweepError(f"method {cls.name}: bad options {cell.options}: {err}") from None
 
     def identity(self) -> dict:
         return {"method": self.name, **asdict(self.opts)}

@@ -8,9 +8,9 @@ frames (evenly spread): their 5 / 50 / 95 percentiles, the fraction of cells who
 weights Kabsch sees (std of w_i / mean w), and the median translation error of weighted and
 uniform Kabsch on those frames. The network's own parameters, not its EMA average.
 
-    python benchmarks/weight_saturation.py --data DS --config cpu-accurate \
+    python experiments/weight_saturation.py --data DS --config cpu-accurate \
         --set sparsity=count:15 --set augment_labels=nearest-cell --steps 600 --every 50 \
-        --out benchmarks/results/weight_saturation_count15.json
+        --out experiments/results/weight_saturation_count15.json
 
 ``--run`` keeps the run folder (a re-run resumes it); without it a temporary one is used.
 Writes the rows as JSON after each chunk.
@@ -90,7 +90,7 @@ def main() -> None:
     cfg = load_train_config(a.config, a.set)
     with tempfile.TemporaryDirectory() as tmp, ExitStack() as stack:
         run = a.run or Path(tmp) / "run"
-        stack.enter_context(files.exclusive(run, "benchmarks/weight_saturation.py"))  # held between chunks
+        stack.enter_context(files.exclusive(run, "experiments/weight_saturation.py"))  # held between chunks
         trainer = Trainer(cfg, a.data, run, progress=False)
         frames = {split: probe_frames(a.data, split, cfg.image_height) for split in ("train", "test")}
         rows = []

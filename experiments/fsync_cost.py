@@ -3,8 +3,8 @@ all (before 2026-12-21), as shipped (only ``dataset.json``, the completion marke
 with every frame's ``meta.json`` fsync'd too, and with every file fsync'd; rounds interleaved in
 one run, so the ratios compare like with like on the same disk.
 
-Usage: python benchmarks/fsync_cost.py [--config demo] [--rounds 3] [--set key=value ...]
-Writes benchmarks/results/fsync_cost.json.
+Usage: python experiments/fsync_cost.py [--config demo] [--rounds 3] [--set key=value ...]
+Writes experiments/results/fsync_cost.json.
 """
 
 from __future__ import annotations
@@ -69,9 +69,9 @@ def main() -> None:
         "cost_vs_none": {m: med[m] / med["none"] - 1 for m in MODES},
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
         "date": time.strftime("%Y-%m-%d"),
-        "command": "python benchmarks/fsync_cost.py " + " ".join(f"--set {o}" for o in args.overrides),
+        "command": "python experiments/fsync_cost.py " + " ".join(f"--set {o}" for o in args.overrides),
     }
-    out = ROOT / "benchmarks/results/fsync_cost.json"
+    out = ROOT / "experiments/results/fsync_cost.json"
     out.write_text(json.dumps(res, indent=1) + "\n")
     print(json.dumps(res, indent=1))
 

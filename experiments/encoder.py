@@ -1,8 +1,8 @@
 """The shipped pretrained encoder on scenes it never saw: per-scene heads (`cpu-frozen`, frozen
 encoder, buffered features) on the frozen bench scenes, one texture style / scale each.
 
-Usage: python benchmarks/encoder.py [--steps 3000] [--scenes room-rich room-plain room-repeated street]
-Writes benchmarks/results/encoder.json: per scene the whole `train` wall time (buffer included),
+Usage: python experiments/encoder.py [--steps 3000] [--scenes room-rich room-plain room-repeated street]
+Writes experiments/results/encoder.json: per scene the whole `train` wall time (buffer included),
 the test-split median errors of weighted / uniform Kabsch, and the recall at 10 cm / 5 deg.
 """
 
@@ -53,11 +53,11 @@ def main() -> None:
     out = {
         "machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} cores",
         "date": time.strftime("%Y-%m-%d"),
-        "command": f"python benchmarks/encoder.py --steps {args.steps} --scenes {' '.join(args.scenes)}",
+        "command": f"python experiments/encoder.py --steps {args.steps} --scenes {' '.join(args.scenes)}",
         "scenes": res,
     }
     print(json.dumps(out, indent=1))
-    (ROOT / "benchmarks/results/encoder.json").write_text(json.dumps(out, indent=1) + "\n")
+    (ROOT / "experiments/results/encoder.json").write_text(json.dumps(out, indent=1) + "\n")
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ For each split (train and test frames of the dataset) and each run:
   1 / max(r, 1 cm)^2, r its residual under the true pose: the best a weight head could do with
   these maps).
 
-    python benchmarks/diagnose.py --data DS --runs RUN [RUN ...] --out benchmarks/results/diagnose.json
+    python experiments/diagnose.py --data DS --runs RUN [RUN ...] --out experiments/results/diagnose.json
 
 Prints one Markdown row per run and split; writes the numbers as JSON.
 """
@@ -145,7 +145,7 @@ def main() -> None:
     ap.add_argument("--runs", nargs="+", required=True)
     ap.add_argument("--splits", nargs="+", default=["train", "test"])
     ap.add_argument("--max-frames", type=int, default=100, help="frames per split, evenly spaced (default 100)")
-    ap.add_argument("--out", default="benchmarks/results/diagnose.json")
+    ap.add_argument("--out", default="experiments/results/diagnose.json")
     a = ap.parse_args()
     results = {"data": str(a.data), "runs": {}}
     print(HEADER)

@@ -4,7 +4,7 @@ scripts read our exports, and what they derive is compared with our ground truth
 Usage (needs checkouts of vislearn/dsacstar and nianticlabs/ace, and a Python environment with
 their dependencies: torch, torchvision, scikit-image, joblib, opencv, scipy):
 
-    python benchmarks/interop.py --dsacstar DIR --ace DIR --peer-python PY [--out benchmarks/results/interop.json]
+    python experiments/interop.py --dsacstar DIR --ace DIR --peer-python PY [--out experiments/results/interop.json]
 
 Steps: generate a small dataset at the 7-Scenes camera (``camera.preset=7scenes``, occluders in
 view); ``simscenes export --format dsac --init`` and ``--format 7scenes``; run each tool's
@@ -172,7 +172,7 @@ def main() -> None:
     ap.add_argument(
         "--commits", nargs=2, metavar=("DSACSTAR", "ACE"), help="commit ids, if the folders are no git checkouts"
     )
-    ap.add_argument("--out", type=Path, default=REPO / "benchmarks/results/interop.json")
+    ap.add_argument("--out", type=Path, default=REPO / "experiments/results/interop.json")
     ap.add_argument("--keep", type=Path, default=None, help="keep the work folder here")
     args = ap.parse_args()
     py = args.peer_python

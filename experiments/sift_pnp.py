@@ -1,7 +1,7 @@
 """The classical reference method (``sift-pnp``) on a dataset: mapping time, ms per query,
 median errors and recalls, through the method interface (training view, query view, judge).
 
-    python benchmarks/sift_pnp.py --data DS [DS2 ...] --out benchmarks/results/sift_pnp.json
+    python experiments/sift_pnp.py --data DS [DS2 ...] --out experiments/results/sift_pnp.json
 
 Each dataset's map is built in a temporary folder (not cached), so the mapping time is measured.
 """
@@ -46,13 +46,13 @@ def measure(data: Path) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", nargs="+", required=True)
-    ap.add_argument("--out", default="benchmarks/results/sift_pnp.json")
+    ap.add_argument("--out", default="experiments/results/sift_pnp.json")
     a = ap.parse_args()
     rows = []
     for d in a.data:
         rows.append(measure(Path(d)))
         print(rows[-1], flush=True)
-    files.write_json(a.out, {"command": "python benchmarks/sift_pnp.py --data " + " ".join(a.data), "rows": rows})
+    files.write_json(a.out, {"command": "python experiments/sift_pnp.py --data " + " ".join(a.data), "rows": rows})
 
 
 if __name__ == "__main__":

@@ -8,8 +8,8 @@ is trained on world coordinates only (L3D, Adam, cosine lr), on 4096 cells per s
 all frames. Reported on every 20th training frame and every test frame: the per-cell coordinate
 error (median, p90) and the pose poselib's PnP finds from the predicted coordinates alone.
 
-    python benchmarks/head_capacity.py --data DS --heads 3:128:2 3:512:3 --steps 3000 \
-        --out benchmarks/results/head_capacity.json
+    python experiments/head_capacity.py --data DS --heads 3:128:2 3:512:3 --steps 3000 \
+        --out experiments/results/head_capacity.json
 
 Each ``--heads`` entry is LEVEL:WIDTH:LAYERS; LEVEL may join levels with ``+`` (``0+3``: the
 stem's and the last block's features concatenated, a hypercolumn). ``--features`` picks what the
@@ -142,7 +142,7 @@ def main() -> None:
     ap.add_argument("--sift-sizes", type=float, nargs="+", default=[16.0, 32.0])
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--image-height", type=int, default=120)
-    ap.add_argument("--out", default="benchmarks/results/head_capacity.json")
+    ap.add_argument("--out", default="experiments/results/head_capacity.json")
     a = ap.parse_args()
     try:
         heads = [(tuple(int(v) for v in lv.split("+")), int(w), int(n)) for lv, w, n in (h.split(":") for h in a.heads)]

@@ -1,8 +1,8 @@
 """Occluder coverage steering: achieved coverage per test sequence with distance/bearing steering
 alone vs with size/kind steering (issue 20), on the occlusion sweep's `cpu` test sets.
 
-Usage: python benchmarks/coverage.py [--targets 0.1 0.2 0.4]
-Writes benchmarks/results/coverage.json. Coverage is measured with full-resolution exact casts
+Usage: python experiments/coverage.py [--targets 0.1 0.2 0.4]
+Writes experiments/results/coverage.json. Coverage is measured with full-resolution exact casts
 at every 5th frame (the steering itself casts at 1/4 resolution).
 """
 
@@ -64,13 +64,13 @@ def main() -> None:
     res = {
         "machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} cores",
         "date": time.strftime("%Y-%m-%d"),
-        "command": "python benchmarks/coverage.py --targets " + " ".join(map(str, args.targets)),
+        "command": "python experiments/coverage.py --targets " + " ".join(map(str, args.targets)),
         "targets": {
             str(t): {"distance_only": achieved(t, False), "with_size": achieved(t, True)} for t in args.targets
         },
     }
     print(json.dumps(res, indent=1))
-    (ROOT / "benchmarks/results/coverage.json").write_text(json.dumps(res, indent=1) + "\n")
+    (ROOT / "experiments/results/coverage.json").write_text(json.dumps(res, indent=1) + "\n")
 
 
 if __name__ == "__main__":

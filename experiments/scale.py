@@ -10,8 +10,8 @@ same global batch (cpu-small preset, 2 x 8 frames at 120x160, norm group: torch'
 runs on GPUs only), median over the steps after the first 5.
 
 Usage (root: the clusters run in a loopback-only network namespace, as in the tests):
-    python benchmarks/scale.py [--part generate|ddp|all] [--size 640x480] [--frames 100]
-Writes (merges into) benchmarks/results/scale.json.
+    python experiments/scale.py [--part generate|ddp|all] [--size 640x480] [--frames 100]
+Writes (merges into) experiments/results/scale.json.
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ def generation(args) -> dict:
             _, bad, err = filecmp.cmpfiles(Path(d) / "local", Path(d) / k, files, shallow=False)
             assert not bad and not err, (k, bad[:3], err[:3])
     return {
-        "command": f"python benchmarks/scale.py --part generate --size {args.size} --frames {args.frames}",
+        "command": f"python experiments/scale.py --part generate --size {args.size} --frames {args.frames}",
         "frames": n,
         "seconds": secs,
         "fps": {k: n / v for k, v in secs.items()},
@@ -119,7 +119,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=100, help="frames per sequence (2 train + 1 test)")
     ap.add_argument("--steps", type=int, default=40, help="training steps per DDP run")
     args = ap.parse_args()
-    path = ROOT / "benchmarks/results/scale.json"
+    path = ROOT / "experiments/results/scale.json"
     res = json.loads(path.read_text()) if path.exists() else {}
     res = res if "generate" in res else {"generate": res} if res else {}
     machine = {
@@ -131,7 +131,7 @@ def main() -> None:
     if args.part in ("ddp", "all"):
         res["ddp"] = {
             **machine,
-            "command": f"python benchmarks/scale.py --part ddp --steps {args.steps}",
+            "command": f"python experiments/scale.py --part ddp --steps {args.steps}",
             **ddp(args.steps),
         }
     print(json.dumps(res, indent=1))

@@ -1,7 +1,7 @@
 """One-command GPU check of the `paper` preset (issue 15): s/step at 480x640, inference ms per
 image beside the paper's 20.5 ms (GTX Titan X), and a short loss curve.
 
-Usage: python benchmarks/gpu_check.py [--steps 300] [--out benchmarks/results/gpu_check.json]
+Usage: python experiments/gpu_check.py [--steps 300] [--out experiments/results/gpu_check.json]
 Without a CUDA device it prints that it skipped and exits 0. ``--device cpu --size 80x64
 --steps 3`` runs the same code path on a CPU (a smoke test; its timings mean nothing).
 
@@ -108,7 +108,7 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=40, help="frames per training sequence")
     ap.add_argument("--size", default="640x480", help="dataset (and network input) size WxH")
     ap.add_argument("--device", default="cuda", choices=["cuda", "cpu"])
-    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/gpu_check.json")
+    ap.add_argument("--out", type=Path, default=ROOT / "experiments/results/gpu_check.json")
     args = ap.parse_args(argv)
     if args.device == "cuda" and not torch.cuda.is_available():
         print("gpu_check: no CUDA device visible; skipped (nothing written)")
@@ -137,7 +137,7 @@ def main(argv=None) -> int:
         result = {
             "device": device,
             "date": time.strftime("%Y-%m-%d"),
-            "command": "python benchmarks/gpu_check.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+            "command": "python experiments/gpu_check.py " + " ".join(argv if argv is not None else sys.argv[1:]),
             "torch": torch.__version__,
             "cuda": torch.version.cuda,
             "input": f"{h}x{w}",

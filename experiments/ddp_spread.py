@@ -1,7 +1,7 @@
 """Run-to-run float spread of short training runs: 1 vs 2 DDP processes, and one process with 1 vs 2
 torch threads (the same noise without DDP). The bound in tests/test_ddp.py is derived from it.
 
-    python benchmarks/ddp_spread.py [--seeds 5] [--out benchmarks/results/ddp_spread.json]
+    python experiments/ddp_spread.py [--seeds 5] [--out experiments/results/ddp_spread.json]
 
 Each run is 6 steps of configs/train/tiny.yaml (every loss term on, augmentation on, lr 1e-4) on
 the tiny room; the result is the largest relative difference of any logged loss at each step.
@@ -47,7 +47,7 @@ def spread(a: np.ndarray, b: np.ndarray) -> list[float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--out", default="benchmarks/results/ddp_spread.json")
+    ap.add_argument("--out", default="experiments/results/ddp_spread.json")
     a = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
