@@ -4,7 +4,8 @@ what each suspected cause of a retrieval-level error does, without training agai
 1. per-cell coordinate error against the cell's true depth (bins);
 2. each test camera's error projected on the direction to its nearest mapping camera (a pull
    toward it, ratio near 1, is memorisation; 0 is none);
-3. the test split with every batch-norm layer's statistics re-estimated on the mapping frames;
+3. the test split with batch-norm statistics re-estimated on the mapping frames (every layer's,
+   and the adapted block's alone);
 4. the test frames under an image gain of 0.8 and 1.25 (the scenes' lighting spans 0.86-1.30);
 5. PnP's inlier threshold scaled to the image size (10 px is DSAC*'s at 640 px; 2.5 px here).
 
@@ -27,6 +28,7 @@ from simscenes.io import files
 from simscenes.io.formats import load_dataset
 from simscenes_train import estimators as est
 from simscenes_train.data import InputGrid
+from simscenes_train.encoder import frozen_start
 from simscenes_train.localize import Localizer
 
 DEPTH_BINS = (0.0, 1.5, 3.0, 5.0, np.inf)
@@ -65,11 +67,18 @@ def _errors(Ts, ds, keys):
     return [(np.inf, np.inf) if T is None else geo.pose_errors(T, ds.raw(*k).T_wc) for T, k in zip(Ts, keys)]
 
 
-def recalibrated(loc, ds, grid, keys) -> Localizer:
-    """A copy of ``loc`` whose batch-norm statistics are the mapping frames' (cumulative average)."""
+def recalibrated(loc, ds, grid, keys, adapted_only: bool = False) -> Localizer:
+    """A copy of ``loc`` whose batch-norm statistics are the mapping frames' (cumulative average):
+    every layer's, or (``adapted_only``) only those of the blocks trained with the heads, the frozen
+    encoder's staying those its features were buffered with."""
     new = copy.copy(loc)
     new.model = copy.deepcopy(loc.model)
-    bns = [m for m in new.model.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
+    start = frozen_start(new.model, loc.cfg.adapt_blocks) if loc.cfg.encoder == "pretrained" else 0
+    skip = {id(m) for j in range(start) for m in new.model.blocks[j].modules()} if adapted_only else set()
+    if adapted_only:  # the stem before the blocks is frozen too
+        heads = ("blocks.", "coords", "depth", "weights")
+        skip |= {id(m) for n, m in new.model.named_modules() if not n.startswith(heads)}
+    bns = [m for m in new.model.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm) and id(m) not in skip]
     for m in bns:
         m.reset_running_stats()
         m.momentum = None
@@ -139,6 +148,8 @@ def main() -> None:
     # 3. batch statistics re-estimated on the mapping frames
     bn = recalibrated(loc, ds, grid, mapping)
     res["bn_recalibrated"] = _summary(_errors(_poses(bn, ds, grid, test)["kabsch-weighted"], ds, test))
+    bn = recalibrated(loc, ds, grid, mapping, adapted_only=True)
+    res["bn_recalibrated_adapted"] = _summary(_errors(_poses(bn, ds, grid, test)["kabsch-weighted"], ds, test))
 
     # 4. image gain
     res["gain"] = {str(g): _summary(_errors(_poses(loc, ds, grid, test, gain=g)["kabsch-weighted"], ds, test))
@@ -157,7 +168,8 @@ def main() -> None:
 
     print("| check | median t (m) / r (deg) | recall 10 cm / 5 deg |\n|---|---|---|")
     print(f"| as trained | {cells(res['baseline']['kabsch-weighted'])} |")
-    print(f"| BN stats from mapping frames | {cells(res['bn_recalibrated'])} |")
+    print(f"| BN stats from mapping frames, every layer | {cells(res['bn_recalibrated'])} |")
+    print(f"| BN stats from mapping frames, adapted block only | {cells(res['bn_recalibrated_adapted'])} |")
     for g, r in res["gain"].items():
         print(f"| image gain {g} | {cells(r)} |")
     for thr, rr in res["pnp_threshold"].items():

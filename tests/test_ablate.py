@@ -12,6 +12,8 @@ from simscenes.config import ConfigError
 from simscenes_train.ablate import Cell, Sweep, SweepError
 from simscenes_train.judge import save_weights
 
+pytestmark = pytest.mark.sweep
+
 SWEEPS = REPO / "configs/ablations"
 
 

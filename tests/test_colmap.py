@@ -153,6 +153,7 @@ def _reprojection_px(rec) -> np.ndarray:
     return np.array(errs)
 
 
+@pytest.mark.slow
 def test_sfm_points_are_pycolmaps_triangulation_on_the_true_surface(textured_dataset, tmp_path):
     """--points sfm: the exact poses, points3D from a real SfM whose observations reproject as
     COLMAP's triangulation left them (median well under 0.5 px, none past its 4 px filter), and

@@ -62,6 +62,7 @@ def test_api_and_round_trip_bit_exact(tiny_dataset):
     np.testing.assert_array_equal(np.asarray(ply.faces), faces)
 
 
+@pytest.mark.slow
 def test_same_seed_same_bytes_other_seed_differs(tiny_dataset, tmp_path):
     again = tmp_path / "again"
     generate(tiny_config(), again, progress=False, workers=2)

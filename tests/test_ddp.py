@@ -48,6 +48,7 @@ def _rank(rank, data, tmp, store):
     torch.save((grads, terms), tmp / f"grads{rank}.pt")
 
 
+@pytest.mark.slow
 def test_two_ranks_give_the_one_process_gradient_across_sequence_term_included(tiny_dataset, tmp_path):
     """Rank 0 holds sequence 0 of the batch, rank 1 sequence 1: the across-sequence pairs join
     frames of different ranks, so only the gathered poses give the one-process gradient."""
@@ -74,6 +75,7 @@ def _losses(run):
         return np.array([[float(v) for k, v in r.items() if k != "seconds"] for r in csv.DictReader(f)])
 
 
+@pytest.mark.slow
 def test_two_processes_match_one_and_resume_after_rank_0_is_killed_with_any_process_count(tiny_dataset, tmp_path):
     from simscenes_train.trainer import load_checkpoint
 
@@ -125,6 +127,7 @@ def test_bad_process_counts_are_refused_before_anything_is_written(tiny_dataset,
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.slow
 def test_gpu_check_runs_its_code_path_on_cpu_and_skips_without_a_gpu(tmp_path):
     from conftest import assert_figure_png
 

@@ -33,6 +33,7 @@ def _frozen(enc, *extra):
     return load_train_config(TINY, ["encoder=pretrained", f"encoder_path={enc}", "width=4", "norm=batch", *extra])
 
 
+@pytest.mark.slow
 def test_pretraining_resumes_exactly(tmp_path, encoder):
     cfg = load_pretrain_config(TINY_PRE)
     a = Pretrainer(cfg, tmp_path / "cut", progress=False, workers=1)

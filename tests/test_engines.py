@@ -69,6 +69,7 @@ def ray_token(tmp_path, monkeypatch):
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [here, os.environ.get("PYTHONPATH")])))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, workers", ENGINE_CASES)
 def test_every_engine_maps_every_task_once_with_one_worker_per_process(name, workers, ray_token):
     tasks = [(k,) for k in range(12)]

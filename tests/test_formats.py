@@ -432,6 +432,7 @@ def test_camera_presets_are_the_cameras_the_tools_assume():
         tiny_config("camera.preset=7scenes", "camera.fx=500", "camera.fy=500", "camera.cx=1", "camera.cy=1")
 
 
+@pytest.mark.slow
 def test_7scenes_export_simulates_the_kinect_rig(seven_dataset, tmp_path):
     """Depth is the depth camera's image and pose.txt its pose (T_rgb @ D2RGB), as in 7-Scenes; our
     reader (ACE's calibrated pipeline) registers it back onto the RGB labels to sensor rounding."""
@@ -458,6 +459,7 @@ def test_7scenes_export_simulates_the_kinect_rig(seven_dataset, tmp_path):
     assert np.median(dz) < 3e-3 and np.percentile(dz, 90) < 0.02  # mm rounding, half-pixel snap; silhouettes
 
 
+@pytest.mark.slow
 def test_7scenes_export_refuses_other_cameras_and_resamples_them(tiny_dataset, tmp_path):
     with pytest.raises(ExportError, match="camera.preset: 7scenes.*--resample"):
         export(tiny_dataset, "7scenes", tmp_path / "s")

@@ -154,6 +154,7 @@ def fuzz_sources(tiny_dataset, tmp_path_factory):
     }
 
 
+@pytest.mark.slow
 @FUZZ
 @given(kind=st.sampled_from(KINDS), flip=st.integers(0, 10**6), cut=st.one_of(st.none(), st.floats(0, 0.99)))
 def test_a_damaged_simscenes_frame_is_always_refused_by_name(fuzz_sources, tmp_path_factory, kind, flip, cut):
@@ -175,6 +176,7 @@ def test_a_damaged_simscenes_frame_is_always_refused_by_name(fuzz_sources, tmp_p
     flip=st.integers(0, 10**6),
     cut=st.one_of(st.none(), st.floats(0, 0.99)),
 )
+@pytest.mark.slow
 def test_damaged_files_of_other_layouts_are_refused_or_read_never_a_crash(
     fuzz_sources, tmp_path_factory, fmt, pick, flip, cut
 ):

@@ -88,6 +88,7 @@ def _generate_cmd(out: Path) -> list[str]:
     return [*SIM, "generate", str(TINY), "--out", str(out), "--quiet"]
 
 
+@pytest.mark.slow
 def test_kill_9_at_any_write_then_resume_gives_the_same_bytes(tiny_dataset, tmp_path):
     """A real SIGKILL at chosen writes (after the data, before the rename): the first file, random
     ones and the last one, the final dataset.json update; the resumed folder is byte-identical."""
@@ -118,6 +119,7 @@ def test_kill_9_at_any_write_then_resume_gives_the_same_bytes(tiny_dataset, tmp_
         same_tree(tiny_dataset, out)
 
 
+@pytest.mark.slow
 def test_a_full_disk_is_a_clear_error_and_the_run_finishes_once_there_is_space(tiny_dataset, tmp_path):
     out = tmp_path / "full"
     r = subprocess.run(
@@ -136,6 +138,7 @@ def test_a_full_disk_is_a_clear_error_and_the_run_finishes_once_there_is_space(t
     same_tree(tiny_dataset, out)
 
 
+@pytest.mark.slow
 def test_kill_9_during_training_resumes_with_identical_losses(tiny_dataset, tmp_path):
     cmd = lambda run: [*SIM, "train", str(TRAIN_TINY), "--data", str(tiny_dataset), "--out", str(run), "--quiet"]  # noqa: E731
     ref, cut = tmp_path / "ref", tmp_path / "cut"
@@ -208,6 +211,7 @@ def test_a_crafted_checkpoint_cannot_run_code(tmp_path):
     assert not target.exists()
 
 
+@pytest.mark.slow
 def test_kill_9_during_a_sweep_cell_redoes_the_cell_and_reports_the_same_numbers(tmp_path):
     """`ablate` is killed (SIGKILL) while its first cell trains; the re-run redoes that cell
     (never reporting from its partial files) and gives the uninterrupted run's numbers."""
@@ -248,6 +252,7 @@ def test_kill_9_during_a_sweep_cell_redoes_the_cell_and_reports_the_same_numbers
     assert rows(cut) == rows(ref) and done and all(r["status"] == "ok" for r in done)
 
 
+@pytest.mark.slow
 def test_a_local_worker_that_dies_stops_the_run_clearly_and_the_rerun_completes(tiny_dataset, tmp_path):
     """With 2 local workers, one is SIGKILLed at its 6th write: the run ends (no hang) with a
     one-line error, and the plain re-run gives the same bytes."""
@@ -277,6 +282,7 @@ def _hang_until_temporary(cmd: list[str], folder: Path, fault: str) -> subproces
     return p
 
 
+@pytest.mark.slow
 def test_a_second_generation_into_a_folder_being_written_is_refused_or_waits(tiny_dataset, tmp_path):
     """While one `generate` writes a folder (frozen at its 6th write), a second one into the same
     folder is a clear error and touches nothing (the first one's temporary file is still there),
@@ -309,6 +315,7 @@ def test_a_second_generation_into_a_folder_being_written_is_refused_or_waits(tin
     same_tree(tiny_dataset, out)
 
 
+@pytest.mark.slow
 def test_a_second_training_into_a_run_being_trained_is_refused(tiny_dataset, tmp_path):
     """A training frozen while writing its first checkpoint holds its run folder: a second
     `train --out` there is a clear error before it reads anything; once the first is gone
@@ -329,6 +336,7 @@ def test_a_second_training_into_a_run_being_trained_is_refused(tiny_dataset, tmp
     assert len((run / "losses.csv").read_text().splitlines()) == 5  # header + 4 steps, once each
 
 
+@pytest.mark.slow
 def test_a_second_export_into_the_same_out_is_refused_and_a_killed_one_starts_again(tiny_dataset, tmp_path):
     """While one `export` is frozen at a write, a second one into the same --out (even with
     --overwrite) is a clear error that removes nothing of the first one's; once the first is

@@ -92,6 +92,7 @@ def _analytic_depth(K, T_wc, H, W):
     return (t * (d @ T_wc[:3, 2])).reshape(H, W)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".glb", ".obj"])
 def test_a_textured_room_file_gives_analytic_depth_at_poses_from_a_tum_file(tmp_path, suffix):
     glb = room_glb(tmp_path / f"room{suffix}")
@@ -189,6 +190,7 @@ def test_vertex_colours_of_a_ply_are_rendered(tmp_path):
     assert rgb[..., 0].mean() > 3 * rgb[..., 1].mean() and rgb[..., 0].mean() > 60  # the red of the faces
 
 
+@pytest.mark.slow
 def test_export_scene_round_trip_gives_the_procedural_labels_and_texture(tmp_path):
     import dataclasses
 
@@ -224,6 +226,7 @@ def test_export_scene_round_trip_gives_the_procedural_labels_and_texture(tmp_pat
     ra.close(), rb.close(), a.close(), b.close()
 
 
+@pytest.mark.slow
 def test_a_mesh_scene_generates_trains_and_evaluates_through_the_cli(tmp_path):
     frozen, ds, run = tmp_path / "frozen.yaml", tmp_path / "ds", tmp_path / "run"
     steps = [
@@ -245,6 +248,7 @@ def test_a_mesh_scene_generates_trains_and_evaluates_through_the_cli(tmp_path):
     assert r.returncode == 0 and "indoor" in r.stdout
 
 
+@pytest.mark.slow
 def test_planned_paths_occluders_coverage_and_object_ids_in_a_mesh_scene(tmp_path):
     from simscenes import integrity
     from simscenes.generate import generate
@@ -286,6 +290,7 @@ def test_planned_paths_occluders_coverage_and_object_ids_in_a_mesh_scene(tmp_pat
 BENCH = sorted((REPO / "configs/bench").glob("*.yaml"))
 
 
+@pytest.mark.slow
 def test_the_bench_suite_is_frozen_small_and_regenerates_identically(tmp_path):
     names = {p.stem for p in BENCH}
     assert names == {"room-rich", "room-plain", "room-repeated", "multiroom", "street"}

@@ -85,6 +85,7 @@ def test_a_view_wanted_while_another_process_makes_one_waits_for_it(tiny_dataset
     )
 
 
+@pytest.mark.slow
 def test_sift_pnp_maps_with_the_known_poses_and_localizes_held_out_frames(tmp_path):
     data = generate(
         simscenes.config.load_config("demo", ["trajectory.train.frames=30", "trajectory.test.frames=8"]),
@@ -104,6 +105,7 @@ def _stanza(tmp_path: Path, name: str, localize: str, **kw) -> Path:
     return p
 
 
+@pytest.mark.slow
 def test_command_methods_run_in_a_sweep_and_their_failures_are_recorded(tmp_path):
     """The example method's rows appear next to three that fail: a crash, a command past its
     timeout and a malformed poses file are crashed cells with the command's last lines; the
@@ -137,6 +139,7 @@ def test_command_methods_run_in_a_sweep_and_their_failures_are_recorded(tmp_path
     assert 0 < ref["median_t_m"] < 1 and sum(r["method"] == "nearest-position" for r in rows) == 1
 
 
+@pytest.mark.slow
 def test_the_cli_runs_an_external_method_beside_ours_in_the_quick_sweep(tmp_path):
     out = tmp_path / "sweep"
     cmd = [sys.executable, "-m", "simscenes.cli", "ablate", "occlusion", "--quick", "--quiet", "--out", str(out),
@@ -225,6 +228,7 @@ def test_dsac_and_ace_pose_logs_convert_to_the_poses_they_hold(tmp_path):
         assert t_err < 1e-5 and r_err < 1e-3  # the logs' 6 decimals
 
 
+@pytest.mark.slow
 def test_a_command_method_reads_the_colmap_layout_as_it_reads_ours(tmp_path):
     """``layout: colmap``: the example method reading only the COLMAP model, images and hloc's
     query list returns the poses it returns from the simscenes view (same images, same poses to
@@ -294,6 +298,8 @@ class FirstPose(Method):
 '''
 
 
+@pytest.mark.slow
+@pytest.mark.sweep
 def test_a_third_party_method_registers_by_entry_point_and_runs_in_a_sweep(tmp_path):
     """A package outside ours (a module and its dist-info, 30 lines) registers a method in the
     ``simscenes.methods`` entry-point group; the CLI lists it and a sweep runs it beside ours, no

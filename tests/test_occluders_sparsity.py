@@ -196,6 +196,7 @@ def test_bad_sparsity_and_occluder_inputs(tiny_dataset):
         plan(tiny_config("occluders.count=2", "occluders.size_range=[9,10]"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sweep", ["occlusion", "occlusion-accurate"])
 def test_wandering_occluders_dodge_the_camera(tmp_path, sweep):
     """Regression: 100-frame sequences once made a walker meet the camera (occlusion.yaml, cpu

@@ -168,6 +168,7 @@ def test_path_dataset_is_deterministic_across_workers(path_dataset, tmp_path):
         assert p.read_bytes() == (again / p.relative_to(path_dataset)).read_bytes(), p
 
 
+@pytest.mark.slow
 def test_sensor_knobs_touch_rgb_only_and_are_deterministic(tiny_dataset, tmp_path):
     knobs = (
         "render.sensor.noise_std=0.02",
@@ -234,6 +235,7 @@ def test_bad_render_config_named():
         PathRenderer(scene, geo.intrinsics(30, 40, 20, 16), 40, 32, tiny_config().render.path)
 
 
+@pytest.mark.slow
 def test_variant_fallback_and_forced_llvm_error_without_libllvm(tmp_path):
     """Without libLLVM: `auto` warns once and uses scalar_rgb (ground truth bit-equal to llvm's on
     this frame, path RGB renders); a forced llvm variant fails with a message naming libllvm19."""

@@ -33,7 +33,10 @@ CAN_UNSHARE = (
     and subprocess.run(["unshare", "--net", "--pid", "--fork", "--mount-proc", "true"], capture_output=True).returncode
     == 0
 )
-pytestmark = pytest.mark.skipif(not CAN_UNSHARE, reason="needs root for network and PID namespaces (unshare)")
+pytestmark = [
+    pytest.mark.ray,
+    pytest.mark.skipif(not CAN_UNSHARE, reason="needs root for network and PID namespaces (unshare)"),
+]
 
 PRELUDE = """
 set -e

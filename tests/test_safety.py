@@ -296,6 +296,7 @@ def test_a_command_past_its_timeout_is_ended_with_every_process_it_started(tmp_p
     assert not late.exists()
 
 
+@pytest.mark.slow
 def test_a_sweep_stopped_with_sigterm_ends_its_commands(tmp_path):
     pids = tmp_path / "child.pid"
     code = (
@@ -385,6 +386,7 @@ print("RESULT" + json.dumps(out))
 """
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(UNSHARE is None, reason="needs util-linux unshare for a private full and read-only disk")
 def test_a_real_full_or_read_only_disk_is_a_one_line_error_with_nothing_half_written(tiny_dataset, tmp_path):
     """A tmpfs of 96 KiB (and a read-only one) mounted in a private mount namespace: the writes

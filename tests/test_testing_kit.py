@@ -120,6 +120,7 @@ def test_frame_dataset_with_workers_yields_the_same_tensors(tiny_dataset, tmp_pa
                 assert torch.equal(torch.nan_to_num(a[k]), torch.nan_to_num(b[k])), k
 
 
+@pytest.mark.slow
 def test_the_plugin_works_in_a_project_that_only_installs_simscenes(tmp_path):
     """A user's test file, in a folder of its own, gets the fixtures through the entry point."""
     (tmp_path / "test_user.py").write_text(
@@ -159,6 +160,7 @@ def test_the_plugin_works_in_a_project_that_only_installs_simscenes(tmp_path):
     assert "simscenes fixtures: renderer raster" in runs[0].stdout
 
 
+@pytest.mark.slow
 def test_the_shipped_example_test_file_passes():
     r = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", str(REPO / "examples/test_opencv_pnp.py")],
