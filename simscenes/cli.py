@@ -346,7 +346,7 @@ def localize(
     device: Device = typer.Option("auto", help="Where the network runs."),
 ):
     """Per-frame poses by weighted Kabsch on the predicted maps; prints median errors."""
-    from simscenes_train.localize import localize as run_localize
+    from simscenes_train.evaluate import localize as run_localize
 
     r = run_localize(run, data, split.value, out, device.value)
     typer.echo(f"wrote {out}: {r['frames']} frames, median {r['median_t_m']:.3f} m, {r['median_r_deg']:.2f} deg")

@@ -1,9 +1,12 @@
 """``simscenes evaluate``: our network's run localized by every estimator on the same predictions
-(``methods/scr_paper.py``), each judged by its poses (``judge.py``); or any poses file judged."""
+(``methods/scr_paper.py``), each judged by its poses (``judge.py``); or any poses file judged.
+``simscenes localize``: the same prediction path for one estimator, its poses file alone."""
 
 from __future__ import annotations
 
 from pathlib import Path
+
+import numpy as np
 
 from simscenes.bench.poses import read_poses
 from simscenes.errors import ConfigError
@@ -31,6 +34,28 @@ def evaluate(
     method = ScrPaper(cfg, estimators, device=device)
     poses = method.localize(dataset_queries(load_dataset(data), split), Path(run), Path(out))
     return judge(poses, data, split, out, thresholds, overlays)
+
+
+def localize(run, data, split: str, out, device: str = "auto", estimator: str = "kabsch-weighted") -> dict:
+    """Write ``estimator``'s poses file of ``split`` (``simscenes.bench.poses``) to ``out``; return
+    the frame count and the median errors against the dataset's poses."""
+    import shutil
+    import tempfile
+
+    from simscenes import geometry as geo
+
+    cfg = TrainConfig.model_validate(load_checkpoint(Path(run) / "checkpoint.pt")["config"])
+    ds = load_dataset(data)
+    with tempfile.TemporaryDirectory(prefix="simscenes-localize-") as tmp:
+        got = ScrPaper(cfg, (estimator,), device=device).localize(dataset_queries(ds, split), Path(run), Path(tmp))
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        with files.atomic_path(out) as part:
+            shutil.copyfile(got[estimator], part)
+    errs = []
+    for (s, q, i), (T, _) in read_poses(out).items():
+        errs.append((float("inf"), float("inf")) if T is None else geo.pose_errors(T, ds.poses(s, q)[i]))
+    e = np.array(errs)
+    return {"frames": len(e), "median_t_m": float(np.median(e[:, 0])), "median_r_deg": float(np.median(e[:, 1]))}
 
 
 def evaluate_poses(poses: Path, data, split: str, out, name: str | None = None) -> dict:

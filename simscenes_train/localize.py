@@ -1,25 +1,20 @@
-"""Localize frames with a trained run: per frame the weighted-Kabsch pose of the predicted maps."""
+"""A trained run, loaded once: ``Localizer.predict`` gives the network's three maps of a batch
+(the poses come from them through ``estimators.ESTIMATORS``, the one pose path of training's
+evaluation, the ``scr-paper`` method and the ``localize`` verb)."""
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
-from simscenes import geometry as geo
-from simscenes.bench.poses import write_poses
-
-from . import losses as L
 from .config import TrainConfig
-from .data import FrameSource, collate
 from .distributed import resolve_device
 from .trainer import build_model, load_checkpoint, network_maps
 
 
 class Localizer:
-    """Loads a checkpoint once; ``predict`` returns the maps, ``pose`` the Kabsch pose."""
+    """Loads a checkpoint once; ``predict`` returns the maps (world coordinates, depth, weights)."""
 
     def __init__(self, run: str | Path, device: str = "auto"):
         ck = load_checkpoint(Path(run) / "checkpoint.pt")
@@ -34,33 +29,3 @@ class Localizer:
     def predict(self, batch):
         c, d, w = network_maps(self.model, batch["image"].to(self.device), self.cfg.amp)
         return c + self.mean[None, :, None, None], d, w
-
-    @torch.no_grad()
-    def pose(self, batch, uniform: bool = False) -> np.ndarray:
-        c, d, w = self.predict(batch)
-        R, t = L.predicted_pose(
-            c,
-            d,
-            w,
-            batch["uv"].to(self.device),
-            batch["K"].to(self.device),
-            uniform=uniform or self.cfg.weights_head == "uniform",
-        )
-        return geo.make_pose(R.cpu().numpy(), t.cpu().numpy())
-
-
-def localize(run, data, split: str, out: str | Path, device: str = "auto") -> dict:
-    """Write the poses file of ``split`` (``simscenes.bench.poses``: one line per frame) to ``out``; return the
-    median errors against the dataset's poses."""
-    loc = Localizer(run, device)
-    src = FrameSource(data, split, loc.cfg.image_height, "dense", "observed", loc.cfg.seed)
-    rows, errs = [], []
-    for q, i in src.frames():
-        s = src.load(q, i)
-        t0 = time.perf_counter()
-        T = loc.pose(collate([s]))[0]
-        rows.append(((split, q, i), T, 1000 * (time.perf_counter() - t0)))
-        errs.append(geo.pose_errors(T, s.T_wc))
-    write_poses(out, rows)
-    e = np.array(errs)
-    return {"frames": len(e), "median_t_m": float(np.median(e[:, 0])), "median_r_deg": float(np.median(e[:, 1]))}

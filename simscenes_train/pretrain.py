@@ -30,11 +30,11 @@ from simscenes.hashing import digest
 from simscenes.io import files
 from simscenes.resources import config_path
 
-from . import losses as L
 from .data import FrameSource, collate, colour_jitter, colour_jitter_draw, rotate_sample, scene_mean
 from .encoder import save_encoder
 from .network import Head, RelocNet, encoder_state
-from .trainer import load_checkpoint, save_checkpoint
+from .terms import TERMS, Maps
+from .trainer import learning_rate, load_checkpoint, save_checkpoint
 
 STYLES = ("rich", "rich", "repeated", "plain")  # texture styles, cycled over the scenes
 
@@ -172,8 +172,8 @@ class Pretrainer:
         for k, b in self.batch(step):
             c, d = self.model(b["image"], k)
             gt = b["coords"] - torch.tensor(self.means[k], dtype=torch.float32)[None, :, None, None]
-            s3, n3 = L.l3d_parts(c, gt)
-            sd, nd = L.ld_parts(d, b["depth"])
+            maps = Maps(c, d, None, gt, b["depth"])  # no weights head: the label terms alone
+            (s3, n3), (sd, nd) = TERMS["l3d"].parts(maps), TERMS["ld"].parts(maps)
             terms.append((s3 / n3.clamp(min=1), sd / nd.clamp(min=1)))
         l3d = torch.stack([t[0] for t in terms]).mean()
         ld = torch.stack([t[1] for t in terms]).mean()
@@ -199,8 +199,8 @@ class Pretrainer:
             bar = tqdm(total=self.cfg.steps, initial=self.step, desc="pretrain", disable=not self.progress)
             self.model.train()
             while self.step < end:
-                for g in self.opt.param_groups:  # cosine decay
-                    g["lr"] = self.cfg.lr * 0.5 * (1 + math.cos(math.pi * self.step / self.cfg.steps))
+                for g in self.opt.param_groups:
+                    g["lr"] = learning_rate(self.cfg.lr, self.step, self.cfg.steps, "cosine")
                 total, l3d, ld = self.losses(self.step)
                 if not torch.isfinite(total):
                     raise TrainingError(f"pretraining step {self.step}: loss is {total.item()} (not finite)")

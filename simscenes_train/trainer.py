@@ -27,6 +27,7 @@ from .config import TrainConfig
 from .data import FrameSource, SequenceSampler, augment, collate, colour_jitter, colour_jitter_draw, scene_mean
 from .distributed import Group, check_split, resolve_device, wrap
 from .encoder import FeatureBuffer, frozen_params, frozen_start, load_encoder
+from .estimators import ESTIMATORS
 from .network import RelocNet
 from .terms import TERMS, Maps, Poses
 
@@ -58,6 +59,12 @@ def save_checkpoint(path: Path, model, opt, step: int, cfg, **extra) -> None:
     buf = io.BytesIO()  # serialised in memory, written by Python: a full disk is an OSError naming the file
     torch.save({**state, "config": cfg.model_dump(mode="json"), "config_digest": cfg.digest()}, buf)
     files.atomic_write_bytes(path, buf.getvalue(), durable=True)
+
+
+def learning_rate(lr: float, step: int, steps: int, schedule: str = "cosine") -> float:
+    """The learning rate at ``step`` of ``steps``: ``constant``, or ``cosine`` decay to 0 (the
+    trainer's and the pretrainer's schedule)."""
+    return lr * 0.5 * (1 + math.cos(math.pi * step / steps)) if schedule == "cosine" else lr
 
 
 def build_model(cfg: TrainConfig, depth_init: float) -> RelocNet:
@@ -331,9 +338,7 @@ class Trainer:
         )
 
     def _lr(self, step: int) -> float:
-        if self.cfg.lr_schedule == "cosine":
-            return self.cfg.lr * 0.5 * (1 + math.cos(math.pi * step / self.cfg.steps))
-        return self.cfg.lr
+        return learning_rate(self.cfg.lr, step, self.cfg.steps, self.cfg.lr_schedule)
 
     def _weight_pose(self, step: int) -> float:
         w = self.cfg.losses.pose_warmup_steps
@@ -361,22 +366,17 @@ class Trainer:
             self.test_samples = [self.test_source.load(q, i) for q, i in self.test_source.frames()]
         model = self.model if self.ema is None else self.ema.module
         model.eval()
+        estimate = ESTIMATORS["kabsch-uniform" if self.cfg.weights_head == "uniform" else "kabsch-weighted"]
         errs = []
         with torch.no_grad():
             for k in range(0, len(self.test_samples), 16):
                 chunk = self.test_samples[k : k + 16]
                 b = self._to_device(collate(chunk))
                 c, d, w = network_maps(model, b["image"], self.cfg.amp)
-                R, t = L.predicted_pose(
-                    c + self.mean_t[None, :, None, None],
-                    d,
-                    w,
-                    b["uv"],
-                    b["K"],
-                    uniform=self.cfg.weights_head == "uniform",
-                )
-                T = geo.make_pose(R.cpu().numpy(), t.cpu().numpy())
-                errs += [geo.pose_errors(Ti, s.T_wc) for Ti, s in zip(T, chunk)]
+                c = c + self.mean_t[None, :, None, None]
+                for j, s in enumerate(chunk):  # the pose path of every method and verb (estimators.py)
+                    maps = (x[j].double().cpu().numpy() for x in (c, d[:, 0], w[:, 0]))
+                    errs.append(geo.pose_errors(estimate(*maps, s.uv.astype(np.float64), s.K), s.T_wc))
         self._train_mode()
         e = np.array(errs)
         row = {"step": self.step, "train_seconds": f"{train_seconds:.1f}", "median_t_m": f"{np.median(e[:, 0]):.4f}",

@@ -13,7 +13,7 @@ from simscenes.errors import ConfigError
 from simscenes_train import losses as L
 from simscenes_train.config import load_train_config
 from simscenes_train.data import DataError, FrameSource, SequenceSampler, collate, rotate_sample
-from simscenes_train.localize import localize
+from simscenes_train.evaluate import localize
 from simscenes_train.trainer import Trainer, TrainingError, forward_losses
 
 TINY = REPO / "configs/train/tiny.yaml"
