@@ -208,3 +208,26 @@ def test_the_docs_tables_and_the_cli_help_are_made_from_the_registries():
     assert _between("docs/ARCHITECTURE.md", "terms-table") == terms.table()
     assert cli.SPARSITY_HELP == sparsity.spec_help() and all(m.syntax in cli.SPARSITY_HELP for m in MODES.values())
     assert set(cli.METHODS) == set(METHODS)
+
+
+def test_the_where_new_pieces_go_table_names_registries_that_exist_where_it_says():
+    """Each "one registry entry" cell of docs/ARCHITECTURE.md's table names a registry (`NAME` in
+    `path`) that is a non-empty mapping of that module, or an entry-point group that has entries."""
+    import importlib
+    import re
+    from importlib.metadata import entry_points
+
+    text = (REPO / "docs/ARCHITECTURE.md").read_text().split("## Where new pieces go")[1].split("\n## ")[0]
+    rows = [r.split("|")[1:-1] for r in text.splitlines() if r.startswith("| ") and not r.startswith("| new piece")]
+    checked = 0
+    for piece, _, registry, _ in rows:
+        m = re.match(r"\s*`([A-Z_]+)` in `([\w/]+)\.py`", registry)
+        if m:
+            module = importlib.import_module(m[2].replace("/", ".").removesuffix(".__init__"))
+            reg = getattr(module, m[1])
+            assert isinstance(reg, dict) and reg, f"{piece.strip()}: {m[1]} in {m[2]}.py is not a non-empty registry"
+            checked += 1
+        for group in re.findall(r"entry point of the group `([\w.]+)`", registry):
+            assert list(entry_points(group=group)), f"{piece.strip()}: the entry-point group {group} is empty"
+            checked += 1
+    assert checked >= 9, f"only {checked} registries named in the table"
