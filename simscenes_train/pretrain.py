@@ -31,6 +31,7 @@ from simscenes.io import files
 from simscenes.resources import config_path
 
 from .data import FrameSource, collate, colour_jitter, colour_jitter_draw, rotate_sample, scene_mean
+from .distributed import resolve_device
 from .encoder import save_encoder
 from .network import Head, RelocNet, encoder_state
 from .terms import TERMS, Maps
@@ -62,9 +63,10 @@ class PretrainConfig(Strict):
     rotation_deg: float = Field(10.0, ge=0.0, le=180.0)
     colour_jitter: float = Field(0.2, ge=0.0, le=1.0)
     ckpt_every: int = Field(200, ge=1)
+    device: Literal["auto", "cpu", "cuda"] = "cpu"  # where it trains (a runtime field, as ckpt_every)
 
     def digest(self) -> str:
-        return digest(self.model_dump(mode="json", exclude={"ckpt_every", "steps"}))
+        return digest(self.model_dump(mode="json", exclude={"ckpt_every", "steps", "device"}))
 
 
 def load_pretrain_config(path, overrides=()) -> PretrainConfig:
@@ -138,11 +140,13 @@ class Pretrainer:
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(cfg.seed)
             self.model = PretrainNet(cfg.width, cfg.norm, depth)
+        self.device = torch.device(resolve_device(cfg.device))
+        self.model.to(self.device)
         self.opt = torch.optim.Adam(self.model.parameters(), lr=cfg.lr)
         self.step = 0
         self.ckpt = self.out / "checkpoint.pt"
         if self.ckpt.exists():
-            ck = load_checkpoint(self.ckpt)
+            ck = load_checkpoint(self.ckpt)  # on the CPU: load_state_dict copies onto the device
             if ck["config_digest"] != cfg.digest():
                 raise TrainingError(f"{self.ckpt} was pretrained with another config; use another --out")
             self.model.load_state_dict(ck["model"])
@@ -170,9 +174,10 @@ class Pretrainer:
     def losses(self, step: int):
         terms = []
         for k, b in self.batch(step):
-            c, d = self.model(b["image"], k)
-            gt = b["coords"] - torch.tensor(self.means[k], dtype=torch.float32)[None, :, None, None]
-            maps = Maps(c, d, None, gt, b["depth"])  # no weights head: the label terms alone
+            c, d = self.model(b["image"].to(self.device), k)
+            mean = torch.tensor(self.means[k], dtype=torch.float32, device=self.device)
+            gt = b["coords"].to(self.device) - mean[None, :, None, None]
+            maps = Maps(c, d, None, gt, b["depth"].to(self.device))  # no weights head: the label terms alone
             (s3, n3), (sd, nd) = TERMS["l3d"].parts(maps), TERMS["ld"].parts(maps)
             terms.append((s3 / n3.clamp(min=1), sd / nd.clamp(min=1)))
         l3d = torch.stack([t[0] for t in terms]).mean()
@@ -224,4 +229,5 @@ class Pretrainer:
             "seconds_this_run": round(time.perf_counter() - t0, 1),
             "steps_this_run": self.step - started,
         }
-        return save_encoder(self.out / "encoder.pt", encoder_state(self.model.net), self.cfg.width, self.cfg.norm, meta)
+        state = {k: v.cpu() for k, v in encoder_state(self.model.net).items()}
+        return save_encoder(self.out / "encoder.pt", state, self.cfg.width, self.cfg.norm, meta)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import gc
+import json
 import os
 import subprocess
 import sys
@@ -146,3 +147,29 @@ def test_gpu_check_runs_its_code_path_on_cpu_and_skips_without_a_gpu(tmp_path):
     if not torch.cuda.is_available():
         r = subprocess.run([*script, "--out", str(tmp_path / "none.json")], capture_output=True, text=True, timeout=60)
         assert r.returncode == 0 and "skipped" in r.stdout and not (tmp_path / "none.json").exists()
+
+
+@pytest.mark.slow
+def test_gpu_pretraining_fills_its_budget_and_its_encoder_trains_a_run(tiny_dataset, tmp_path):
+    """The GPU pretraining script at toy size on a CPU: the calibration steps are kept, the
+    encoder comes back in the shipped format with its report, and `train` starts from it; a second
+    run on the same folder goes on from its checkpoint; without a GPU the default skips."""
+    from simscenes_train.config import load_train_config
+    from simscenes_train.trainer import Trainer
+
+    script = [sys.executable, str(REPO / "experiments/gpu_pretrain.py")]
+    out = tmp_path / "enc"
+    r = subprocess.run([*script, "--out", str(out), "--device", "cpu", "--toy", "--workers", "1"],
+                       capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    rep = json.loads((out / "gpu_pretrain.json").read_text())
+    assert rep["device"] == "cpu" and rep["steps"] == 6 and rep["s_per_step"] > 0
+    steps = [int(x.split(",")[0]) for x in (out / "losses.csv").read_text().splitlines()[1:]]
+    assert steps == list(range(1, 7))  # the calibration steps, then the rest: one schedule, resumed
+    cfg = load_train_config(REPO / "configs/train/tiny.yaml", ["steps=2", "encoder=pretrained",
+                            f"encoder_path={out / 'encoder.pt'}", "width=8", "norm=batch", "eval_every=0"])  # fmt: skip
+    Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False).train()
+    assert (tmp_path / "run" / "checkpoint.pt").is_file()
+    if not torch.cuda.is_available():
+        r = subprocess.run([*script, "--out", str(tmp_path / "none")], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0 and "skipped" in r.stdout and not (tmp_path / "none").exists()
