@@ -500,6 +500,12 @@ def ablate(
         "scratch",
         help="Every cell's encoder: scratch (the paper), or the shipped pretrained one (frozen or finetuned).",
     ),
+    train: Optional[str] = typer.Option(
+        None,
+        "--train",
+        help="Run every cell in this training preset's regime (a name such as cpu-accurate, or a YAML) instead of "
+        "the sweep's `train:`; the sweep's sizes, settings and variants apply on top (use its own --out).",
+    ),
     methods: Optional[str] = typer.Option(
         None,
         help="Comma-separated methods (default: the sweep's `methods`, scr-paper): registered "
@@ -522,6 +528,7 @@ def ablate(
         variants=variant or None,
         encoder=encoder.value,
         methods=[m.strip() for m in methods.split(",") if m.strip()] if methods else None,
+        train=train,
     ).run(engine=engine.value, address=address, cell_cpus=cell_cpus)
     typer.echo(rep["markdown"])
     cells = {

@@ -339,3 +339,25 @@ def test_runs_differing_only_in_steps_are_not_shared(tmp_path):
     assert len(runs) == 2
     steps = sorted(len((r / "losses.csv").read_text().splitlines()) - 1 for r in runs)
     assert steps == [2, 4]
+
+
+def test_a_sweep_runs_in_another_training_presets_regime_without_a_copied_sweep_file(tmp_path):
+    """``--train PRESET``: every cell's training config is that preset's, with the sweep's size,
+    setting and variant overrides on top; the plan is another sweep (its own digest and folder)."""
+    import yaml as _yaml
+
+    from simscenes.resources import config_path
+
+    own = Sweep(SWEEPS / "occlusion.yaml", tmp_path / "own", "quick", progress=False)
+    other = Sweep(SWEEPS / "occlusion.yaml", tmp_path / "other", "quick", progress=False, train="cpu-accurate")
+    assert own.plan.digest != other.plan.digest
+    preset = _yaml.safe_load(config_path("cpu-accurate", "train").read_text())
+    cell = other.plan.selected()[0]
+    tcfg = other.plan.configs(cell)[2]
+    quick = other.plan.size.train
+    for key, value in preset.items():
+        if key not in quick and key not in cell.setting.train and key not in cell.variant.train and key != "losses":
+            assert getattr(tcfg, key) == value, key
+    assert all(getattr(tcfg, k) == v for k, v in quick.items() if k != "losses")  # the size still applies
+    with pytest.raises(ConfigError, match="nowhere"):
+        Sweep(SWEEPS / "occlusion.yaml", tmp_path / "x", "quick", progress=False, train="nowhere")

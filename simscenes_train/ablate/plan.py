@@ -59,8 +59,10 @@ class Plan:
         variants: list[str] | None = None,
         encoder: str = "scratch",
         methods: list[str] | None = None,
+        train: str | None = None,
     ):
         self.path, self.out, self.encoder = config_path(path, "ablations"), Path(out), encoder
+        self.train_preset = train  # another training preset than the sweep's (its regime, no copied sweep file)
         self.regime = {}  # the encoder regime, applied to every cell's training (after its variant)
         if encoder != "scratch":
             from ..encoder import load_encoder
@@ -85,7 +87,7 @@ class Plan:
         # a later run with more seeds reuses the finished cells
         base = self.path.parent
         self.scene_raw = read_yaml((base / self.cfg.scene).resolve())
-        self.train_raw = read_yaml((base / self.cfg.train).resolve())
+        self.train_raw = read_yaml(config_path(train, "train") if train else (base / self.cfg.train).resolve())
         ident = {  # the methods are not part of it: a folder's methods can grow
             "sweep": self.cfg.model_dump(mode="json", exclude={"methods"}),
             "size": size,
