@@ -53,6 +53,7 @@ LATER_FIELDS = {
     "coords_hidden": 0,
     "coords_layers": 2,
     "tilt_deg": 0.0,
+    "lighting_gain": 0.0,
 }
 
 #: The same for the fields of ``losses:``.
@@ -100,6 +101,9 @@ class TrainConfig(Strict):
     # its y and x axes (an exact homography: labels stay exact); needs augment_labels: exact
     tilt_deg: float = Field(0.0, ge=0.0, le=45.0)
     colour_jitter: float = Field(0.1, ge=0.0, le=1.0)
+    # a global lighting change per augmented frame: pixel gain exp(U(-x, x)) (0.3: 0.74-1.35, the
+    # spread of the scenes' per-sequence lighting); 0: none
+    lighting_gain: float = Field(0.0, ge=0.0, le=1.0)
     ema_decay: float = Field(0.0, ge=0.0, lt=1.0)  # > 0: evaluate and localize with an EMA of the weights
     losses: LossConfig = LossConfig()
     log_every: int = Field(10, ge=1)

@@ -304,6 +304,23 @@ def colour_jitter_draw(rng: np.random.Generator, strength: float):
     return gain, bias
 
 
+def lighting_draw(rng: np.random.Generator, log_gain: float):
+    """(gain, bias) on the normalised image of a global brightness change of the scene's light,
+    a pixel gain ``exp(U(-log_gain, log_gain))`` (clipping aside); None if ``log_gain`` is 0."""
+    if log_gain <= 0:
+        return None
+    g = np.float32(np.exp(rng.uniform(-log_gain, log_gain)))
+    return np.full((3, 1, 1), g, np.float32), ((g - 1) * IMAGE_MEAN / IMAGE_STD).reshape(3, 1, 1)
+
+
+def photometric(s: Sample, light, jitter) -> Sample:
+    """The sample under a lighting change, then a colour jitter (either may be None)."""
+    for change in (light, jitter):
+        if change is not None:
+            s = colour_jitter(s, *change)
+    return s
+
+
 def colour_jitter(s: Sample, gain: np.ndarray, bias: np.ndarray) -> Sample:
     """The sample with its normalised image scaled by ``gain`` and shifted by ``bias``."""
     return replace(s, image=s.image * gain + bias)

@@ -20,7 +20,7 @@ from simscenes.errors import TrainingError
 from simscenes.io import files
 from simscenes.resources import shipped
 
-from .data import augment, collate, colour_jitter, colour_jitter_draw
+from .data import augment, collate, colour_jitter_draw, lighting_draw, photometric
 from .network import ENCODER_PREFIXES
 
 DEFAULT_ENCODER = shipped("assets", "encoder", "simscenes-enc-v1.pt")
@@ -106,8 +106,8 @@ class FeatureBuffer:
         angle = rng.uniform(-cfg.rotation_deg, cfg.rotation_deg) if cfg.rotation_deg > 0 else 0.0
         jitter = colour_jitter_draw(rng, cfg.colour_jitter)
         pan_tilt = rng.uniform(-cfg.tilt_deg, cfg.tilt_deg, 2) if cfg.tilt_deg > 0 else None
-        s = augment(s, angle, pan_tilt, cfg)
-        return colour_jitter(s, *jitter) if jitter else s
+        light = lighting_draw(rng, cfg.lighting_gain)  # drawn last: older buffers' draws stay
+        return photometric(augment(s, angle, pan_tilt, cfg), light, jitter)
 
     def sample(self, q: str, i: int, k: int):
         return self.entries[(q, i, k)]

@@ -223,7 +223,7 @@ class Pretrainer:
         if self.step < self.cfg.steps:
             return None
         meta = {
-            "pretrain_config": self.cfg.model_dump(mode="json"),
+            "pretrain_config": self.cfg.model_dump(mode="json", exclude={"device"}),  # what it computed
             "scenes": [name for name, _ in self.scenes],
             "steps": self.step,
             "seconds_this_run": round(time.perf_counter() - t0, 1),

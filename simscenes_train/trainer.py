@@ -24,7 +24,16 @@ from simscenes.io import files
 
 from . import losses as L
 from .config import TrainConfig
-from .data import FrameSource, SequenceSampler, augment, collate, colour_jitter, colour_jitter_draw, scene_mean
+from .data import (
+    FrameSource,
+    SequenceSampler,
+    augment,
+    collate,
+    colour_jitter_draw,
+    lighting_draw,
+    photometric,
+    scene_mean,
+)
 from .distributed import Group, check_split, resolve_device, wrap
 from .encoder import FeatureBuffer, frozen_params, frozen_start, load_encoder
 from .estimators import ESTIMATORS
@@ -191,9 +200,9 @@ class Batches(torch.utils.data.Dataset):
             angle = rng.uniform(-self.cfg.rotation_deg, self.cfg.rotation_deg) if self.cfg.rotation_deg > 0 else 0.0
             jitter = colour_jitter_draw(rng, self.cfg.colour_jitter)
             pan_tilt = rng.uniform(-self.cfg.tilt_deg, self.cfg.tilt_deg, 2) if self.cfg.tilt_deg > 0 else None
+            light = lighting_draw(rng, self.cfg.lighting_gain)  # drawn last: older runs' draws stay
             if k in mine:
-                s = augment(self.sample(q, i), angle, pan_tilt, self.cfg)
-                samples.append(colour_jitter(s, *jitter) if jitter else s)
+                samples.append(photometric(augment(self.sample(q, i), angle, pan_tilt, self.cfg), light, jitter))
         return collate(samples)
 
 

@@ -177,7 +177,7 @@ def test_the_shipped_encoder_matches_its_record_and_config():
     assert file_sha256(DEFAULT_ENCODER) == rec["sha256"]
     enc = load_encoder(None)
     assert enc["meta"] == {k: v for k, v in rec.items() if k not in ("sha256", "width", "norm")}
-    shipped = load_pretrain_config(REPO / "configs/pretrain/default.yaml").model_dump(mode="json")
+    shipped = load_pretrain_config(REPO / "configs/pretrain/default.yaml").model_dump(mode="json", exclude={"device"})
     assert rec["pretrain_config"] == shipped and rec["steps"] == shipped["steps"]
     assert all(int(name.split("-")[-1]) >= 1000 for name in rec["scenes"])  # seeds disjoint from shipped configs
     assert DEFAULT_ENCODER.stat().st_size < 2.5e6

@@ -294,3 +294,23 @@ def test_mixed_precision_runs_the_network_in_bf16_and_kabsch_in_float64(tiny_dat
     tr.train()
     rows = _loss_rows(tmp_path / "amp")
     assert rows.shape == (5, 7) and np.isfinite(rows).all()
+
+
+def test_the_lighting_augmentation_is_a_pixel_gain_and_leaves_older_configs_as_they_were():
+    """``lighting_gain``: the normalised image under the drawn (gain, bias) is the normalised image
+    of the pixels times one gain within exp(+-x); at 0 nothing is drawn, and the digest is the one
+    a config without the field had."""
+    from simscenes_train.config import TrainConfig
+    from simscenes_train.data import IMAGE_MEAN, IMAGE_STD, lighting_draw
+
+    rng = np.random.default_rng(0)
+    px = rng.uniform(0, 0.7, (3, 4, 5)).astype(np.float32)  # pixel values / 255, no clipping
+    norm = lambda x: (x - IMAGE_MEAN[:, None, None]) / IMAGE_STD[:, None, None]  # noqa: E731
+    for _ in range(20):
+        gain, bias = lighting_draw(rng, 0.3)
+        g = float(gain[0, 0, 0])
+        assert np.exp(-0.3) <= g <= np.exp(0.3) and np.all(gain == g)
+        np.testing.assert_allclose(norm(px) * gain + bias, norm(px * g), rtol=0, atol=1e-5)
+    assert lighting_draw(rng, 0.0) is None
+    assert TrainConfig().digest() == TrainConfig(lighting_gain=0.0).digest() != TrainConfig(lighting_gain=0.3).digest()
+    assert "lighting_gain" not in TrainConfig().result_fields(with_steps=True)
