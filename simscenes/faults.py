@@ -8,7 +8,9 @@ sends SIGKILL to the process, ``enospc`` raises ``OSError(ENOSPC)`` as a full di
 ``hang`` stops the process there for good (a run frozen mid-way, to be killed from outside).
 With ``SIMSCENES_FAULT_ONCE=PATH`` the fault fires in the first process to reach it and never
 again: that process creates ``PATH`` exclusively (on a shared file system, once per cluster),
-so a worker that Ray restarts with the same environment does not die again.
+so a worker that Ray restarts with the same environment does not die again. With
+``SIMSCENES_FAULT_REACHED=PATH`` the process creates ``PATH`` as the fault fires, so a test can
+wait for that moment (a hang reached) instead of guessing it from the files.
 Unset in normal use: one environment look-up per written file.
 """
 
@@ -45,6 +47,9 @@ def at_write(path) -> None:
     _writes += 1
     if kind != "write" or _writes != int(n) or not _first(os.environ.get("SIMSCENES_FAULT_ONCE")):
         return
+    reached = os.environ.get("SIMSCENES_FAULT_REACHED")
+    if reached:
+        os.close(os.open(reached, os.O_CREAT | os.O_WRONLY))
     if action == "kill":
         os.kill(os.getpid(), signal.SIGKILL)
     if action == "hang":

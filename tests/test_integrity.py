@@ -269,15 +269,12 @@ def test_a_local_worker_that_dies_stops_the_run_clearly_and_the_rerun_completes(
 
 def _hang_until_temporary(cmd: list[str], folder: Path, fault: str) -> subprocess.Popen:
     """Start ``cmd`` with ``SIMSCENES_FAULT=fault`` (a ``hang``) and return once it hangs at that
-    write, holding ``folder`` (its temporary file is there, not yet renamed)."""
-    import time
-
-    p = subprocess.Popen(
-        cmd, env={**os.environ, "SIMSCENES_FAULT": fault}, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-    )
-    deadline = time.time() + 300
-    while not list(folder.rglob(".*.tmp*")) and time.time() < deadline and p.poll() is None:
-        time.sleep(0.05)
+    write (the fault says so through ``SIMSCENES_FAULT_REACHED``), holding ``folder`` (its
+    temporary file is there, not yet renamed)."""
+    reached = folder.with_name(folder.name + ".hang-reached")
+    env = {**os.environ, "SIMSCENES_FAULT": fault, "SIMSCENES_FAULT_REACHED": str(reached)}
+    p = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wait_until(lambda: reached.exists() or p.poll() is not None, "the first writer reaching its hang", 300)
     assert p.poll() is None and list(folder.rglob(".*.tmp*")), "the first writer did not reach its hang"
     return p
 
