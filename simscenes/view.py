@@ -134,14 +134,17 @@ def _log(rr, rec, ds, splits, every: int, estimates: dict) -> dict:
                 rec.log(f"{base}/coords", rr.Points3D(xyz[ok], colors=rgb[ok], radii=0.01))
             logged["frames"][f"{s}/{q}"] = len(idx)
             for name, got in estimates.items():
-                _log_estimates(rr, rec, f"{base}/estimates/{name}", [(i, got.get((s, q, i))) for i in idx], ds)
+                rows = [(i, got.get((s, q, i)), ds.frame_K(s, q, i)) for i in idx]
+                _log_estimates(rr, rec, f"{base}/estimates/{name}", rows, (W, H))
     return logged
 
 
-def _log_estimates(rr, rec, entity: str, poses: list, ds) -> None:
-    H, W = ds.image_size
+def _log_estimates(rr, rec, entity: str, rows: list, size_wh) -> None:
+    """Each estimate's pose (cleared where the estimator failed) and its path; ``rows``: (frame
+    index, T_wc or None, the frame's K)."""
+    W, H = size_wh
     path = []
-    for i, T in poses:
+    for i, T, K in rows:
         rec.set_time("frame", sequence=i)
         if T is None:
             rec.log(entity, rr.Clear(recursive=False))
@@ -149,7 +152,7 @@ def _log_estimates(rr, rec, entity: str, poses: list, ds) -> None:
             continue
         path.append(T[:3, 3])
         rec.log(entity, rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
-        rec.log(f"{entity}/image", rr.Pinhole(image_from_camera=ds.K, width=W, height=H, image_plane_distance=0.2))
+        rec.log(f"{entity}/image", rr.Pinhole(image_from_camera=K, width=W, height=H, image_plane_distance=0.2))
     if path:
         rec.log(f"{entity}/path", rr.LineStrips3D([np.array(path)]), static=True)
 

@@ -51,9 +51,10 @@ def localize(run, data, split: str, out, device: str = "auto", estimator: str = 
         Path(out).parent.mkdir(parents=True, exist_ok=True)
         with files.atomic_path(out) as part:
             shutil.copyfile(got[estimator], part)
+    truth = {q: ds.poses(split, q) for q in ds.sequences(split)}  # each sequence's poses read once
     errs = []
-    for (s, q, i), (T, _) in read_poses(out).items():
-        errs.append((float("inf"), float("inf")) if T is None else geo.pose_errors(T, ds.poses(s, q)[i]))
+    for (_, q, i), (T, _) in read_poses(out).items():
+        errs.append((float("inf"), float("inf")) if T is None else geo.pose_errors(T, truth[q][i]))
     e = np.array(errs)
     return {"frames": len(e), "median_t_m": float(np.median(e[:, 0])), "median_r_deg": float(np.median(e[:, 1]))}
 

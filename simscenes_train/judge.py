@@ -106,7 +106,7 @@ def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overla
 def _plots(ds, split: str, keys, truth, estimates, t_err, r_err, out: Path) -> None:
     """``trajectories.png`` and ``errors.png`` of the judged frames."""
     T_true = np.stack([truth[k] for k in keys])
-    mapping = split if split == "train" or "train" not in ds.splits() else "train"
+    mapping = "train" if "train" in ds.splits() else split  # the mapping cameras, where there are any
     T_map = np.concatenate([ds.poses(mapping, q) for q in ds.sequences(mapping)])
     plots.trajectories_png(ds, T_map, T_true, estimates, t_err, out / "trajectories.png")
     occluded = {q for q in ds.sequences(split) if ds.has_occluders(split, q)}
