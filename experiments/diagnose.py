@@ -24,13 +24,13 @@ import numpy as np
 import torch
 
 from simscenes import geometry as geo
+from simscenes.bench.metrics import effective_cells
 from simscenes.io import files
 from simscenes_train.data import FrameSource, collate
 from simscenes_train.estimators import ESTIMATORS, kabsch
 from simscenes_train.kabsch import weighted_kabsch
 from simscenes_train.localize import Localizer
 from simscenes_train.losses import backproject
-from simscenes_train.metrics import effective_cells
 
 ORACLE_FLOOR_M = 0.01
 

@@ -14,10 +14,10 @@ import time
 from pathlib import Path
 
 import simscenes
+from simscenes.bench.judge import judge
+from simscenes.bench.methods.sift_pnp import SiftPnp
+from simscenes.bench.methods.views import query_view, read_queries, training_view
 from simscenes.io import files
-from simscenes_train.judge import judge
-from simscenes_train.methods.sift_pnp import SiftPnp
-from simscenes_train.methods.views import query_view, read_queries, training_view
 
 
 def measure(data: Path) -> dict:

@@ -27,11 +27,11 @@ import numpy as np
 import torch
 
 from simscenes import geometry as geo
+from simscenes.bench.judge import saturated_fraction
 from simscenes.io import files
 from simscenes_train import losses as L
 from simscenes_train.config import load_train_config
 from simscenes_train.data import FrameSource, collate
-from simscenes_train.judge import saturated_fraction
 from simscenes_train.trainer import Trainer
 
 FRAMES = 8

@@ -19,6 +19,8 @@ import numpy as np
 import typer
 from typer.core import TyperGroup
 
+from simscenes_train.estimators import ESTIMATORS
+
 from .engines import ENGINES
 from .errors import ConfigError, SimscenesError, os_error_message
 from .export import CALIBRATIONS, COLMAP_POINTS, EXPORT_FORMATS
@@ -58,6 +60,7 @@ LabelPolicy = _choices("LabelPolicy", LABEL_POLICIES)
 Split = _choices("Split", ("train", "test"))
 Device = _choices("Device", ("auto", "cpu", "cuda"))
 EncoderMode = _choices("EncoderMode", ("scratch", "pretrained", "pretrained-finetune"))
+Estimator = _choices("Estimator", ESTIMATORS)
 Engine = _choices("Engine", ENGINES)
 
 app = typer.Typer(
@@ -358,9 +361,7 @@ def evaluate(
     data: Path = typer.Option(..., "--data", help="Dataset folder."),
     split: Split = typer.Option("test", help="Split to evaluate."),
     out: Path = typer.Option(..., "--out", help="Folder for metrics.json and frames.csv."),
-    estimator: List[str] = typer.Option(
-        [], "--estimator", help="Estimators (default: all): kabsch-weighted, kabsch-uniform, pnp-ransac, pnp-poselib."
-    ),
+    estimator: List[Estimator] = typer.Option([], "--estimator", help="Estimators (repeatable; default: all)."),
     poses: Optional[Path] = typer.Option(
         None, "--poses", help="Judge this poses file (any method's, see `localize`) instead of a run."
     ),
@@ -370,19 +371,17 @@ def evaluate(
 ):
     """Median/mean errors, recalls, failures and ms/frame of each pose estimator on a run's
     predictions, or of any method's poses file (--poses)."""
-    from simscenes_train.estimators import ESTIMATORS
-    from simscenes_train.evaluate import evaluate as run_eval
-    from simscenes_train.evaluate import evaluate_poses
-    from simscenes_train.judge import SATURATED
+    from .bench.judge import SATURATED, judge_file
 
     if (run is None) == (poses is None):
         raise ConfigError("give a run folder or --poses FILE (one of the two)")
     if poses is not None:
-        m = evaluate_poses(poses, data, split.value, out)
+        m = judge_file(poses, data, split.value, out)
     else:
-        m = run_eval(
-            run, data, split.value, out, tuple(estimator) or tuple(ESTIMATORS), device.value, overlays=overlays
-        )
+        from simscenes_train.evaluate import evaluate as run_eval
+
+        m = run_eval(run, data, split.value, out, tuple(e.value for e in estimator) or tuple(ESTIMATORS),
+                     device.value, overlays=overlays)  # fmt: skip
     if as_json:
         typer.echo(json.dumps(m, indent=2))
         return
@@ -508,13 +507,15 @@ def ablate(
     ),
     methods: Optional[str] = typer.Option(
         None,
-        help="Comma-separated methods (default: the sweep's `methods`, scr-paper): registered "
+        help="Comma-separated methods (default: the sweep's `methods`, else the default ones): registered "
         f"({', '.join(METHODS)}), a stanza of the sweep, or a YAML file holding a command stanza.",
     ),
     quiet: bool = typer.Option(False, help="No progress bar."),
 ):
     """Fit, localize and judge every method x setting x variant x seed; write results.csv, results.md, plots.png."""
-    from simscenes_train.ablate import Sweep
+    from simscenes_train.encoder import regime
+
+    from .bench.ablate import Sweep
 
     if quick and size not in (None, "quick"):
         raise ConfigError("--quick and --size are exclusive")
@@ -526,7 +527,7 @@ def ablate(
         seeds=seed or None,
         settings=setting or None,
         variants=variant or None,
-        encoder=encoder.value,
+        regime=regime(encoder.value),
         methods=[m.strip() for m in methods.split(",") if m.strip()] if methods else None,
         train=train,
     ).run(engine=engine.value, address=address, cell_cpus=cell_cpus)

@@ -8,9 +8,9 @@ import pytest
 import yaml
 from conftest import REPO, assert_figure_png
 
+from simscenes.bench.ablate import Cell, Sweep, SweepError
+from simscenes.bench.judge import save_weights
 from simscenes.config import ConfigError
-from simscenes_train.ablate import Cell, Sweep, SweepError
-from simscenes_train.judge import save_weights
 
 pytestmark = pytest.mark.sweep
 
@@ -291,7 +291,7 @@ def test_report_tables_from_known_cells(tmp_path):
 
 
 def test_bad_sweep_configs(tmp_path):
-    with pytest.raises(ConfigError, match="unknown estimators"):
+    with pytest.raises(SweepError, match=r"scr-paper has no estimators \['dsac'\]"):
         Sweep(_write_sweep(tmp_path, variants=[{"name": "x", "estimators": ["dsac"]}]), tmp_path / "a", "quick")
     with pytest.raises(ConfigError, match="settings.0.colour"):
         Sweep(_write_sweep(tmp_path, settings=[{"name": "x", "value": 1, "colour": 3}]), tmp_path / "b", "quick")
@@ -305,7 +305,7 @@ def test_paper_sizes_are_faithful_to_the_paper_preset(sweep, tmp_path):
 
     paper = load_train_config(REPO / "configs/train/paper.yaml")
     sw = Sweep(SWEEPS / sweep, tmp_path / "p", "paper", progress=False)
-    _, _, t = sw.configs(sw.cells()[0])
+    t = sw.method(sw.cells()[0]).cfg
     for k in (
         "norm",
         "frame_step",
@@ -353,7 +353,7 @@ def test_a_sweep_runs_in_another_training_presets_regime_without_a_copied_sweep_
     assert own.plan.digest != other.plan.digest
     preset = _yaml.safe_load(config_path("cpu-accurate", "train").read_text())
     cell = other.plan.selected()[0]
-    tcfg = other.plan.configs(cell)[2]
+    tcfg = other.plan.method(cell).cfg
     quick = other.plan.size.train
     for key, value in preset.items():
         if key not in quick and key not in cell.setting.train and key not in cell.variant.train and key != "losses":

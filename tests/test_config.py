@@ -69,7 +69,7 @@ def test_every_shipped_config_validates_with_its_values(tmp_path):
     """Each shipped YAML validates, and every value it states is the value the config holds."""
     import yaml
 
-    from simscenes_train.ablate import Sweep
+    from simscenes.bench.ablate import Sweep
     from simscenes_train.config import load_train_config
 
     loaders = {"scenes": load_config, "train": load_train_config}
@@ -83,5 +83,7 @@ def test_every_shipped_config_validates_with_its_values(tmp_path):
     for path in sorted((REPO / "configs/ablations").glob("*.yaml")):
         sw = Sweep(path, tmp_path / path.stem, "cpu", progress=False)
         for cell in sw.cells():
-            ds_cfg, ev_cfg, tcfg = sw.configs(cell)
-            assert tcfg.seed == cell.seed and ev_cfg.seed == ds_cfg.seed, (path.name, cell.name)
+            ds_cfg, ev_cfg, train = sw.configs(cell)
+            assert train["seed"] == cell.seed and ev_cfg.seed == ds_cfg.seed, (path.name, cell.name)
+            if cell.method == "scr-paper":  # our network parses its training options itself
+                assert sw.method(cell).cfg.seed == cell.seed

@@ -168,7 +168,7 @@ def test_every_loss_term_has_its_weight_in_the_config():
     cfg = LossConfig()
     for name, term in TERMS.items():
         assert getattr(cfg, name) == term.default_weight, name
-    assert set(LossConfig.model_fields) == set(TERMS) | {"relative_reduction", "pose_warmup_steps", "pose_grad"}
+    assert set(LossConfig.model_fields) == set(TERMS) | {"relative_reduction", "pose_warmup_steps"}
 
 
 @pytest.mark.parametrize("name", list(TERMS))
@@ -200,9 +200,9 @@ def _between(path, marker: str) -> str:
 
 def test_the_docs_tables_and_the_cli_help_are_made_from_the_registries():
     from simscenes import cli
+    from simscenes.bench.methods import METHODS
     from simscenes.io import sparsity
     from simscenes_train import terms
-    from simscenes_train.methods import METHODS
 
     assert _between("docs/FORMAT.md", "sparsity-table") == sparsity.table()
     assert _between("docs/ARCHITECTURE.md", "terms-table") == terms.table()

@@ -13,7 +13,7 @@ from conftest import REPO
 
 from simscenes.errors import ConfigError, TrainingError
 from simscenes_train.config import load_train_config
-from simscenes_train.encoder import DEFAULT_ENCODER, FeatureBuffer, frozen_params, load_encoder
+from simscenes_train.encoder import DEFAULT_ENCODER, FeatureBuffer, frozen_params, load_encoder, regime
 from simscenes_train.network import encoder_state
 from simscenes_train.pretrain import Pretrainer, load_pretrain_config
 from simscenes_train.trainer import Trainer, forward_losses
@@ -128,31 +128,6 @@ def test_the_pose_and_constraint_terms_send_gradients_into_the_heads(tiny_datase
         assert all(p.grad is None for p in frozen_params(tr.model))
 
 
-def test_pose_grad_weights_lets_the_pose_terms_train_the_weights_alone(tiny_dataset, tmp_path, encoder):
-    pose_only = ["losses.l3d=0", "losses.ld=0", "losses.pose_warmup_steps=0", "adapt_blocks=1"]
-    cfg, fixed = _frozen(encoder, *pose_only), _frozen(encoder, *pose_only, "losses.pose_grad=weights")
-    assert cfg.digest() == _frozen(encoder, *pose_only, "losses.pose_grad=all").digest() != fixed.digest()
-    tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
-    b = tr.batch(0)
-    grads = {}
-    for c in (cfg, fixed):
-        tr.opt.zero_grad(set_to_none=True)
-        objective, terms = forward_losses(tr.model, b, c, tr.mean_t, tr.pairs, 1.0)
-        objective.backward()
-        grads[c.losses.pose_grad] = (
-            terms,
-            {h: getattr(tr.model, h).body[0][0].weight.grad for h in ("coords", "depth", "weights")}
-            | {"block": tr.model.blocks[2].body[1].weight.grad},
-        )
-    (t_all, g_all), (t_w, g_w) = grads["all"], grads["weights"]
-    for name in ("pose", "along", "across"):
-        torch.testing.assert_close(t_w[name], t_all[name])  # the same terms, other gradient paths
-    assert g_w["coords"] is None and g_w["depth"] is None  # detached before Kabsch
-    assert g_w["weights"].abs().sum() > 0 and g_w["block"].abs().sum() > 0  # through the weights only
-    torch.testing.assert_close(g_w["weights"], g_all["weights"])  # the weights head's own gradient is unchanged
-    assert not torch.allclose(g_w["block"], g_all["block"])  # the shared block loses the maps' share
-
-
 def test_encoder_files_are_checked(tiny_dataset, tmp_path, encoder):
     with pytest.raises(TrainingError, match="no encoder file"):
         load_encoder(tmp_path / "none.pt")
@@ -187,12 +162,12 @@ def test_the_shipped_encoder_matches_its_record_and_config():
 
 
 def test_a_sweep_runs_in_the_frozen_encoder_regime_in_its_own_folder(tmp_path):
+    from simscenes.bench.ablate import Sweep
     from simscenes.errors import SweepError
-    from simscenes_train.ablate import Sweep
 
     sweep = REPO / "configs/ablations/sparsity.yaml"
     only = {"settings": ["dense"], "variants": ["full"], "progress": False}
-    rep = Sweep(sweep, tmp_path / "frozen", "quick", encoder="pretrained", **only).run()
+    rep = Sweep(sweep, tmp_path / "frozen", "quick", regime=regime("pretrained"), **only).run()
     done = [r for r in rep["rows"] if r["status"] == "ok" and r["estimator"] != "reference"]
     assert len(done) == 1 and np.isfinite(float(done[0]["median_t_m"]))
     (cfg,) = [json.loads(p.read_text()) for p in (tmp_path / "frozen/runs").glob("*/train_config.json")]
@@ -200,43 +175,3 @@ def test_a_sweep_runs_in_the_frozen_encoder_regime_in_its_own_folder(tmp_path):
     assert (cfg["encoder"], cfg["width"], cfg["norm"]) == ("pretrained", enc["width"], enc["norm"])
     with pytest.raises(SweepError, match="holds a different sweep"):
         Sweep(sweep, tmp_path / "frozen", "quick", **only)  # the scratch regime needs its own folder
-
-
-def test_1x1_blocks_keep_each_cell_to_the_stems_17_pixel_window():
-    """block_kernel 1: a cell's outputs depend on the 17 x 17 input pixels of the stem's window
-    around its centre alone; with the paper's 3x3 blocks a pixel 40 px away changes them."""
-    from simscenes_train.network import RelocNet
-
-    torch.manual_seed(0)
-    x = torch.randn(1, 3, 64, 64)
-    for k, far_changes in ((1, False), (3, True)):
-        net = RelocNet(4, 2.0, "none", block_kernel=k).eval()
-        y = x.clone()
-        y[0, :, 4, 44] += 5.0  # 40 px right of cell (0, 0)'s centre (pixel 4, 4)
-        with torch.no_grad():
-            a, b = net(x)[0][0, :, 0, 0], net(y)[0][0, :, 0, 0]
-            near = x.clone()
-            near[0, :, 4, 8] += 5.0  # inside its window
-            c = net(near)[0][0, :, 0, 0]
-        assert bool((a != b).any()) is far_changes, k
-        assert (a != c).any(), k
-
-
-def test_cell_batches_resume_exactly_and_change_what_is_learned(tiny_dataset, tmp_path, encoder):
-    """cell_batch draws label cells across all buffered frames (deterministic in seed and step):
-    a run cut and resumed logs the losses of an uncut one; without it the losses differ."""
-    sets = ["steps=8", "ckpt_every=4", "adapt_blocks=3", "block_kernel=1", "cell_batch=64", "buffer_augmentations=2"]
-    cfg = _frozen(encoder, *sets)
-    Trainer(cfg, tiny_dataset, tmp_path / "full", progress=False).train()
-    Trainer(cfg, tiny_dataset, tmp_path / "cut", progress=False).train(stop_after=4)
-    Trainer(cfg, tiny_dataset, tmp_path / "cut", progress=False).train()
-    Trainer(
-        _frozen(encoder, *sets[:-2], "buffer_augmentations=2"), tiny_dataset, tmp_path / "none", progress=False
-    ).train()
-    rows = lambda p: np.array([float(r["l3d"]) for r in csv.DictReader(open(p / "losses.csv"))])  # noqa: E731
-    np.testing.assert_allclose(rows(tmp_path / "cut"), rows(tmp_path / "full"), rtol=1e-5)
-    assert not np.allclose(rows(tmp_path / "none")[1:], rows(tmp_path / "full")[1:])
-    with pytest.raises(ConfigError, match="cell_batch needs a frozen encoder"):
-        _frozen(encoder, "adapt_blocks=1", "cell_batch=64")
-    with pytest.raises(ConfigError, match="set adapt_blocks: 3"):
-        _frozen(encoder, "block_kernel=1")

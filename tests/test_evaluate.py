@@ -8,9 +8,9 @@ import torch
 from conftest import REPO, assert_figure_png
 
 from simscenes import geometry as geo
+from simscenes.bench.metrics import INDOOR_THRESHOLDS, effective_cells, roc_auc, summarize, weight_diagnostics
 from simscenes_train.data import FrameSource
 from simscenes_train.estimators import ESTIMATORS, pnp_ransac
-from simscenes_train.metrics import INDOOR_THRESHOLDS, effective_cells, roc_auc, summarize, weight_diagnostics
 
 
 def test_summary_by_hand_with_failures():
@@ -167,7 +167,7 @@ def test_poselib_rejects_outliers_like_opencv():
 
 
 def test_retrieval_references_pick_the_nearest_mapping_camera_by_position_and_in_pose():
-    from simscenes_train.metrics import retrieval_references
+    from simscenes.bench.metrics import retrieval_references
 
     yaw = lambda deg, x: geo.make_pose(geo.rot_z(np.radians(deg)), np.array([x, 0.0, 0.0]))  # noqa: E731
     T_map = np.stack([yaw(0, 0.0), yaw(90, 1.0), yaw(0, 2.0)])
@@ -184,9 +184,9 @@ def test_every_judgement_reports_the_retrieval_references_and_whether_a_method_b
     from typer.testing import CliRunner
 
     import simscenes
+    from simscenes.bench.metrics import retrieval_references
     from simscenes.bench.poses import write_poses
     from simscenes.cli import app
-    from simscenes_train.metrics import retrieval_references
 
     ds = simscenes.load_dataset(tiny_dataset)
     T_map = np.concatenate([ds.poses("train", q) for q in ds.sequences("train")])

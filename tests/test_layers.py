@@ -12,7 +12,7 @@ import tomllib
 from conftest import REPO
 
 LINT = Path(sys.executable).parent / "lint-imports"
-PACKAGES = ("simscenes", "simscenes_train")
+PACKAGES = {"simscenes": REPO / "simscenes", "simscenes_train": REPO / "train/simscenes_train"}
 
 
 def _lint(config: Path | None = None) -> subprocess.CompletedProcess:
@@ -26,42 +26,63 @@ def _contracts() -> dict:
 
 def test_the_import_contracts_hold():
     r = _lint()
-    assert r.returncode == 0 and "2 kept, 0 broken" in r.stdout, r.stdout[-3000:] + r.stderr[-2000:]
+    n = len(_contracts()["contracts"])
+    assert r.returncode == 0 and f"{n} kept, 0 broken" in r.stdout, r.stdout[-3000:] + r.stderr[-2000:]
+
+
+def _layer_modules(layer: str) -> list[str]:
+    return [m.strip() for part in layer.split("|") for m in part.split(":")]
 
 
 def test_every_module_of_both_packages_is_in_a_layer():
+    """Each top-level module of the testbed is in a layer; the method's package is one layer whole."""
     layers = next(c for c in _contracts()["contracts"] if c["type"] == "layers")["layers"]
-    listed = {m.strip() for layer in layers for m in layer.split("|")}
-    have = set()
-    for pkg in PACKAGES:
-        for p in (REPO / pkg).iterdir():
-            if p.name.startswith("_") or p.name in ("configs", "assets"):
-                continue
-            if p.suffix == ".py" or (p.is_dir() and (p / "__init__.py").is_file()):
-                have.add(f"{pkg}.{p.stem}")
+    listed = {m for layer in layers for m in _layer_modules(layer)}
+    have = {"simscenes_train"}
+    for p in PACKAGES["simscenes"].iterdir():
+        if p.name.startswith("_") or p.name in ("configs", "assets"):
+            continue
+        if p.suffix == ".py" or (p.is_dir() and (p / "__init__.py").is_file()):
+            have.add(f"simscenes.{p.stem}")
     assert have == listed, f"not in a layer: {sorted(have - listed)}; listed but missing: {sorted(listed - have)}"
 
 
-def test_the_layers_contract_catches_an_upward_import(tmp_path):
-    """With io placed above export (export imports io), the same checker reports the contract broken."""
+def _ini(tmp_path, contracts: list[dict]) -> Path:
     cfg = _contracts()
-    layers = next(c for c in cfg["contracts"] if c["type"] == "layers")["layers"]
-    i, j = layers.index("simscenes.export | simscenes.preview | simscenes.integrity"), layers.index("simscenes.io")
-    layers[i], layers[j] = layers[j], layers[i]
-    lines = ["[importlinter]", "root_packages =", *(f"    {p}" for p in cfg["root_packages"]), "",
-             "[importlinter:contract:layers]", "name = reversed", "type = layers", "layers =",
-             *(f"    {layer}" for layer in layers)]  # fmt: skip
-    ini = tmp_path / "reversed.ini"
+    lines = ["[importlinter]", "root_packages =", *(f"    {p}" for p in cfg["root_packages"]),
+             "include_external_packages = True", ""]  # fmt: skip
+    for i, c in enumerate(contracts):
+        lines += [f"[importlinter:contract:c{i}]", f"name = {c['name']}", f"type = {c['type']}"]
+        for key in ("layers", "source_modules", "forbidden_modules"):
+            if key in c:
+                lines += [f"{key} =", *(f"    {m}" for m in c[key])]
+        lines.append("")
+    ini = tmp_path / "contracts.ini"
     ini.write_text("\n".join(lines) + "\n")
-    r = _lint(ini)
-    assert r.returncode != 0 and "BROKEN" in r.stdout and "simscenes.export" in r.stdout, r.stdout[-2000:]
+    return ini
+
+
+def test_the_contracts_catch_an_upward_and_a_forbidden_import(tmp_path):
+    """With datasets placed above outputs (export imports io), and with the method forbidden the
+    bench it builds on, the same checker reports both contracts broken."""
+    layers = next(c for c in _contracts()["contracts"] if c["type"] == "layers")["layers"]
+    i = next(k for k, layer in enumerate(layers) if "simscenes.export" in _layer_modules(layer))
+    j = next(k for k, layer in enumerate(layers) if "simscenes.io" in _layer_modules(layer))
+    layers[i], layers[j] = layers[j], layers[i]
+    r = _lint(_ini(tmp_path, [
+        {"name": "reversed", "type": "layers", "layers": layers},
+        {"name": "inverted", "type": "forbidden", "source_modules": ["simscenes_train"],
+         "forbidden_modules": ["simscenes.bench"]},
+    ]))  # fmt: skip
+    assert r.returncode != 0 and "0 kept, 2 broken" in r.stdout, r.stdout[-2000:]
+    assert "simscenes.export" in r.stdout and "simscenes_train.method" in r.stdout, r.stdout[-2000:]
 
 
 def test_no_module_uses_another_modules_private_name():
     """``from m import _x`` and ``m._x`` for an imported name ``m`` are what the seams forbid."""
     bad = []
-    for pkg in PACKAGES:
-        for path in sorted((REPO / pkg).rglob("*.py")):
+    for root in PACKAGES.values():
+        for path in sorted(root.rglob("*.py")):
             if "configs" in path.parts or "assets" in path.parts:
                 continue
             tree = ast.parse(path.read_text())
@@ -79,3 +100,15 @@ def test_no_module_uses_another_modules_private_name():
                     if isinstance(node.value, ast.Name) and node.value.id in imported:
                         bad.append(f"{path.relative_to(REPO)}:{node.lineno} uses {node.value.id}.{node.attr}")
     assert not bad, bad
+
+
+def test_the_testbed_names_no_method_of_the_method_package():
+    """Our network is one registered method among others: no testbed module names it (it is found
+    through the ``simscenes.methods`` entry points), and only the CLI imports its package."""
+    names = ("scr-paper", "scr_paper", "ScrPaper")
+    bad = [f"{p.relative_to(REPO)}: {n}" for p in sorted(PACKAGES["simscenes"].rglob("*.py"))
+           for n in names if n in p.read_text()]  # fmt: skip
+    assert not bad, bad
+    importers = sorted(str(p.relative_to(REPO)) for p in PACKAGES["simscenes"].rglob("*.py")
+                       if "simscenes_train" in p.read_text())  # fmt: skip
+    assert importers == ["simscenes/cli.py"], importers

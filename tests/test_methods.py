@@ -19,13 +19,13 @@ from conftest import REPO, lock_waited_on, wait_until
 
 import simscenes
 from simscenes import geometry as geo
+from simscenes.bench.ablate import Sweep
+from simscenes.bench.judge import judge
+from simscenes.bench.methods.sift_pnp import SiftPnp
+from simscenes.bench.methods.views import query_view, read_queries, training_view
 from simscenes.bench.poses import from_dsac_log, read_poses, write_poses
 from simscenes.errors import DataError
 from simscenes.generate import generate
-from simscenes_train.ablate import Sweep
-from simscenes_train.judge import judge
-from simscenes_train.methods.sift_pnp import SiftPnp
-from simscenes_train.methods.views import query_view, read_queries, training_view
 
 EXAMPLE = REPO / "examples/command_method/nearest-frame.yaml"
 FIXTURE = REPO / "tests/fixtures/sweep-631cd6c"
@@ -276,7 +276,7 @@ import numpy as np
 
 import simscenes
 from simscenes.bench.poses import write_poses
-from simscenes_train.methods import Method
+from simscenes.bench.methods import Method
 
 
 class FirstPose(Method):

@@ -204,7 +204,7 @@ def test_wandering_occluders_dodge_the_camera(tmp_path, sweep):
     (occlusion-accurate.yaml) once drew a walker's start beside the first camera."""
     from conftest import REPO
 
-    from simscenes_train.ablate import Sweep
+    from simscenes.bench.ablate import Sweep
 
     sw = Sweep(REPO / f"configs/ablations/{sweep}.yaml", tmp_path / "sweep", "cpu", progress=False, seeds=[0])
     ds, _, _ = sw.configs(sw.cells()[1 * len(sw.seeds)])  # setting 0, variant 1

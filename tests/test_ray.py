@@ -254,7 +254,7 @@ def test_a_quick_sweep_on_ray_reports_the_same_numbers_as_local(tmp_path, auth):
     depend on the thread count); results.csv equal, timings aside."""
     import torch
 
-    from simscenes_train.ablate import Sweep
+    from simscenes.bench.ablate import Sweep
 
     sweep = REPO / "configs/ablations/occlusion.yaml"
     example = REPO / "examples/command_method/nearest-frame.yaml"  # an external command method, too
@@ -312,14 +312,17 @@ def test_a_frozen_encoder_sweep_on_ray_trains_the_frozen_regime_as_local_does(tm
 
     import torch
 
-    from simscenes_train.ablate import Sweep
+    from simscenes.bench.ablate import Sweep
+    from simscenes_train.encoder import regime
 
     sweep = REPO / "configs/ablations/sparsity.yaml"
     local = tmp_path / "local"
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        Sweep(sweep, local, "quick", progress=False, settings=["dense"], variants=["full"], encoder="pretrained").run()
+        Sweep(
+            sweep, local, "quick", progress=False, settings=["dense"], variants=["full"], regime=regime("pretrained")
+        ).run()
     finally:
         torch.set_num_threads(threads)
     out = tmp_path / "ray"

@@ -244,8 +244,8 @@ def test_malformed_metadata_is_refused_by_name(ds, case):
 
 
 def test_a_hostile_queries_json_cannot_name_a_file_outside_its_view(tmp_path):
+    from simscenes.bench.methods.views import read_queries
     from simscenes.errors import DataError
-    from simscenes_train.methods.views import read_queries
 
     secret = tmp_path / "secret.png"
     secret.write_bytes(b"\x89PNG secret")
@@ -281,7 +281,7 @@ def _wait_for(path: Path, timeout_s: float = 60) -> str:
 
 
 def test_a_command_past_its_timeout_is_ended_with_every_process_it_started(tmp_path):
-    from simscenes_train.methods.command import run_tree
+    from simscenes.bench.methods.command import run_tree
 
     pids, late = tmp_path / "child.pid", tmp_path / "late"
     cmd = f"(sleep 3; echo late > {late}) & echo $! > {pids}; sleep 60"
@@ -300,7 +300,7 @@ def test_a_command_past_its_timeout_is_ended_with_every_process_it_started(tmp_p
 def test_a_sweep_stopped_with_sigterm_ends_its_commands(tmp_path):
     pids = tmp_path / "child.pid"
     code = (
-        "import os, sys\nfrom simscenes_train.methods.command import run_tree\n"
+        "import os, sys\nfrom simscenes.bench.methods.command import run_tree\n"
         f"run_tree('(sleep 60) & echo $! > {pids}; sleep 60', {str(tmp_path)!r}, dict(os.environ), sys.stdout, 120)\n"
     )
     sweep = subprocess.Popen([sys.executable, "-c", code])
@@ -312,7 +312,7 @@ def test_a_sweep_stopped_with_sigterm_ends_its_commands(tmp_path):
 
 def test_the_fit_done_marker_is_written_atomically(tmp_path, monkeypatch):
     from simscenes import faults
-    from simscenes_train.methods.command import CommandMethod, CommandStanza
+    from simscenes.bench.methods.command import CommandMethod, CommandStanza
 
     m = CommandMethod(CommandStanza(name="m", fit="true", localize="true"), {})
     monkeypatch.setattr(faults, "_writes", 0)
@@ -414,14 +414,14 @@ def test_a_real_full_or_read_only_disk_is_a_one_line_error_with_nothing_half_wri
 def test_a_cell_killed_before_its_marker_is_not_finished(tiny_dataset, tmp_path):
     """``frames.csv`` and ``run.txt`` are written before ``metrics.json``, so a kill between them
     leaves a cell that is redone, never a finished one with missing files."""
+    from simscenes.bench.judge import judge
     from simscenes.bench.poses import write_poses
-    from simscenes_train.judge import judge
 
     ds = simscenes.load_dataset(tiny_dataset)
     rows = [(("test", q, i), T, 1.0) for q in ds.sequences("test") for i, T in enumerate(ds.poses("test", q))]
     poses = write_poses(tmp_path / "p.txt", rows)
     code = (
-        "import sys\nfrom pathlib import Path\nfrom simscenes_train.judge import judge\n"
+        "import sys\nfrom pathlib import Path\nfrom simscenes.bench.judge import judge\n"
         f"judge({{'e': Path({str(poses)!r})}}, {str(tiny_dataset)!r}, 'test', {str(tmp_path / 'cell')!r})\n"
     )
     env = {**os.environ, "SIMSCENES_FAULT": "write:1:kill:frames.csv"}

@@ -109,26 +109,6 @@ def test_exact_rotation_augmentation_puts_every_label_on_its_cells_ray(tiny_data
     assert (rotate_sample(sparse, 25.0).depth > 0).sum() <= (sparse.depth > 0).sum()
 
 
-def test_a_turned_camera_keeps_every_label_exact(tiny_dataset):
-    """Pan, tilt and roll about the camera centre (turn_sample): every label is the world point
-    of its source pixel, its depth that point's z in the turned camera, and it projects exactly
-    onto its ray; the image is the homography of the original (a texture patch moves with it)."""
-    from simscenes_train.data import camera_turn, turn_sample
-
-    src = FrameSource(tiny_dataset, "train", 32, exact_augmentation=True)
-    s = src.load("seq-01", 2)
-    R = camera_turn(12.0, (8.0, -6.0))
-    r = turn_sample(s, R)
-    v = r.depth > 0
-    assert v.sum() >= 0.5 * v.size
-    uv, z = geo.project(r.K, r.T_wc, r.coords.reshape(3, -1).T[v.ravel()])
-    np.testing.assert_allclose(uv, r.uv.reshape(2, -1).T[v.ravel()], atol=2e-3)
-    np.testing.assert_allclose(z, r.depth[v], rtol=1e-5)
-    np.testing.assert_allclose(r.T_wc[:3, 3], s.T_wc[:3, 3])  # the centre does not move
-    with pytest.raises(DataError, match="augment_labels: exact"):
-        turn_sample(FrameSource(tiny_dataset, "train", 32).load("seq-01", 2), R)
-
-
 def test_learning_reduces_training_error_5x(tiny_dataset, tmp_path):
     cfg = load_train_config(TINY)
     tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
@@ -196,28 +176,30 @@ def test_ema_weights_resume_exactly_and_are_what_localize_uses(tiny_dataset, tmp
         torch.testing.assert_close(v.cpu(), ema[k])
 
 
-def test_a_wider_deeper_coordinate_head_is_built_per_cell_trained_and_localized_with(tiny_dataset, tmp_path):
-    """coords_hidden / coords_layers shape the coordinate head alone: 1x1 layers of that width (a
-    cell's coordinates depend on its own features only), kept through the run folder."""
-    from simscenes_train.localize import Localizer
+def test_configs_of_earlier_schemas_migrate_with_their_digests(tiny_dataset, tmp_path):
+    """A config written before schema 3 (its removed knobs at the values that remain) reads as
+    today's with the same digest, so old run folders resume and old checkpoints load; a removed
+    knob at any other value is refused, naming it and the version that removed it."""
+    from simscenes_train.config import HISTORY, SCHEMA_VERSION, TrainConfig
 
-    cfg = load_train_config(TINY, ["steps=12", "ckpt_every=6", "coords_hidden=24", "coords_layers=3"])
-    Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False).train()
-    net = Localizer(tmp_path / "run").model
-    convs = [m for m in net.coords.modules() if isinstance(m, torch.nn.Conv2d)]
-    assert [(m.in_channels, m.out_channels, m.kernel_size) for m in convs] == [
-        (64, 24, (1, 1)), (24, 24, (1, 1)), (24, 24, (1, 1)), (24, 3, (1, 1))]  # fmt: skip
-    assert [m.out_channels for m in net.depth.modules() if isinstance(m, torch.nn.Conv2d)] == [64, 64, 1]
-    f = torch.randn(1, 64, 3, 4)
-    g = f.clone()
-    g[0, :, 1, 2] += 3.0
-    with torch.no_grad():
-        changed = (net.coords(f) != net.coords(g)).any(1)[0]
-    assert changed[1, 2] and changed.sum() == 1
-    out = localize(tmp_path / "run", tiny_dataset, "train", tmp_path / "p.txt")
-    assert np.isfinite(out["median_t_m"])
-    with pytest.raises(ConfigError, match="coords_hidden needs coords_layers >= 1"):
-        load_train_config(TINY, ["coords_hidden=24", "coords_layers=0"])
+    assert SCHEMA_VERSION == HISTORY[-1].number == 3
+    now = load_train_config(TINY, ["steps=4", "ckpt_every=2"])
+    old = now.model_dump(mode="json")
+    old.update(block_kernel=3, cell_batch=0, coords_hidden=0, coords_layers=2, tilt_deg=0.0)
+    old["losses"] = {**old["losses"], "pose_grad": "all"}
+    assert TrainConfig.parse(old, "old run").digest() == now.digest()
+    # a run folder whose checkpoint holds such a config trains on and localizes
+    Trainer(now, tiny_dataset, tmp_path / "run", progress=False).train()
+    ck = torch.load(tmp_path / "run/checkpoint.pt", weights_only=True)
+    assert ck["config_schema"] == 3
+    torch.save({**ck, "config": old}, tmp_path / "run/checkpoint.pt")
+    more = load_train_config(TINY, ["steps=6", "ckpt_every=2"])
+    Trainer(more, tiny_dataset, tmp_path / "run", progress=False).train()  # resumed: same digest
+    assert len((tmp_path / "run/losses.csv").read_text().splitlines()) == 1 + 6
+    assert np.isfinite(localize(tmp_path / "run", tiny_dataset, "train", tmp_path / "p.txt")["median_t_m"])
+    for key, value in (("block_kernel", 1), ("tilt_deg", 8.0), ("cell_batch", 4096), ("losses.pose_grad", "weights")):
+        with pytest.raises(ConfigError, match=rf"{key.split('.')[-1]}: .* \(config schema 3 removed it"):
+            load_train_config(TINY, [f"{key}={value}"])
 
 
 def test_bad_training_inputs(tiny_dataset, tmp_path):

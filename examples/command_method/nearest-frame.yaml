@@ -1,4 +1,4 @@
-# A command method stanza (simscenes_train/methods/command.py): the example relocalizer of this
+# A command method stanza (simscenes/bench/methods/command.py): the example relocalizer of this
 # folder through `simscenes ablate SWEEP --methods scr-paper,examples/command_method/nearest-frame.yaml`.
 name: nearest-frame
 layout: simscenes

@@ -103,6 +103,19 @@ def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overla
     return metrics
 
 
+def judge_file(poses: Path, data, split: str, out, name: str | None = None) -> dict:
+    """Judge one poses file (any method's, e.g. a tool's log turned by ``convert-poses``) against
+    ``data``'s ``split``; a copy of it is kept as ``out/poses/NAME.txt``, as a run's judgement
+    keeps its estimators' (``simscenes view --eval`` reads them)."""
+    read_poses(poses)  # its own errors name the file the user gave
+    name = name or Path(poses).stem
+    kept = Path(out) / "poses" / f"{name}.txt"
+    if not kept.exists() or not kept.samefile(poses):
+        kept.parent.mkdir(parents=True, exist_ok=True)
+        files.atomic_write_text(kept, files.read_text(poses))
+    return judge({name: kept}, data, split, out)
+
+
 def _plots(ds, split: str, keys, truth, estimates, t_err, r_err, out: Path) -> None:
     """``trajectories.png`` and ``errors.png`` of the judged frames."""
     T_true = np.stack([truth[k] for k in keys])

@@ -18,8 +18,7 @@ from simscenes.hashing import digest
 from simscenes.io import files
 from simscenes.resources import config_path
 
-from ..config import TrainConfig
-from ..methods import Method, MethodSpec, resolve
+from ..methods import Method, MethodSpec, default_methods, resolve
 from .config import Setting, Size, Variant, deep_merge, load_sweep
 
 
@@ -57,23 +56,29 @@ class Plan:
         seeds: list[int] | None = None,
         settings: list[str] | None = None,
         variants: list[str] | None = None,
-        encoder: str = "scratch",
+        regime: dict | None = None,
         methods: list[str] | None = None,
         train: str | None = None,
     ):
-        self.path, self.out, self.encoder = config_path(path, "ablations"), Path(out), encoder
+        self.path, self.out = config_path(path, "ablations"), Path(out)
         self.train_preset = train  # another training preset than the sweep's (its regime, no copied sweep file)
-        self.regime = {}  # the encoder regime, applied to every cell's training (after its variant)
-        if encoder != "scratch":
-            from ..encoder import load_encoder
-
-            enc = load_encoder(None)
-            self.regime = {"encoder": encoder, "width": enc["width"], "norm": enc["norm"]}
+        # training overrides applied to every cell after its variant (e.g. the encoder regime of
+        # ``ablate --encoder``); part of the sweep's identity when given
+        self.regime = dict(regime or {})
         self.cfg = load_sweep(self.path)
         if size is not None and size not in self.cfg.sizes:
             raise SweepError(f"{path}: no size {size!r}; has {sorted(self.cfg.sizes)}")
         self.method_args = list(methods) if methods else None  # as given (names or stanza files)
-        self.methods: dict[str, MethodSpec] = resolve(self.cfg.methods, self.path.parent, methods)
+        self.methods: dict[str, MethodSpec] = resolve(
+            default_methods() if self.cfg.methods is None else self.cfg.methods, self.path.parent, methods
+        )
+        for spec in self.methods.values():  # the variants' estimators, by the methods they apply to
+            choices = spec.cls.estimator_choices
+            for v in self.cfg.variants if spec.uses_variants else ():
+                bad = [e for e in v.estimators if e not in choices]
+                if bad:
+                    raise SweepError(f"{path}: variant {v.name}: {spec.name} has no estimators {bad}; "
+                                     f"choose from {list(choices)}")  # fmt: skip
         self.only = {}
         for kind, names, have in (("setting", settings, self.cfg.settings), ("variant", variants, self.cfg.variants)):
             known = [x.name for x in have]
@@ -94,7 +99,7 @@ class Plan:
             "scene": self.scene_raw,
             "train": self.train_raw,
         }
-        if self.regime:  # a scratch sweep keeps the digest it had before the encoder axis
+        if self.regime:  # a sweep without one keeps the digest it had before regimes
             ident["regime"] = self.regime
         self.digest = _digest(ident)
         self._claim()
@@ -147,7 +152,9 @@ class Plan:
         return sorted(set(self.seeds) | done)
 
     def configs(self, cell: Cell):
-        """(training dataset, evaluation dataset, training config) of a cell."""
+        """(training dataset, evaluation dataset, training options) of a cell: the options are the
+        sweep's ``train:`` under the cell's size, setting, variant and regime, with its seed; the
+        bench reads the label spec from them (``LabelSpec.of``), the method the rest."""
         s, v = cell.setting, cell.variant
         train_ds = deep_merge(self.scene_raw, self.size.dataset, v.dataset, s.dataset)
         eval_ds = deep_merge(train_ds, s.eval_dataset)
@@ -155,14 +162,15 @@ class Plan:
         return (
             parse_config(DatasetConfig, train_ds, f"{self.path} [{s.name}/{v.name}] dataset"),
             parse_config(DatasetConfig, eval_ds, f"{self.path} [{s.name}/{v.name}] eval dataset"),
-            parse_config(TrainConfig, tcfg, f"{self.path} [{s.name}/{v.name}] train"),
+            tcfg,
         )
 
     def method(self, cell: Cell, cpus: int = 1):
         spec = self.methods.get(cell.method)
         if spec is None:
             raise SweepError(f"the sweep runs no method {cell.method!r} (it runs {sorted(self.methods)})")
-        return spec.make(self.configs(cell)[2], tuple(cell.variant.estimators), cpus)
+        where = f"{self.path} [{cell.setting.name}/{cell.variant.name}] train"
+        return spec.make(self.configs(cell)[2], tuple(cell.variant.estimators), cpus, where)
 
     def estimators(self, cell: Cell) -> list[str]:
         """The names a cell's rows carry (the method says: our network's are the variant's estimators)."""

@@ -38,6 +38,16 @@ def save_encoder(path: Path, state: dict, width: int, norm: str, meta: dict) -> 
     return path
 
 
+def regime(mode: str) -> dict:
+    """The training overrides of a sweep's encoder regime (``ablate --encoder``): none for
+    ``scratch`` (the paper), else the shipped encoder, ``mode`` (``pretrained``: frozen, or
+    ``pretrained-finetune``), its width and norm."""
+    if mode == "scratch":
+        return {}
+    enc = load_encoder(None)
+    return {"encoder": mode, "width": enc["width"], "norm": enc["norm"]}
+
+
 def load_encoder(path: str | Path | None) -> dict:
     """An encoder file checked against its record (``None``: the shipped one). Returns the dict
     with ``encoder`` (state, float32), ``width``, ``norm``, ``meta`` and ``sha256``."""
@@ -105,25 +115,11 @@ class FeatureBuffer:
         rng = np.random.default_rng([cfg.seed, name_key(f"buffer/{q}"), i, k])
         angle = rng.uniform(-cfg.rotation_deg, cfg.rotation_deg) if cfg.rotation_deg > 0 else 0.0
         jitter = colour_jitter_draw(rng, cfg.colour_jitter)
-        pan_tilt = rng.uniform(-cfg.tilt_deg, cfg.tilt_deg, 2) if cfg.tilt_deg > 0 else None
         light = lighting_draw(rng, cfg.lighting_gain)  # drawn last: older buffers' draws stay
-        return photometric(augment(s, angle, pan_tilt, cfg), light, jitter)
+        return photometric(augment(s, angle, cfg), light, jitter)
 
     def sample(self, q: str, i: int, k: int):
         return self.entries[(q, i, k)]
-
-    def cells(self) -> dict[str, torch.Tensor]:
-        """Every labelled cell of every buffered frame and augmentation, flat, for cell batches:
-        features (M, C) float16, coordinates (M, 3) (NaN: no coordinate label), depth (M,) (0: none)."""
-        feats, coords, depth = [], [], []
-        for s in self.entries.values():
-            C = s.image.shape[0]
-            has = np.isfinite(s.coords[0]).ravel() | (s.depth.ravel() > 0)
-            feats.append(s.image.reshape(C, -1).T[has])
-            coords.append(s.coords.reshape(3, -1).T[has])
-            depth.append(s.depth.ravel()[has])
-        return {"features": torch.from_numpy(np.concatenate(feats)), "coords": torch.from_numpy(np.concatenate(coords)),
-                "depth": torch.from_numpy(np.concatenate(depth))}  # fmt: skip
 
     def nbytes(self) -> int:
         """Bytes of the arrays the buffer holds (features, cell labels and rays, full-resolution labels)."""

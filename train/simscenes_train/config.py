@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, Optional
 
 from pydantic import Field, create_model, model_validator
 
 from simscenes.config import Strict, apply_overrides, file_sha256, parse_config, read_yaml
+from simscenes.errors import ConfigError
 from simscenes.hashing import digest
 from simscenes.io.labels import check_policy
 from simscenes.io.noise import LabelNoise
@@ -20,9 +22,6 @@ from .terms import TERMS
 class _LossOptions(Strict):
     relative_reduction: Literal["sum", "mean"] = "sum"  # the along / across terms over their pairs
     pose_warmup_steps: int = Field(0, ge=0)  # pose terms' weights ramp linearly from 0
-    # what the pose terms train: all (the paper: coordinates, depth and weights through Kabsch) |
-    # weights (coordinates and depth enter Kabsch detached: the label terms alone fit them)
-    pose_grad: Literal["all", "weights"] = "all"
 
 
 #: Weight of each term of ``terms.TERMS`` (0 switches it off; the paper uses 1 for all), plus
@@ -38,26 +37,77 @@ LossConfig = create_model(
 #: Fields that change how a run is logged, checkpointed or placed, not what it computes.
 RUNTIME_FIELDS = ("log_every", "ckpt_every", "eval_every", "device", "channels_last", "loader_workers")
 
-#: Fields added after runs were published, left out of the digest at these (their default)
-#: values so that older run folders and sweep caches keep their digests.
-LATER_FIELDS = {
-    "amp": "off",
-    "label_noise": LabelNoise().model_dump(mode="json"),
-    "encoder": "scratch",
-    "encoder_path": None,
-    "buffer_augmentations": 4,
-    "adapt_blocks": 0,
-    "augment_labels": "nearest-cell",
-    "block_kernel": 3,
-    "cell_batch": 0,
-    "coords_hidden": 0,
-    "coords_layers": 2,
-    "tilt_deg": 0.0,
-    "lighting_gain": 0.0,
-}
 
-#: The same for the fields of ``losses:``.
-LATER_LOSS_FIELDS = {"pose_grad": "all"}
+@dataclass(frozen=True)
+class Version:
+    """One step of the training config's schema. ``added``: fields it introduced, each at the
+    value that reproduces the runs made before it (a field at that value stays out of the
+    digest, so older run folders and sweep caches keep theirs). ``removed``: fields it dropped,
+    each with the one value a stored or older config may still hold for it (the behaviour that
+    remains; dropped on reading), and why."""
+
+    number: int
+    what: str
+    added: dict = field(default_factory=dict)
+    added_losses: dict = field(default_factory=dict)
+    removed: dict = field(default_factory=dict)
+    removed_losses: dict = field(default_factory=dict)
+
+
+#: The schema's history, oldest first; ``SCHEMA_VERSION`` is the last. A change to the config
+#: appends a version here: nothing else keeps old digests or old files readable.
+HISTORY = (
+    Version(1, "the first published runs"),
+    Version(
+        2,
+        "0.1.x, fields added after runs were published",
+        added={
+            "amp": "off",
+            "label_noise": LabelNoise().model_dump(mode="json"),
+            "encoder": "scratch",
+            "encoder_path": None,
+            "buffer_augmentations": 4,
+            "adapt_blocks": 0,
+            "augment_labels": "nearest-cell",
+            "block_kernel": 3,
+            "cell_batch": 0,
+            "coords_hidden": 0,
+            "coords_layers": 2,
+            "tilt_deg": 0.0,
+            "lighting_gain": 0.0,
+        },  # fmt: skip
+        added_losses={"pose_grad": "all"},
+    ),
+    Version(
+        3,
+        "0.2.0, knobs no preset used, each measured worse (docs/results/accuracy.md)",
+        removed={"block_kernel": 3, "cell_batch": 0, "coords_hidden": 0, "coords_layers": 2, "tilt_deg": 0.0},
+        removed_losses={"pose_grad": "all"},
+    ),
+)
+SCHEMA_VERSION = HISTORY[-1].number
+#: fields out of the digest at these values (``Version.added``, over the whole history)
+_ADDED = {k: v for ver in HISTORY for k, v in ver.added.items()}
+_ADDED_LOSSES = {k: v for ver in HISTORY for k, v in ver.added_losses.items()}
+
+
+def migrate(data: dict, source: str) -> dict:
+    """A training config of any earlier schema (a YAML, a sweep's training options, a stored
+    run's config) in the current one: a removed field holding the value that remains is dropped;
+    any other value of it is a ConfigError naming the field and the version that removed it."""
+    data = dict(data)
+    for ver in HISTORY:
+        for where, removed in ((data, ver.removed), (data.get("losses"), ver.removed_losses)):
+            if not isinstance(where, dict):
+                continue
+            for k, kept in removed.items():
+                if k in where and where[k] != kept:
+                    raise ConfigError(
+                        f"invalid config ({source}): {k}: {where[k]!r} is no longer available (config schema "
+                        f"{ver.number} removed it: {ver.what}); only {kept!r} remains"
+                    )
+                where.pop(k, None)
+    return data
 
 
 class TrainConfig(Strict):
@@ -71,9 +121,6 @@ class TrainConfig(Strict):
     labels: str = "observed"
     label_noise: LabelNoise = LabelNoise()  # noise on the training labels (simscenes/io/noise.py)
     width: int = Field(32, ge=4, le=512)
-    block_kernel: Literal[1, 3] = 3  # kernel of the residual blocks' convs (3: the paper's; 1: local cells)
-    coords_hidden: int = Field(0, ge=0, le=2048)  # hidden channels of the coordinate head (0: the features')
-    coords_layers: int = Field(2, ge=0, le=8)  # its hidden 1x1 layers
     norm: Literal["none", "batch", "group"] = "none"
     # scratch (the paper) | pretrained: a frozen encoder from `simscenes pretrain`, heads trained on
     # buffered features | pretrained-finetune: all trained, starting from it (simscenes_train/encoder.py)
@@ -83,9 +130,6 @@ class TrainConfig(Strict):
     # frozen encoder: its last so many residual blocks train with the heads (buffered features are
     # taken before them); 0: all frozen, as in ACE
     adapt_blocks: int = Field(0, ge=0, le=3)
-    # frozen encoder whose trained part is per cell (heads only, or 1x1 blocks): this many cells per
-    # step drawn across all buffered frames and augmentations join the L3D / LD terms (ACE's sampling)
-    cell_batch: int = Field(0, ge=0)
     weights_head: Literal["learned", "uniform"] = "learned"
     lr: float = Field(1e-4, gt=0.0)
     betas: tuple[float, float] = (0.9, 0.999)
@@ -97,9 +141,6 @@ class TrainConfig(Strict):
     # half a cell off its ray) | exact (the label of the dataset pixel the cell's ray comes from,
     # with that pixel's exact ray; dense labels keep every cell labelled)
     augment_labels: Literal["nearest-cell", "exact"] = "nearest-cell"
-    # pan and tilt augmentation: the camera turned about its centre by up to this many degrees about
-    # its y and x axes (an exact homography: labels stay exact); needs augment_labels: exact
-    tilt_deg: float = Field(0.0, ge=0.0, le=45.0)
     colour_jitter: float = Field(0.1, ge=0.0, le=1.0)
     # a global lighting change per augmented frame: pixel gain exp(U(-x, x)) (0.3: 0.74-1.35, the
     # spread of the scenes' per-sequence lighting); 0: none
@@ -122,21 +163,6 @@ class TrainConfig(Strict):
             raise ValueError("image_height must be a multiple of 8 (output stride)")
         if self.adapt_blocks and self.encoder != "pretrained":
             raise ValueError("adapt_blocks applies to encoder: pretrained (a frozen encoder) only")
-        if self.coords_hidden and self.coords_layers == 0:
-            raise ValueError("coords_hidden needs coords_layers >= 1 (a head without hidden layers has no width)")
-        if self.tilt_deg > 0 and self.augment_labels != "exact":
-            raise ValueError("tilt_deg needs augment_labels: exact (a turned view's labels come from every pixel)")
-        per_cell = self.adapt_blocks == 0 or self.block_kernel == 1
-        if self.cell_batch and not (self.encoder == "pretrained" and per_cell):
-            raise ValueError(
-                "cell_batch needs a frozen encoder (encoder: pretrained) whose trained part is per cell: "
-                "adapt_blocks: 0, or block_kernel: 1"
-            )
-        if self.block_kernel != 3 and self.encoder == "pretrained" and self.adapt_blocks != 3:
-            raise ValueError(
-                "block_kernel 1: the pretrained encoder has no 1x1 blocks to freeze; set adapt_blocks: 3 "
-                "(the blocks then train on the frozen stem's features)"
-            )
         return self
 
     def result_fields(self, with_steps: bool) -> dict:
@@ -144,8 +170,8 @@ class TrainConfig(Strict):
         ``steps`` unless ``with_steps``: a resumed run may be extended); a pretrained encoder
         counts by its file's sha256, not its path."""
         out = self.model_dump(mode="json", exclude=set(RUNTIME_FIELDS) | (set() if with_steps else {"steps"}))
-        out = {k: v for k, v in out.items() if LATER_FIELDS.get(k, object()) != v}
-        out["losses"] = {k: v for k, v in out["losses"].items() if LATER_LOSS_FIELDS.get(k, object()) != v}
+        out = {k: v for k, v in out.items() if _ADDED.get(k, object()) != v}
+        out["losses"] = {k: v for k, v in out["losses"].items() if _ADDED_LOSSES.get(k, object()) != v}
         if self.encoder != "scratch":
             from .encoder import DEFAULT_ENCODER
 
@@ -158,10 +184,15 @@ class TrainConfig(Strict):
         """Identifies a run folder's training for resume (``steps`` left out)."""
         return digest(self.result_fields(with_steps=False))
 
+    @classmethod
+    def parse(cls, data: dict, source: str) -> TrainConfig:
+        """A config of any schema version (``migrate``), validated; errors name ``source``."""
+        return parse_config(cls, migrate(data or {}, source), source)
+
 
 def load_train_config(path, overrides=()) -> TrainConfig:
     """A training config file or shipped preset (``cpu-frozen``), with ``--set`` overrides."""
     if path is not None:
         path = config_path(path, "train")
     data = read_yaml(path) if path is not None else {}
-    return parse_config(TrainConfig, apply_overrides(data, list(overrides)), str(path or "defaults"))
+    return TrainConfig.parse(apply_overrides(data, list(overrides)), str(path or "defaults"))

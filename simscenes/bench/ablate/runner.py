@@ -130,7 +130,7 @@ def run_cells(plan: Plan, cells: list[Cell], engine: str = "local", address: str
             for cfg in plan.configs(c)[:2]:
                 dataset(plan, cfg, engine=eng)
         args = {"path": str(plan.path.resolve()), "out": str(plan.out.resolve()), "size": plan.size_name,
-                "seeds": plan.seeds, "encoder": plan.encoder, "methods": plan.method_args,
+                "seeds": plan.seeds, "regime": plan.regime, "methods": plan.method_args,
                 "train": plan.train_preset}  # fmt: skip
         bar = tqdm(total=len(todo), desc=f"ablate {plan.cfg.name}", disable=not progress)
         for need in sorted({(gpus[r], cpus[r]) for r in groups}):

@@ -34,10 +34,9 @@ def registered() -> dict[str, type[Method]]:
 METHODS: dict[str, type[Method]] = registered()
 
 
-def label_spec(tcfg) -> LabelSpec:
-    """The labels of a cell, from the training config its setting and variant made."""
-    noise = tcfg.label_noise.model_dump(mode="json") if tcfg.label_noise.active else None
-    return LabelSpec(tcfg.sparsity, tcfg.labels, noise, tcfg.seed)
+def default_methods() -> list[str]:
+    """What a sweep without a ``methods:`` list runs: the registered methods marked ``default``."""
+    return [n for n, cls in sorted(METHODS.items()) if cls.default]
 
 
 @dataclass(frozen=True)
@@ -66,13 +65,13 @@ class MethodSpec:
     def cell_folder(self, seed: int) -> str:
         return self.cls.cell_folder(self.name, seed)
 
-    def make(self, tcfg, estimators, cpus: int = 1) -> Method:
-        """The method of one cell: ``tcfg`` is the cell's training config (our network's, from
-        which the cell's ``LabelSpec`` comes), ``estimators`` the variant's."""
-        labels = label_spec(tcfg)
+    def make(self, train: dict, estimators, cpus: int = 1, where: str = "sweep") -> Method:
+        """The method of one cell: ``train`` is the cell's training options (its ``LabelSpec``
+        comes from them), ``estimators`` the variant's, ``where`` names them in errors."""
+        labels = LabelSpec.of(train, where)
         if self.stanza is not None:
             return CommandMethod(self.stanza, labels.as_dict())
-        return self.cls.from_cell(CellSpec(dict(self.options), labels, tcfg, tuple(estimators), cpus))
+        return self.cls.from_cell(CellSpec(dict(self.options), labels, dict(train), tuple(estimators), cpus, where))
 
 
 def _spec(entry, base: Path) -> MethodSpec:
@@ -113,4 +112,4 @@ def resolve(entries: list, base: Path, wanted: list[str] | None = None) -> dict[
     return out
 
 
-__all__ = ["METHODS", "CellSpec", "LabelSpec", "Method", "MethodSpec", "registered", "resolve"]
+__all__ = ["METHODS", "CellSpec", "LabelSpec", "Method", "MethodSpec", "default_methods", "registered", "resolve"]

@@ -10,18 +10,19 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-import torch
 
 from simscenes import geometry as geo
-
-from . import losses as L
 
 PNP_ITERATIONS = 2000
 PNP_THRESHOLD_PX = 10.0
 
 
 def kabsch(coords, depth, weights, uv, K, uniform: bool = False):
-    R, t = L.predicted_pose(
+    import torch  # on first use: the CLI lists the estimators without loading torch
+
+    from .losses import predicted_pose
+
+    R, t = predicted_pose(
         torch.from_numpy(coords[None]).double(),
         torch.from_numpy(depth[None, None]).double(),
         torch.from_numpy(weights[None, None]).double(),

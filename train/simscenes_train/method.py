@@ -12,25 +12,27 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from simscenes.bench.judge import WEIGHTS_FILE, save_weights
+from simscenes.bench.methods.base import CellSpec, Method
 from simscenes.bench.poses import write_poses
 from simscenes.errors import ConfigError
 from simscenes.io import files
 
-from ..config import TrainConfig
-from ..data import InputGrid
-from ..estimators import ESTIMATORS
-from ..judge import WEIGHTS_FILE, save_weights
-from ..localize import Localizer
-from .base import CellSpec, Method
+from .config import TrainConfig
+from .data import InputGrid
+from .estimators import ESTIMATORS
+from .localize import Localizer
 
 
 class ScrPaper(Method):
     name = "scr-paper"
     uses_labels, uses_variants = True, True
+    default = True  # the method the shipped sweeps study
+    estimator_choices = tuple(ESTIMATORS)
 
     @classmethod
     def from_cell(cls, cell: CellSpec) -> ScrPaper:
-        return cls(cell.train, cell.estimators, cell.cpus)
+        return cls(TrainConfig.parse(cell.train, cell.where), cell.estimators, cell.cpus)
 
     @classmethod
     def row_names(cls, name: str, variant_estimators: tuple[str, ...]) -> list[str]:
@@ -57,7 +59,7 @@ class ScrPaper(Method):
         return self.cfg.result_fields(with_steps=True)
 
     def fit(self, train_view: Path, run: Path, seed: int) -> None:
-        from ..trainer import Trainer
+        from .trainer import Trainer
 
         if (run / "done").is_file():
             return

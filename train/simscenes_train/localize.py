@@ -18,7 +18,7 @@ class Localizer:
 
     def __init__(self, run: str | Path, device: str = "auto"):
         ck = load_checkpoint(Path(run) / "checkpoint.pt")
-        self.cfg = TrainConfig.model_validate(ck["config"])
+        self.cfg = TrainConfig.parse(ck["config"], f"{run}/checkpoint.pt")
         self.device = torch.device(resolve_device(device))
         self.model = build_model(self.cfg, 1.0)
         self.model.load_state_dict(ck.get("eval_model", ck["model"]))  # the EMA weights when trained with one

@@ -23,7 +23,7 @@ from simscenes.errors import TrainingError
 from simscenes.io import files
 
 from . import losses as L
-from .config import TrainConfig
+from .config import SCHEMA_VERSION, TrainConfig
 from .data import (
     FrameSource,
     SequenceSampler,
@@ -66,7 +66,8 @@ def save_checkpoint(path: Path, model, opt, step: int, cfg, **extra) -> None:
     """Weights, optimiser state, step and config (with its digest, the resume identity), atomically."""
     state = {"model": model.state_dict(), "optim": opt.state_dict(), "step": step, **extra}
     buf = io.BytesIO()  # serialised in memory, written by Python: a full disk is an OSError naming the file
-    torch.save({**state, "config": cfg.model_dump(mode="json"), "config_digest": cfg.digest()}, buf)
+    torch.save({**state, "config": cfg.model_dump(mode="json"), "config_digest": cfg.digest(),
+                "config_schema": SCHEMA_VERSION}, buf)  # fmt: skip
     files.atomic_write_bytes(path, buf.getvalue(), durable=True)
 
 
@@ -79,7 +80,7 @@ def learning_rate(lr: float, step: int, steps: int, schedule: str = "cosine") ->
 def build_model(cfg: TrainConfig, depth_init: float) -> RelocNet:
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(cfg.seed)
-        return RelocNet(cfg.width, depth_init, cfg.norm, cfg.block_kernel, cfg.coords_hidden, cfg.coords_layers)
+        return RelocNet(cfg.width, depth_init, cfg.norm)
 
 
 def network_maps(model, image_B3HW: torch.Tensor, amp: str):
@@ -110,12 +111,6 @@ def forward_losses(model, batch, cfg: TrainConfig, mean, pairs, weight_pose: flo
     maps = Maps(coords_off, depth, weights, batch["coords"] - mean[None, :, None, None], batch["depth"])
     label_terms = [t for t in TERMS.values() if t.kind == "labels"]
     sums = torch.stack([x.to(coords_off.dtype) for t in label_terms for x in t.parts(maps)])
-    if "cell_features" in batch:  # cell batch: the same label terms on cells drawn across all frames, pooled
-        f = batch["cell_features"].T[None, :, None, :]  # (1, C, 1, N): the per-cell decoder runs on it
-        c_off, d, w = model.decode(f, frozen_start(model, cfg.adapt_blocks))
-        gt = (batch["cell_coords"] - mean[None, :]).T[None, :, None, :]
-        cell_maps = Maps(c_off, d, w, gt, batch["cell_depth"][None, None, :])
-        sums = sums + torch.stack([x.to(coords_off.dtype) for t in label_terms for x in t.parts(cell_maps)])
     totals = group.total(sums)  # whole-batch sums and label counts
     if not (totals[1::2] > 0).any():
         raise TrainingError(
@@ -131,10 +126,9 @@ def forward_losses(model, batch, cfg: TrainConfig, mean, pairs, weight_pose: flo
         terms = dict(local)
     pose_terms = [t for t in TERMS.values() if t.kind == "poses"]
     if any(getattr(cfg.losses, t.name) > 0 for t in pose_terms):
-        fixed = cfg.losses.pose_grad == "weights"  # the pose terms then train the weights alone
         R, t = L.predicted_pose(
-            (coords_off.detach() if fixed else coords_off) + mean[None, :, None, None],
-            depth.detach() if fixed else depth,
+            coords_off + mean[None, :, None, None],
+            depth,
             weights,
             batch["uv"],
             batch["K"],
@@ -172,7 +166,6 @@ class Batches(torch.utils.data.Dataset):
         self.source, self.sampler, self.cfg, self.group = source, sampler, cfg, group
         self.cache: dict = {}
         self.buffer = None  # a FeatureBuffer (frozen encoder): batches of features, not images
-        self.cells = None  # its labelled cells, flat (cell_batch > 0): cells drawn across all frames
 
     def sample(self, q, i):
         if (q, i) not in self.cache:
@@ -189,20 +182,15 @@ class Batches(torch.utils.data.Dataset):
             picks = rng.integers(self.cfg.buffer_augmentations, size=len(rows))
             b = collate([self.buffer.sample(q, i, int(k)) for (q, i), k in zip(rows, picks)])
             b["features"] = b.pop("image").float()
-            if self.cells is not None:  # ACE's sampling: cells of any frame and augmentation
-                idx = torch.from_numpy(rng.integers(len(self.cells["depth"]), size=self.cfg.cell_batch))
-                for k, v in self.cells.items():
-                    b[f"cell_{k}"] = v[idx].float()
             return b
         mine = set(self.group.shard(range(len(rows))))
         samples = []
         for k, (q, i) in enumerate(rows):
             angle = rng.uniform(-self.cfg.rotation_deg, self.cfg.rotation_deg) if self.cfg.rotation_deg > 0 else 0.0
             jitter = colour_jitter_draw(rng, self.cfg.colour_jitter)
-            pan_tilt = rng.uniform(-self.cfg.tilt_deg, self.cfg.tilt_deg, 2) if self.cfg.tilt_deg > 0 else None
             light = lighting_draw(rng, self.cfg.lighting_gain)  # drawn last: older runs' draws stay
             if k in mine:
-                samples.append(photometric(augment(self.sample(q, i), angle, pan_tilt, self.cfg), light, jitter))
+                samples.append(photometric(augment(self.sample(q, i), angle, self.cfg), light, jitter))
         return collate(samples)
 
 
@@ -288,16 +276,12 @@ class Trainer:
             d = np.concatenate([s.depth[s.depth > 0] for s in samples])
             self.model = build_model(cfg, float(np.median(d)) if d.size else 2.0)
             if self.encoder is not None:  # the pretrained encoder's weights (the heads start fresh)
-                own = self.model.state_dict()  # 1x1 blocks start fresh: only same-shaped weights load
-                enc = {k: v for k, v in self.encoder["encoder"].items() if own[k].shape == v.shape}
-                self.model.load_state_dict(enc, strict=False)
+                self.model.load_state_dict(self.encoder["encoder"], strict=False)
         self.model.to(self.device)
         if self.frozen:
             for p in frozen_params(self.model, cfg.adapt_blocks):
                 p.requires_grad_(False)
             self.batches.buffer = FeatureBuffer(self.model, self.source, self.source.frames(), cfg, self.device)
-            if cfg.cell_batch:
-                self.batches.cells = self.batches.buffer.cells()
         if cfg.channels_last:
             self.model.to(memory_format=torch.channels_last)
         self.net = wrap(self.model, self.group)

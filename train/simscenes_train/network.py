@@ -35,9 +35,9 @@ def _conv(cin, cout, k=3, s=1, norm="none"):
 
 
 class _Residual(nn.Module):
-    def __init__(self, c, norm, k: int = 3):
+    def __init__(self, c, norm):
         super().__init__()
-        self.body = nn.Sequential(_conv(c, c, k, norm=norm), nn.Conv2d(c, c, k, 1, k // 2), _norm(norm, c))
+        self.body = nn.Sequential(_conv(c, c, 3, norm=norm), nn.Conv2d(c, c, 3, 1, 1), _norm(norm, c))
         self.act = nn.ReLU(inplace=True)
 
     def forward(self, x):
@@ -61,20 +61,10 @@ class Head(nn.Module):
 class RelocNet(nn.Module):
     """Image (B,3,H,W), normalised -> coords (B,3,H/8,W/8), depth (B,1,..), weights (B,1,..)."""
 
-    def __init__(
-        self,
-        width: int = 32,
-        depth_init: float = 2.0,
-        norm: str = "none",
-        block_kernel: int = 3,
-        coords_hidden: int = 0,
-        coords_layers: int = 2,
-    ):
+    def __init__(self, width: int = 32, depth_init: float = 2.0, norm: str = "none"):
         super().__init__()
         if norm not in NORMS:
             raise ConfigError(f"norm must be one of {NORMS}, got {norm!r}")
-        if block_kernel not in (1, 3):
-            raise ConfigError(f"block_kernel must be 1 or 3, got {block_kernel}")
         w = width
         self.stem = nn.Sequential(
             _conv(3, w, 3, norm=norm),
@@ -82,11 +72,9 @@ class RelocNet(nn.Module):
             _conv(2 * w, 4 * w, 3, 2, norm),
             _conv(4 * w, 8 * w, 3, 2, norm),
         )
-        # 3x3 blocks (the paper's) give each cell a receptive field of 113 input pixels; 1x1 blocks
-        # keep it at the stem's 17 (a per-cell head on local features, as ACE's 81 px at 640 wide)
-        self.blocks = nn.Sequential(*[_Residual(8 * w, norm, block_kernel) for _ in range(3)])
-        # the world-coordinate regressor: its hidden width and depth are free (ACE's is 512 wide)
-        self.coords = Head(8 * w, 3, coords_hidden or None, coords_layers)
+        # the paper's 3x3 blocks: each cell's receptive field is 113 input pixels
+        self.blocks = nn.Sequential(*[_Residual(8 * w, norm) for _ in range(3)])
+        self.coords = Head(8 * w, 3)
         self.depth = Head(8 * w, 1)
         self.weights = Head(8 * w, 1)
         with torch.no_grad():  # start depth near the scene's typical depth, weights at 0.5

@@ -12,6 +12,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from pydantic import ValidationError
+
+from simscenes.errors import SweepError
+from simscenes.io.labels import check_policy
+from simscenes.io.noise import LabelNoise
+from simscenes.io.sparsity import parse_sparsity
+
 from .views import Query
 
 
@@ -28,18 +35,37 @@ class LabelSpec:
     def as_dict(self) -> dict:
         return {"sparsity": self.sparsity, "labels": self.labels, "seed": self.seed, "label_noise": self.label_noise}
 
+    @classmethod
+    def of(cls, options: dict, where: str = "sweep") -> LabelSpec:
+        """The label spec in a cell's training options (the keys ``sparsity``, ``labels``,
+        ``label_noise``, ``seed``; the rest is the method's), each checked."""
+        try:
+            sparsity, labels = str(options.get("sparsity", "dense")), str(options.get("labels", "observed"))
+            parse_sparsity(sparsity)
+            check_policy(labels)
+            noise = LabelNoise.model_validate(options.get("label_noise") or {})
+        except (ValueError, ValidationError) as err:
+            first = err.errors()[0]["msg"] if isinstance(err, ValidationError) else str(err)
+            raise SweepError(f"{where}: {first}") from None
+        return cls(
+            sparsity, labels, noise.model_dump(mode="json") if noise.active else None, int(options.get("seed", 0))
+        )
+
 
 @dataclass(frozen=True)
 class CellSpec:
     """What a sweep knows of one cell when it makes the cell's method: the method's options from
-    the sweep file, the cell's labels, our network's training config under the cell's setting and
-    variant (``train``: for a method that trains it), the variant's estimators, and its CPUs."""
+    the sweep file, the cell's labels, the cell's training options (the sweep's ``train:`` under
+    its size, setting, variant and regime: for a method that trains from such a file, which it
+    parses itself), the variant's estimators, its CPUs, and where the options come from (for
+    error messages)."""
 
     options: dict
     labels: LabelSpec
-    train: object
+    train: dict
     estimators: tuple[str, ...]
     cpus: int = 1
+    where: str = "sweep"
 
 
 class Method:
@@ -49,11 +75,15 @@ class Method:
     ``from_cell``, ``row_names``, ``cell_folder``, ``wants_gpu``; no sweep code names one."""
 
     name = "?"
+    #: a sweep without a ``methods:`` list runs it
+    default = False
     #: sparsity, label policy and label noise apply to it (a method that uses no labels shows
     #: those axes as "not applicable" in reports, and its fits are shared across them)
     uses_labels = True
-    #: a sweep's variants (our network's ablations: training overrides, estimators) apply to it
+    #: a sweep's variants (training overrides, estimators) apply to it
     uses_variants = False
+    #: the estimators a variant may name for it (rows of one fit's several pose solvers)
+    estimator_choices: tuple[str, ...] = ()
     cpus, gpus = 1, 0  # what one cell of it holds on a Ray cluster
     #: the layout its commands read (``command`` methods): the runner exports the views in it;
     #: None: it reads the views themselves (in this process)

@@ -1,5 +1,5 @@
-"""``simscenes evaluate``: our network's run localized by every estimator on the same predictions
-(``methods/scr_paper.py``), each judged by its poses (``judge.py``); or any poses file judged.
+"""``simscenes evaluate RUN``: our network's run localized by every estimator on the same
+predictions (``method.py``), each judged by its poses (``simscenes.bench.judge``).
 ``simscenes localize``: the same prediction path for one estimator, its poses file alone."""
 
 from __future__ import annotations
@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from simscenes.bench.judge import judge
+from simscenes.bench.methods.views import dataset_queries
 from simscenes.bench.poses import read_poses
 from simscenes.errors import ConfigError
 from simscenes.io import files
@@ -15,9 +17,7 @@ from simscenes.io.formats import load_dataset
 
 from .config import TrainConfig
 from .estimators import ESTIMATORS
-from .judge import judge
-from .methods.scr_paper import ScrPaper
-from .methods.views import dataset_queries
+from .method import ScrPaper
 from .trainer import load_checkpoint
 
 
@@ -30,7 +30,7 @@ def evaluate(
     unknown = [e for e in estimators if e not in ESTIMATORS]
     if unknown:
         raise ConfigError(f"unknown estimators {unknown}; choose from {sorted(ESTIMATORS)}")
-    cfg = TrainConfig.model_validate(load_checkpoint(Path(run) / "checkpoint.pt")["config"])
+    cfg = TrainConfig.parse(load_checkpoint(Path(run) / "checkpoint.pt")["config"], f"{run}/checkpoint.pt")
     method = ScrPaper(cfg, estimators, device=device)
     poses = method.localize(dataset_queries(load_dataset(data), split), Path(run), Path(out))
     return judge(poses, data, split, out, thresholds, overlays)
@@ -44,7 +44,7 @@ def localize(run, data, split: str, out, device: str = "auto", estimator: str = 
 
     from simscenes import geometry as geo
 
-    cfg = TrainConfig.model_validate(load_checkpoint(Path(run) / "checkpoint.pt")["config"])
+    cfg = TrainConfig.parse(load_checkpoint(Path(run) / "checkpoint.pt")["config"], f"{run}/checkpoint.pt")
     ds = load_dataset(data)
     with tempfile.TemporaryDirectory(prefix="simscenes-localize-") as tmp:
         got = ScrPaper(cfg, (estimator,), device=device).localize(dataset_queries(ds, split), Path(run), Path(tmp))
@@ -57,15 +57,3 @@ def localize(run, data, split: str, out, device: str = "auto", estimator: str = 
         errs.append((float("inf"), float("inf")) if T is None else geo.pose_errors(T, truth[q][i]))
     e = np.array(errs)
     return {"frames": len(e), "median_t_m": float(np.median(e[:, 0])), "median_r_deg": float(np.median(e[:, 1]))}
-
-
-def evaluate_poses(poses: Path, data, split: str, out, name: str | None = None) -> dict:
-    """Judge one poses file (any method's) against ``data``'s ``split``; a copy of it is kept as
-    ``out/poses/NAME.txt``, as ``evaluate`` keeps its estimators' (``simscenes view --eval`` reads them)."""
-    read_poses(poses)  # its own errors name the file the user gave
-    name = name or Path(poses).stem
-    kept = Path(out) / "poses" / f"{name}.txt"
-    if not kept.exists() or not kept.samefile(poses):
-        kept.parent.mkdir(parents=True, exist_ok=True)
-        files.atomic_write_text(kept, files.read_text(poses))
-    return judge({name: kept}, data, split, out)

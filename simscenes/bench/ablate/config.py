@@ -5,12 +5,11 @@ from __future__ import annotations
 import copy
 from typing import Literal, Optional, Union
 
-from pydantic import Field, model_validator
+from pydantic import Field
 
 from simscenes.config import Strict, parse_config, read_yaml
 from simscenes.errors import SweepError
 
-from ..estimators import ESTIMATORS
 from ..methods.command import CommandStanza
 
 
@@ -23,20 +22,14 @@ class Setting(Strict):
 
 
 class Variant(Strict):
-    """An ablation of our network (``scr-paper``): its dataset overrides apply to every method, its
-    training overrides and estimators to ours alone."""
+    """An ablation: its dataset overrides apply to every method, its training overrides and
+    estimators to the methods that take variants (``Method.uses_variants``; the plan checks the
+    estimators against each such method's ``estimator_choices``)."""
 
     name: str
     dataset: dict = {}
     train: dict = {}
     estimators: list[str] = ["kabsch-weighted"]
-
-    @model_validator(mode="after")
-    def _known(self):
-        bad = [e for e in self.estimators if e not in ESTIMATORS]
-        if bad:
-            raise ValueError(f"variant {self.name}: unknown estimators {bad}; choose from {sorted(ESTIMATORS)}")
-        return self
 
 
 class Size(Strict):
@@ -62,9 +55,10 @@ class SweepConfig(Strict):
     settings: list[Setting] = Field(min_length=1)
     variants: list[Variant] = Field(min_length=1)
     sizes: dict[str, Size] = {}
-    # the methods a run computes by default (names of built-ins, built-ins with options, or
-    # command stanzas); not part of the sweep's identity: methods can be added to a folder later
-    methods: list[Union[str, MethodEntry, CommandStanza]] = ["scr-paper"]
+    # the methods a run computes by default (names of registered methods, registered methods with
+    # options, or command stanzas; none given: those registered with ``Method.default = True``);
+    # not part of the sweep's identity: methods can be added to a folder later
+    methods: Optional[list[Union[str, MethodEntry, CommandStanza]]] = None
 
 
 def deep_merge(base: dict, *over: dict) -> dict:

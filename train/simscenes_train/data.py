@@ -243,55 +243,8 @@ def rotate_sample(s: Sample, angle_deg: float) -> Sample:
     )
 
 
-def turn_sample(s: Sample, R_cam: np.ndarray) -> Sample:
-    """The frame seen by the same camera turned by ``R_cam`` about its centre (T' = T R_cam; pan,
-    tilt and roll): the image warped by the exact homography K R^T K^-1 (no parallax: the centre
-    does not move), each cell labelled with the world point of the dataset pixel its ray comes from
-    (``s.full``: exact augmentation only), its depth that point's z in the turned camera and its ray
-    ``uv`` that point's projection there, so labels stay exact."""
-    if s.full is None:
-        raise DataError("pan and tilt augmentation (tilt_deg > 0) needs augment_labels: exact")
-    K, Kinv = s.K, np.linalg.inv(s.K)
-    Hm = K @ R_cam.T @ Kinv  # input pixel (homog.) -> turned pixel
-    h_in, w_in = s.image.shape[1:]
-    img = cv2.warpPerspective(s.image.transpose(1, 2, 0), Hm, (w_in, h_in), flags=cv2.INTER_LINEAR,
-                              borderMode=cv2.BORDER_CONSTANT, borderValue=0.0).transpose(2, 0, 1)  # fmt: skip
-    h, w = s.depth.shape
-    uv1 = np.vstack([s.uv.reshape(2, -1), np.ones((1, h * w))])
-    src = np.linalg.inv(Hm) @ uv1
-    src = src[:2] / src[2:]  # where each output cell's ray comes from (input pixels)
-    full_c, full_d, f = s.full
-    row, col, inside = _source_pixels(s.full, src)
-    idx = np.flatnonzero(inside)
-    centre = np.stack([(col[idx] + 0.5) / f, (row[idx] + 0.5) / f, np.ones(len(idx))])
-    y_new = R_cam.T @ ((Kinv @ centre) * full_d[row[idx], col[idx]])  # the point in the turned camera
-    ahead = y_new[2] > 0
-    idx, y_new = idx[ahead], y_new[:, ahead]
-    depth = np.zeros(h * w, np.float32)
-    coords = np.full((3, h * w), np.nan, np.float32)
-    new_uv = uv1[:2].copy()
-    depth[idx] = y_new[2]
-    coords[:, idx] = full_c[:, row[idx], col[idx]]
-    new_uv[:, idx] = (K @ (y_new / y_new[2]))[:2]
-    return Sample(
-        np.ascontiguousarray(img, dtype=np.float32), coords.reshape(3, h, w), depth.reshape(h, w),
-        new_uv.reshape(2, h, w).astype(np.float32), s.K.copy(), s.T_wc @ geo.make_pose(R_cam, np.zeros(3)), s.full,
-    )  # fmt: skip
-
-
-def camera_turn(roll_deg: float, pan_tilt_deg) -> np.ndarray:
-    """R_cam of a roll about the optical axis after a pan (about y) and a tilt (about x), degrees."""
-    from scipy.spatial.transform import Rotation
-
-    pan, tilt = pan_tilt_deg
-    return Rotation.from_euler("yxz", [pan, tilt, roll_deg], degrees=True).as_matrix()
-
-
-def augment(s: Sample, angle: float, pan_tilt, cfg) -> Sample:
-    """A sample's rotation augmentation: roll alone (``rotate_sample``) or, with pan and tilt
-    drawn (``tilt_deg`` > 0), the camera turned (``turn_sample``)."""
-    if pan_tilt is not None:
-        return turn_sample(s, camera_turn(angle, pan_tilt))
+def augment(s: Sample, angle: float, cfg) -> Sample:
+    """A sample's rotation augmentation (roll about the optical axis, ``rotate_sample``)."""
     return rotate_sample(s, angle) if cfg.rotation_deg > 0 else s
 
 
