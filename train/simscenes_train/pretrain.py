@@ -35,7 +35,7 @@ from .distributed import resolve_device
 from .encoder import save_encoder
 from .network import Head, RelocNet, encoder_state
 from .terms import TERMS, Maps
-from .trainer import learning_rate, load_checkpoint, save_checkpoint
+from .trainer import learning_rate, load_checkpoint, run_steps, save_checkpoint
 
 STYLES = ("rich", "rich", "repeated", "plain")  # texture styles, cycled over the scenes
 
@@ -184,6 +184,19 @@ class Pretrainer:
         ld = torch.stack([t[1] for t in terms]).mean()
         return l3d + ld, l3d, ld
 
+    def step_once(self, step: int) -> dict:
+        """One optimiser step on the batch of ``step`` (the same step loop as training's)."""
+        for g in self.opt.param_groups:
+            g["lr"] = learning_rate(self.cfg.lr, step, self.cfg.steps, "cosine")
+        total, l3d, ld = self.losses(step)
+        if not torch.isfinite(total):
+            raise TrainingError(f"pretraining step {step}: loss is {total.item()} (not finite)")
+        self.opt.zero_grad(set_to_none=True)
+        total.backward()
+        self.opt.step()
+        self.step += 1
+        return {"total": total, "l3d": l3d, "ld": ld}
+
     def save(self) -> None:
         save_checkpoint(self.ckpt, self.model, self.opt, self.step, self.cfg, scene_mean=[0.0, 0.0, 0.0])
 
@@ -203,22 +216,7 @@ class Pretrainer:
         with f:
             bar = tqdm(total=self.cfg.steps, initial=self.step, desc="pretrain", disable=not self.progress)
             self.model.train()
-            while self.step < end:
-                for g in self.opt.param_groups:
-                    g["lr"] = learning_rate(self.cfg.lr, self.step, self.cfg.steps, "cosine")
-                total, l3d, ld = self.losses(self.step)
-                if not torch.isfinite(total):
-                    raise TrainingError(f"pretraining step {self.step}: loss is {total.item()} (not finite)")
-                self.opt.zero_grad(set_to_none=True)
-                total.backward()
-                self.opt.step()
-                self.step += 1
-                log.writerow({"step": self.step, "total": f"{total.item():.6g}", "l3d": f"{l3d.item():.6g}",
-                              "ld": f"{ld.item():.6g}", "seconds": f"{time.perf_counter() - t0:.3f}"})  # fmt: skip
-                if self.step % self.cfg.ckpt_every == 0 or self.step == end:
-                    f.flush()
-                    self.save()
-                bar.update(1)
+            run_steps(self, range(self.step, end), self.step_once, end, self.cfg.ckpt_every, log, f, bar)
             bar.close()
         if self.step < self.cfg.steps:
             return None

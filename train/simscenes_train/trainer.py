@@ -77,6 +77,29 @@ def learning_rate(lr: float, step: int, steps: int, schedule: str = "cosine") ->
     return lr * 0.5 * (1 + math.cos(math.pi * step / steps)) if schedule == "cosine" else lr
 
 
+def run_steps(owner, inputs, step_once, end: int, ckpt_every: int, log=None, f=None, bar=None, after=None) -> None:
+    """The one step loop of training and pretraining: for each of ``inputs``, ``step_once`` (an
+    optimiser step that advances ``owner.step`` and returns the step's terms, ``total`` among
+    them), its row in the CSV ``log`` (None: not this rank's to write), ``after(terms,
+    seconds)``, and ``owner.save()`` every ``ckpt_every`` steps and at ``end`` (the CSV ``f``
+    flushed first, so a resumed run's rows never run ahead of its checkpoint)."""
+    t0 = time.perf_counter()
+    for x in inputs:
+        terms = step_once(x)
+        seconds = time.perf_counter() - t0
+        if log is not None:
+            log.writerow({"step": owner.step, **{k: f"{v.item():.6g}" for k, v in terms.items()},
+                          "seconds": f"{seconds:.3f}"})  # fmt: skip
+        if after is not None:
+            after(terms, seconds)
+        if owner.step % ckpt_every == 0 or owner.step == end:
+            if f is not None:
+                f.flush()
+            owner.save()
+        if bar is not None:
+            bar.update(1)
+
+
 def build_model(cfg: TrainConfig, depth_init: float) -> RelocNet:
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(cfg.seed)
@@ -432,28 +455,19 @@ class Trainer:
         end = self.cfg.steps if stop_after is None else min(self.cfg.steps, self.step + stop_after)
         bar = tqdm(total=end, initial=self.step, desc="train", disable=not self.progress)
         self._train_mode()
-        t0 = time.perf_counter()
+
+        def after(terms, seconds):
+            if not main:
+                return
+            if self.step % self.cfg.log_every == 0:
+                bar.set_postfix({k: f"{v.item():.3f}" for k, v in terms.items() if k != "total"})
+                f.flush()
+            if self.cfg.eval_every and self.step % self.cfg.eval_every == 0:
+                self._evaluate(seconds)
+
         try:
-            for cpu_batch in self._loader(end):
-                terms = self.step_once(self._to_device(cpu_batch))
-                if main:
-                    log.writerow(
-                        {
-                            "step": self.step,
-                            **{k: f"{v.item():.6g}" for k, v in terms.items()},
-                            "seconds": f"{time.perf_counter() - t0:.3f}",
-                        }
-                    )
-                    if self.step % self.cfg.log_every == 0:
-                        bar.set_postfix({k: f"{v.item():.3f}" for k, v in terms.items() if k != "total"})
-                        f.flush()
-                    if self.cfg.eval_every and self.step % self.cfg.eval_every == 0:
-                        self._evaluate(time.perf_counter() - t0)
-                if self.step % self.cfg.ckpt_every == 0 or self.step == end:
-                    if main:
-                        f.flush()
-                    self.save()
-                bar.update(1)
+            run_steps(self, (self._to_device(b) for b in self._loader(end)), self.step_once, end, self.cfg.ckpt_every,
+                      log if main else None, f if main else None, bar, after)  # fmt: skip
         finally:
             if main:
                 f.close()
