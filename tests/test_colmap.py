@@ -103,8 +103,12 @@ def test_colmap_export_options_that_do_not_apply_are_refused(tiny_dataset, tmp_p
     for kw, word in (({"init": True}, "--init"), ({"resample": True}, "--resample")):
         with pytest.raises(ConfigError, match=word):
             export(tiny_dataset, "colmap", tmp_path / "x", **kw)
-    with pytest.raises(ConfigError, match="--text and --points apply to --format colmap only"):
+    with pytest.raises(ConfigError, match="--text applies to --format colmap only"):
         export(tiny_dataset, "dsac", tmp_path / "y", text=True)
+    with pytest.raises(ConfigError, match="--resample and --init apply to --format dsac only"):
+        export(tiny_dataset, "colmap", tmp_path / "y", init=True, resample=True)
+    with pytest.raises(ConfigError, match=r"unknown --points 'mesh'; use one of \('depth', 'sfm'\)"):
+        export(tiny_dataset, "colmap", tmp_path / "y", points="mesh")
 
 
 def test_an_exported_model_reads_back_as_a_dataset_with_the_same_poses_k_and_labelled_cells(tiny_dataset, exported):
@@ -184,7 +188,7 @@ def test_sfm_points_are_pycolmaps_triangulation_on_the_true_surface(textured_dat
         np.median(gaps),
         np.mean(np.array(gaps) < 0.1),
     )
-    with pytest.raises(simscenes.errors.ConfigError, match="--text and --points apply to --format colmap only"):
+    with pytest.raises(simscenes.errors.ConfigError, match="--points applies to --format colmap only"):
         export(textured_dataset, "dsac", tmp_path / "x", points="sfm")
 
 

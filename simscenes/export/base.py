@@ -1,4 +1,5 @@
-"""What every layout writer of ``export`` shares (``datasets.py``: 7-Scenes, DSAC*; ``colmap.py``)."""
+"""What every layout writer of ``export`` shares (``sevenscenes.py``, ``dsac.py``, ``colmap.py``;
+registered in ``registry.py``)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,21 @@ WRITTEN_BY = "simscenes export"
 class Writer:
     """What every layout writer shares: the dataset, the exported sequences' names, the options;
     ``frame`` writes one frame into the partial folder, ``finish`` the rest and the sidecar."""
+
+    format = "?"  # its --format name (the registry's key)
+    #: the options of ``export`` beyond the common ones it takes (resample, init, calibration, text, points)
+    options: frozenset = frozenset()
+    #: the values each of its options may take
+    choices: dict = {}
+
+    @classmethod
+    def check_labels(cls, labels: dict | None) -> None:
+        """Refuse (ConfigError) a label spec the layout cannot hold (default: any)."""
+
+    @classmethod
+    def sequence_names(cls, ds, splits) -> dict:
+        """``{(split, seq): exported name}`` of the exported splits (default: the names as they are)."""
+        return {(s, q): q for s in ("train", "test") if s in ds.splits() and s in splits for q in ds.sequences(s)}
 
     def __init__(self, ds, names, resample, calibration, init, depth_camera, queries=False, text=False, points="depth"):
         self.ds, self.names, self.resample, self.queries, self.text = ds, names, resample, queries, text

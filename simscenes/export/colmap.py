@@ -45,6 +45,10 @@ QUERY_LIST = "queries_with_intrinsics.txt"
 
 
 class ColmapWriter(Writer):
+    format = "colmap"
+    options = frozenset({"text", "points"})
+    choices = {"points": POINTS}
+
     def __init__(self, *a):
         super().__init__(*a)
         if self.ds.format != "simscenes" and not self.queries:
