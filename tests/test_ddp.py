@@ -164,6 +164,7 @@ def test_gpu_pretraining_fills_its_budget_and_its_encoder_trains_a_run(tiny_data
     assert r.returncode == 0, r.stderr[-3000:]
     rep = json.loads((out / "gpu_pretrain.json").read_text())
     assert rep["device"] == "cpu" and rep["steps"] == 6 and rep["s_per_step"] > 0
+    assert rep["config"]["lighting_gain"] == 0.3  # the lighting invariance the unseen rooms asked for
     steps = [int(x.split(",")[0]) for x in (out / "losses.csv").read_text().splitlines()[1:]]
     assert steps == list(range(1, 7))  # the calibration steps, then the rest: one schedule, resumed
     cfg = load_train_config(REPO / "configs/train/tiny.yaml", ["steps=2", "encoder=pretrained",

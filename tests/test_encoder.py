@@ -48,6 +48,33 @@ def test_pretraining_resumes_exactly(tmp_path, encoder):
         torch.testing.assert_close(new["encoder"][k], v, rtol=1e-5, atol=1e-6)
 
 
+def test_pretraining_lighting_is_one_gain_per_frame_and_leaves_older_encoders_as_they_were(tmp_path, encoder):
+    """``lighting_gain``: each pretraining frame's pixels scaled by one gain (labels untouched);
+    at 0 nothing is drawn, and the digest and the record are those of a config without the
+    field (the shipped encoder's)."""
+    from simscenes_train.data import IMAGE_MEAN, IMAGE_STD
+
+    fixed = ["colour_jitter=0", "rotation_deg=0"]  # the gain is then the only difference
+    base = load_pretrain_config(TINY_PRE, fixed)
+    lit = load_pretrain_config(TINY_PRE, [*fixed, "lighting_gain=0.3"])
+    assert "lighting_gain" not in base.record() and lit.record()["lighting_gain"] == 0.3
+    assert base.digest() != lit.digest()
+    a = Pretrainer(base, tmp_path / "a", progress=False, workers=1)
+    b = Pretrainer(lit, tmp_path / "b", progress=False, workers=1)  # the same scenes, other augmentation
+    gains = []
+    for step in range(4):  # a step's first scene: its frames are chosen before any lighting draw
+        (ka, xa), (kb, xb) = a.batch(step)[0], b.batch(step)[0]
+        assert ka == kb
+        torch.testing.assert_close(xa["coords"], xb["coords"], equal_nan=True)
+        pix = lambda x: x["image"].numpy() * IMAGE_STD[None, :, None, None] + IMAGE_MEAN[None, :, None, None]  # noqa: E731
+        pa, pb = pix(xa), pix(xb)
+        for fa, fb in zip(pa, pb):
+            g = fb.sum() / fa.sum()
+            np.testing.assert_allclose(fb, g * fa, rtol=1e-4, atol=1e-4)
+            gains.append(g)
+    assert 0.74 <= min(gains) and max(gains) <= 1.35 and np.ptp(gains) > 0.01
+
+
 def test_frozen_training_leaves_the_encoder_and_trains_the_heads(tiny_dataset, tmp_path, encoder):
     cfg = _frozen(encoder, "steps=5", "losses.pose_warmup_steps=0")
     tr = Trainer(cfg, tiny_dataset, tmp_path / "run", progress=False)
@@ -152,7 +179,7 @@ def test_the_shipped_encoder_matches_its_record_and_config():
     assert file_sha256(DEFAULT_ENCODER) == rec["sha256"]
     enc = load_encoder(None)
     assert enc["meta"] == {k: v for k, v in rec.items() if k not in ("sha256", "width", "norm")}
-    shipped = load_pretrain_config(REPO / "configs/pretrain/default.yaml").model_dump(mode="json", exclude={"device"})
+    shipped = load_pretrain_config(REPO / "configs/pretrain/default.yaml").record()
     assert rec["pretrain_config"] == shipped and rec["steps"] == shipped["steps"]
     assert all(int(name.split("-")[-1]) >= 1000 for name in rec["scenes"])  # seeds disjoint from shipped configs
     assert DEFAULT_ENCODER.stat().st_size < 2.5e6

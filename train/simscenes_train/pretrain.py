@@ -30,7 +30,7 @@ from simscenes.hashing import digest
 from simscenes.io import files
 from simscenes.resources import config_path
 
-from .data import FrameSource, collate, colour_jitter, colour_jitter_draw, rotate_sample, scene_mean
+from .data import FrameSource, collate, colour_jitter_draw, lighting_draw, photometric, rotate_sample, scene_mean
 from .distributed import resolve_device
 from .encoder import save_encoder
 from .network import Head, RelocNet, encoder_state
@@ -62,11 +62,25 @@ class PretrainConfig(Strict):
     lr: float = Field(1e-3, gt=0)
     rotation_deg: float = Field(10.0, ge=0.0, le=180.0)
     colour_jitter: float = Field(0.2, ge=0.0, le=1.0)
+    # a global lighting change per sampled frame, as training's ``lighting_gain`` (pixel gain
+    # exp(U(-x, x)); 0: none, as the shipped encoder was pretrained)
+    lighting_gain: float = Field(0.0, ge=0.0, le=1.0)
     ckpt_every: int = Field(200, ge=1)
     device: Literal["auto", "cpu", "cuda"] = "cpu"  # where it trains (a runtime field, as ckpt_every)
 
+    def record(self) -> dict:
+        """What it computes, as an encoder's record states it: every field but ``device``, the
+        fields added since the shipped encoder (``ADDED``) only where they differ from the value
+        that reproduces it, so older records and checkpoints keep their identity."""
+        out = self.model_dump(mode="json", exclude={"device"})
+        return {k: v for k, v in out.items() if ADDED.get(k, object()) != v}
+
     def digest(self) -> str:
-        return digest(self.model_dump(mode="json", exclude={"ckpt_every", "steps", "device"}))
+        return digest({k: v for k, v in self.record().items() if k not in ("ckpt_every", "steps")})
+
+
+#: fields added after the shipped encoder was pretrained, at the value that reproduces it
+ADDED = {"lighting_gain": 0.0}
 
 
 def load_pretrain_config(path, overrides=()) -> PretrainConfig:
@@ -167,7 +181,8 @@ class Pretrainer:
                 if cfg.rotation_deg > 0:
                     s = rotate_sample(s, rng.uniform(-cfg.rotation_deg, cfg.rotation_deg))
                 jitter = colour_jitter_draw(rng, cfg.colour_jitter)
-                rows.append(colour_jitter(s, *jitter) if jitter else s)
+                light = lighting_draw(rng, cfg.lighting_gain)  # drawn last: older runs' draws stay
+                rows.append(photometric(s, light, jitter))
             out.append((int(k), collate(rows)))
         return out
 
@@ -221,7 +236,7 @@ class Pretrainer:
         if self.step < self.cfg.steps:
             return None
         meta = {
-            "pretrain_config": self.cfg.model_dump(mode="json", exclude={"device"}),  # what it computed
+            "pretrain_config": self.cfg.record(),  # what it computed
             "scenes": [name for name, _ in self.scenes],
             "steps": self.step,
             "seconds_this_run": round(time.perf_counter() - t0, 1),
