@@ -45,7 +45,11 @@ class LabelSpec:
             check_policy(labels)
             noise = LabelNoise.model_validate(options.get("label_noise") or {})
         except (ValueError, ValidationError) as err:
-            first = err.errors()[0]["msg"] if isinstance(err, ValidationError) else str(err)
+            if isinstance(err, ValidationError):
+                e = err.errors()[0]
+                first = f"label_noise.{'.'.join(map(str, e['loc']))}: {e['msg']}" if e["loc"] else e["msg"]
+            else:
+                first = str(err)
             raise SweepError(f"{where}: {first}") from None
         return cls(
             sparsity, labels, noise.model_dump(mode="json") if noise.active else None, int(options.get("seed", 0))
