@@ -21,9 +21,9 @@ python3 - "$REPO" "$wheel" <<'EOF'
 import pathlib, sys, zipfile
 repo, wheel = pathlib.Path(sys.argv[1]), sys.argv[2]
 have = set(zipfile.ZipFile(wheel).namelist())
-# the testbed at the top level, the method's package under train/ (where = [".", "train"])
-want = {p.relative_to(root).as_posix() for root, pkg in ((repo, "simscenes"), (repo / "train", "simscenes_train"))
-        for p in (root / pkg).rglob("*.py")}
+# the testbed at the top level, the method's folder train/ as the package simscenes_train
+want = {p.relative_to(repo).as_posix() for p in (repo / "simscenes").rglob("*.py")}
+want |= {"simscenes_train/" + p.relative_to(repo / "train").as_posix() for p in (repo / "train").rglob("*.py")}
 missing = sorted(want - have)
 assert not missing, f"the wheel lacks modules of the checkout: {missing}"
 print(f"wheel holds all {len(want)} modules of the checkout")

@@ -12,7 +12,7 @@ import tomllib
 from conftest import REPO
 
 LINT = Path(sys.executable).parent / "lint-imports"
-PACKAGES = {"simscenes": REPO / "simscenes", "simscenes_train": REPO / "train/simscenes_train"}
+PACKAGES = {"simscenes": REPO / "simscenes", "simscenes_train": REPO / "train"}
 
 
 def _lint(config: Path | None = None) -> subprocess.CompletedProcess:
@@ -112,3 +112,15 @@ def test_the_testbed_names_no_method_of_the_method_package():
     importers = sorted(str(p.relative_to(REPO)) for p in PACKAGES["simscenes"].rglob("*.py")
                        if "simscenes_train" in p.read_text())  # fmt: skip
     assert importers == ["simscenes/cli.py"], importers
+
+
+def test_pyproject_lists_every_package_of_both_folders():
+    """The package list is written out (train/ is mapped to simscenes_train): a folder with an
+    __init__.py that is not listed would be left out of the wheel, so it fails here first."""
+    listed = set(tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    have = set()
+    for name, root in PACKAGES.items():
+        for init in root.rglob("__init__.py"):
+            rel = init.parent.relative_to(root).parts
+            have.add(".".join((name, *rel)))
+    assert listed == have, f"unlisted: {sorted(have - listed)}; listed but missing: {sorted(listed - have)}"

@@ -7,6 +7,8 @@ what a sweep or ``--methods`` names into ``MethodSpec``s, which make the method 
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -31,7 +33,26 @@ def registered() -> dict[str, type[Method]]:
     return out
 
 
-METHODS: dict[str, type[Method]] = registered()
+class _Registered(Mapping):
+    """The registered methods by name, loaded on first use: a method's own module imports this
+    package, so loading them at import would be circular."""
+
+    @staticmethod
+    @functools.cache
+    def _all() -> dict[str, type[Method]]:
+        return registered()
+
+    def __getitem__(self, name: str) -> type[Method]:
+        return self._all()[name]
+
+    def __iter__(self):
+        return iter(self._all())
+
+    def __len__(self) -> int:
+        return len(self._all())
+
+
+METHODS: Mapping[str, type[Method]] = _Registered()
 
 
 def default_methods() -> list[str]:
