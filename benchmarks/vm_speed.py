@@ -2,14 +2,18 @@
 float32 matmul and 3x3 convolution throughput with the process's threads, and the median step
 time of the network at the presets' sizes (forward + backward of the FCN alone, no data).
 
-    python benchmarks/vm_speed.py [--out benchmarks/results/vm_speed.json]
+    python benchmarks/vm_speed.py [--out FILE]   # default benchmarks/results/vm_speed_<date>T<time>.json
+
+An earlier reading is evidence that docs cite: an existing ``--out`` is refused, never overwritten.
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
 import platform
 import time
+from pathlib import Path
 
 import torch
 
@@ -34,8 +38,11 @@ def _rate(fn, flops: float, reps: int = 10) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default="benchmarks/results/vm_speed.json")
+    stamp = f"{datetime.datetime.now():%Y-%m-%dT%H%M%S}"
+    ap.add_argument("--out", type=Path, default=Path(f"benchmarks/results/vm_speed_{stamp}.json"))
     a = ap.parse_args()
+    if a.out.exists():
+        raise SystemExit(f"vm_speed: {a.out} exists (an earlier reading that docs may cite); name another --out")
     torch.manual_seed(0)
     n = 1024
     x, y = torch.randn(n, n), torch.randn(n, n)
