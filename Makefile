@@ -3,11 +3,13 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 SIM := $(VENV)/bin/simscenes
 OUT ?= out/demo
+# the torch build setup installs: cpu, cuda or keep (scripts/install_torch.sh)
+TORCH ?= cpu
 
 .PHONY: setup demo test test-fast lint bench clean
 
-$(VENV)/.setup-done: pyproject.toml scripts/setup.sh
-	VENV=$(VENV) bash scripts/setup.sh
+$(VENV)/.setup-done: pyproject.toml scripts/setup.sh scripts/install_torch.sh
+	VENV=$(VENV) TORCH=$(TORCH) bash scripts/setup.sh
 	touch $@
 
 setup: $(VENV)/.setup-done
@@ -25,7 +27,7 @@ demo: setup
 
 test: setup lint
 	$(PY) -m pytest -q --durations=15 tests  # the slowest tests named: the suite must stay well under 15 min
-	VENV=$(VENV) bash scripts/check_package.sh
+	VENV=$(VENV) TORCH=$(TORCH) bash scripts/check_package.sh
 
 test-fast: setup  # the edit-test loop: everything but the slow, Ray and sweep tests (make test runs them all)
 	$(PY) -m pytest -q -m "not slow and not ray and not sweep" tests

@@ -58,7 +58,7 @@ def encoder_levels(data: str, image_height: int, seed: int = 0):
         for q, i in src.frames():
             base = src.load(q, i)
             for k in range(rolls):
-                s = augment(base, rng.uniform(-ROLL_DEG, ROLL_DEG), None, cfg) if k else base
+                s = augment(base, rng.uniform(-ROLL_DEG, ROLL_DEG), cfg) if k else base
                 with torch.no_grad():
                     f = model.stem(torch.from_numpy(s.image[None]))
                     levels[0].append(f[0].half())

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The package as a user installs it: build the wheel (it must hold every module of the checkout),
-# install it into a fresh venv outside the checkout, and run there (the checkout is never on
+# install it into a fresh venv outside the checkout (torch first, then the wheel in one plain
+# `pip install` with nothing fixed up after it, and `pip check`), and run there (the checkout is never on
 # sys.path): the CLI, a tiny generate + verify,
 # a few steps of the frozen-encoder preset (the encoder read from the installed package), evaluate,
 # and examples/test_opencv_pnp.py through the installed pytest plugin; `view` without the optional
@@ -29,9 +30,9 @@ assert not missing, f"the wheel lacks modules of the checkout: {missing}"
 print(f"wheel holds all {len(want)} modules of the checkout")
 EOF
 python3 -m venv "$work/venv"
-$PIP install "torch==2.13.0" || $PIP install torch
+bash "$REPO/scripts/install_torch.sh" "$work/venv"  # torch first, as README says, then one plain pip install
 $PIP install "$wheel" pytest
-$PIP install --no-deps "PyOpenGL==3.1.10"
+"$work/venv/bin/pip" --disable-pip-version-check check
 
 cd "$work"  # outside the checkout: only the installed package can be imported
 S="$work/venv/bin/simscenes"

@@ -6,6 +6,7 @@ printed and the exit code is 2. Any other exception is a bug and keeps its trace
 
 from __future__ import annotations
 
+import importlib
 import json
 import logging
 import sys
@@ -32,7 +33,34 @@ from .io.sparsity import MODES, spec_help
 METHODS = tuple(sorted(entry_points(group="simscenes.methods").names))
 
 
+# the click typer is built on (typer 0.29 vendors its own): its usage errors, whichever it is
+_usage = importlib.import_module(TyperGroup.__mro__[1].__module__.rpartition(".")[0] + ".exceptions")
+
+
 class _Commands(TyperGroup):
+    def main(self, *args, standalone_mode: bool = True, **kwargs):
+        """Usage errors (a bad option, a bad choice) on one line, as user errors are."""
+        try:
+            code = super().main(*args, standalone_mode=False, **kwargs)
+        except _usage.NoArgsIsHelpError as err:
+            typer.echo(err.ctx.get_help())
+            code = 2
+        except _usage.UsageError as err:
+            where = err.ctx.command_path if err.ctx is not None else "simscenes"
+            msg = " ".join(err.format_message().split())
+            typer.secho(f"error: {msg} (see '{where} --help')", fg=typer.colors.RED, err=True)
+            code = 2
+        except _usage.ClickException as err:
+            typer.secho(f"error: {' '.join(err.format_message().split())}", fg=typer.colors.RED, err=True)
+            code = err.exit_code
+        except typer.Abort:
+            typer.secho("aborted", fg=typer.colors.RED, err=True)
+            code = 130
+        code = code if isinstance(code, int) else 0
+        if not standalone_mode:
+            return code
+        sys.exit(code)
+
     def invoke(self, ctx):
         try:
             return super().invoke(ctx)
@@ -65,16 +93,29 @@ Engine = _choices("Engine", ENGINES)
 
 app = typer.Typer(
     cls=_Commands,
-    add_completion=False,
     no_args_is_help=True,
+    rich_markup_mode=None,  # help text as written: `pip install 'simscenes[view]'` keeps its brackets
     help="Synthetic scenes with exact ground truth for camera relocalization.",
 )
 
 SPARSITY_HELP = spec_help()
+READABLE = ", ".join(f for f in FORMATS if f != "auto")  # the reader registry's formats
+DATA_HELP = f"Dataset folder in any readable format ({READABLE}; detected from its files)."
+
+
+def _version(value: bool) -> None:
+    if value:
+        from importlib.metadata import version
+
+        typer.echo(f"simscenes {version('simscenes')}")
+        raise typer.Exit()
 
 
 @app.callback()
-def _main(verbose: bool = typer.Option(False, "--verbose", "-v", help="Log what each step does (INFO level).")):
+def _main(
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="Log what each step does (INFO level)."),
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
+):
     logging.basicConfig(
         level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s", force=True
     )
@@ -116,7 +157,7 @@ def generate(
 
 @app.command()
 def info(
-    path: Path = typer.Argument(..., help="Dataset folder (simscenes, 7Scenes, 12Scenes, Cambridge or DSAC* layout)."),
+    path: Path = typer.Argument(..., help=DATA_HELP),
     sparsity: str = typer.Option("dense", help=SPARSITY_HELP),
     labels: LabelPolicy = typer.Option("observed", help="Label policy."),
     label_stride: int = typer.Option(1, help="Apply the spec on the grid of stride-S cell centres."),
@@ -141,9 +182,11 @@ def info(
         if not seqs:
             continue
         frac, per = ds.labelled_fraction(split)
+        cells = (H // label_stride) * (W // label_stride)
+        unit = "pixels" if label_stride == 1 else f"the {cells} stride-{label_stride} label cells of a frame"
         typer.echo(f"{split:<11} {len(seqs)} sequences, {len(per)} frames")
         typer.echo(
-            f"{'':<11} labelled {100 * frac:.3f}% of pixels ({sparsity}, {labels.value}, stride {label_stride}; "
+            f"{'':<11} labelled {100 * frac:.3f}% of {unit}, {frac * cells:.1f} a frame ({sparsity}, {labels.value}; "
             f"per frame {100 * min(per):.3f}-{100 * max(per):.3f}%)"
         )
         if st:
@@ -159,18 +202,21 @@ def info(
 
 @app.command()
 def verify(
-    path: Path = typer.Argument(..., help="A simscenes dataset folder."),
+    path: Path = typer.Argument(..., help=DATA_HELP),
     deep: bool = typer.Option(False, help="Also decode every file and check the label invariants."),
     repair: bool = typer.Option(False, help="Re-render exactly the damaged frames (byte-identical result)."),
     workers: int = typer.Option(1, help="Worker processes (local) or actors (ray) for checking and repairing."),
     engine: Engine = typer.Option("local", help="local: this machine's processes; ray: a Ray cluster."),
     address: Optional[str] = typer.Option(None, help="ray: the cluster to join (auto or HOST:PORT)."),
 ):
-    """Check every file against its recorded size and sha256 (exit code 1 when anything is wrong)."""
+    """Check every file against its recorded size and sha256 (exit code 1 when anything is wrong);
+    a dataset of another format, which records none, has every frame read and checked."""
     from . import integrity
 
     rep = integrity.verify(path, deep=deep, workers=workers, engine=engine.value, address=address)
     typer.echo(rep.summary())
+    if not rep.ok and repair and not rep.repairable:
+        raise ConfigError(f"{path}: --repair re-renders generated datasets only; this one was not generated here")
     if not rep.ok and repair:
         rep = integrity.repair(path, rep, workers=workers, engine=engine.value, address=address)
         typer.echo(f"after repair: {rep.summary()}")
@@ -180,9 +226,9 @@ def verify(
 
 @app.command()
 def export(
-    path: Path = typer.Argument(..., help="Dataset folder to export (any readable format)."),
+    path: Path = typer.Argument(..., help=DATA_HELP),
     format: ExportFormat = typer.Option(
-        ..., "--format", help="Target layout: 7scenes (raw Kinect) or dsac (DSAC*/ACE)."
+        ..., "--format", help=f"Target layout: {', '.join(EXPORT_FORMATS)} (7scenes: raw Kinect; dsac: DSAC*/ACE)."
     ),
     out: Path = typer.Option(..., "--out", help="Target folder (written as OUT.partial, then renamed)."),
     resample: bool = typer.Option(
@@ -259,7 +305,7 @@ def export_scene(
 
 @app.command()
 def preview(
-    path: Path = typer.Argument(..., help="Dataset folder."),
+    path: Path = typer.Argument(..., help=DATA_HELP),
     out: Path = typer.Option(..., "--out", help="PNG to write."),
     split: Split = typer.Option("train", help="Split to show."),
     frames: int = typer.Option(4, help="Number of frames (rows)."),
@@ -288,7 +334,7 @@ def preview(
 @app.command()
 def train(
     config: Path = typer.Argument(..., help="Training YAML (see configs/train/)."),
-    data: Path = typer.Option(..., "--data", help="Dataset folder (its train split is used)."),
+    data: Path = typer.Option(..., "--data", help=DATA_HELP + " Its train split is used."),
     out: Path = typer.Option(..., "--out", help="Run folder: checkpoint.pt, losses.csv (resumed if present)."),
     set_: List[str] = typer.Option([], "--set", help="Override a training field: key.path=value."),
     quiet: bool = typer.Option(False, help="No progress bar."),
@@ -343,7 +389,7 @@ def pretrain(
 @app.command()
 def localize(
     run: Path = typer.Argument(..., help="Run folder with checkpoint.pt."),
-    data: Path = typer.Option(..., "--data", help="Dataset folder."),
+    data: Path = typer.Option(..., "--data", help=DATA_HELP),
     split: Split = typer.Option("test", help="Split to localize."),
     out: Path = typer.Option(..., "--out", help="Pose file: split seq index T_wc(16, row-major) ms."),
     device: Device = typer.Option("auto", help="Where the network runs."),
@@ -358,7 +404,7 @@ def localize(
 @app.command()
 def evaluate(
     run: Optional[Path] = typer.Argument(None, help="Run folder with checkpoint.pt (our network)."),
-    data: Path = typer.Option(..., "--data", help="Dataset folder."),
+    data: Path = typer.Option(..., "--data", help=DATA_HELP),
     split: Split = typer.Option("test", help="Split to evaluate."),
     out: Path = typer.Option(..., "--out", help="Folder for metrics.json and frames.csv."),
     estimator: List[Estimator] = typer.Option([], "--estimator", help="Estimators (repeatable; default: all)."),
@@ -418,7 +464,7 @@ def undistort(
 
 @app.command()
 def view(
-    data: Path = typer.Argument(..., help="Dataset folder (any format a reader opens)."),
+    data: Path = typer.Argument(..., help=DATA_HELP),
     eval_dir: Optional[Path] = typer.Option(
         None, "--eval", help="An evaluate --out folder: each estimator's poses beside the truth."
     ),
@@ -463,14 +509,14 @@ def metrics_table(m: dict) -> str:
 @app.command("convert-poses")
 def convert_poses(
     log: Path = typer.Argument(
-        ..., help="A pose log of DSAC*'s test.py or ACE's test_ace.py (poses_SCENE_SESSION.txt)."
+        ..., help="A pose log of DSAC*'s test.py, ACE's test_ace.py (poses_SCENE_SESSION.txt) or hloc's localize_sfm."
     ),
     data: Path = typer.Option(..., "--data", help="The exported folder the tool localized (dsac or 7scenes layout)."),
     out: Path = typer.Option(..., "--out", help="simscenes poses file to write."),
     split: Split = typer.Option("test", help="The split the log covers."),
 ):
-    """Turn DSAC*'s or ACE's pose log (file name, world-to-camera quaternion and translation) into
-    a simscenes poses file, naming frames as the export did."""
+    """Turn DSAC*'s, ACE's or hloc's pose log (file name, world-to-camera quaternion and
+    translation) into a simscenes poses file, naming frames as the export did."""
     from simscenes.bench.poses import from_dsac_log
 
     rows = from_dsac_log(log, data, split.value, out)
@@ -543,6 +589,80 @@ def ablate(
             f"{len(cells['missing'])} cell(s) not run yet (left out by --seed/--setting/--variant/--methods or "
             "interrupted)"
         )
+
+
+# each kind of config: where its presets live (resources.KINDS) and how a verb loads it
+CONFIG_KINDS = {"scenes": ("scenes", "bench"), "train": ("train",), "pretrain": ("pretrain",), "sweep": ("ablations",)}
+
+
+def _config_kinds() -> dict:
+    """kind -> (its pydantic model, a loader ``(path or preset, --set items) -> config``)."""
+    from simscenes_train.config import TrainConfig, load_train_config
+    from simscenes_train.pretrain import PretrainConfig, load_pretrain_config
+
+    from .bench.ablate.config import SweepConfig
+    from .config import DatasetConfig, apply_overrides, load_config, parse_config, read_yaml
+    from .resources import config_label, config_path
+
+    def sweep(arg, sets):
+        path = config_path(arg, "ablations")
+        return parse_config(SweepConfig, apply_overrides(read_yaml(path), list(sets)), config_label(path), sets)
+
+    return {
+        "scenes": (DatasetConfig, load_config),
+        "train": (TrainConfig, load_train_config),
+        "pretrain": (PretrainConfig, load_pretrain_config),
+        "sweep": (SweepConfig, sweep),
+    }
+
+
+def _load_any(preset: str, kind: str | None, sets: list[str]):
+    """A config of ``kind``, or of the one kind whose presets hold the name ``preset``."""
+    from .resources import presets
+
+    head, _, name = preset.removesuffix(".yaml").rpartition("/")
+    if kind is None and head:
+        kind = next((k for k, dirs in CONFIG_KINDS.items() if head in dirs), None)
+    if kind is None:
+        if Path(preset).is_file():
+            raise ConfigError(f"{preset} is a file: say which kind of config it is with --kind")
+        kinds = [k for k, dirs in CONFIG_KINDS.items() if any(name in presets(d) for d in dirs)]
+        if len(kinds) != 1:
+            known = ", ".join(f"{d}/{n}" for ds in CONFIG_KINDS.values() for d in ds for n in presets(d))
+            raise ConfigError(
+                f"{preset!r} names presets of {', '.join(kinds)}: say --kind" if kinds
+                else f"no shipped preset {preset!r}; presets: {known}"
+            )  # fmt: skip
+        kind = kinds[0]
+    return _config_kinds()[kind][1](preset, sets)
+
+
+config_app = typer.Typer(
+    cls=_Commands, no_args_is_help=True, help="A config as the verbs resolve it, or the JSON Schema of a kind."
+)
+app.add_typer(config_app, name="config")
+ConfigKind = _choices("ConfigKind", tuple(CONFIG_KINDS))
+
+
+@config_app.command("show")
+def config_show(
+    preset: str = typer.Argument(..., help="A shipped preset (NAME or KIND/NAME, e.g. indoor, train/tiny) or a YAML."),
+    kind: Optional[ConfigKind] = typer.Option(
+        None, help="The config's kind (needed for a file, or a name that several kinds ship)."
+    ),
+    set_: List[str] = typer.Option([], "--set", help="Override a field: key.path=value (YAML value)."),
+):
+    """Print the resolved config as YAML: the preset or file, its --set overrides and every default."""
+    import yaml
+
+    cfg = _load_any(preset, kind.value if kind else None, set_)
+    typer.echo(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False).rstrip())
+
+
+@config_app.command("schema")
+def config_schema(kind: ConfigKind = typer.Argument(..., help="Which config.")):
+    """Print the JSON Schema of a kind of config (for editors that validate YAML)."""
+    typer.echo(json.dumps(_config_kinds()[kind.value][0].model_json_schema(), indent=2))
 
 
 def main() -> None:

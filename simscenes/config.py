@@ -384,12 +384,16 @@ class DatasetConfig(Strict):
         return digest(d)
 
 
-def _format_validation(err: ValidationError, source: str) -> str:
-    lines = [f"invalid config ({source}):"]
+def _format_validation(err: ValidationError, source: str, overrides=()) -> str:
+    """Every bad field on one line; a field a ``--set`` gave is named by that ``--set``."""
+    given = {o.split("=", 1)[0].strip(): o for o in overrides if "=" in o}
+    parts = []
     for e in err.errors():
         loc = ".".join(str(p) for p in e["loc"]) or "<root>"
-        lines.append(f"  {loc}: {e['msg']}")
-    return "\n".join(lines)
+        by = next((o for k, o in given.items() if loc == k or loc.startswith(k + ".")), None)
+        msg = " ".join(str(e["msg"]).split())
+        parts.append(f"--set {by}: {msg}" if by else f"{loc}: {msg}")
+    return f"invalid config ({source}): " + "; ".join(parts)
 
 
 def apply_overrides(data: dict, overrides: list[str]) -> dict:
@@ -414,8 +418,9 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
     return data
 
 
-def parse_config(model: type[BaseModel], data: Any, source: str) -> Any:
-    """Validate raw data against ``model``; ConfigError lists every bad field."""
+def parse_config(model: type[BaseModel], data: Any, source: str, overrides=()) -> Any:
+    """Validate raw data against ``model``; a one-line ConfigError lists every bad field (those
+    that ``overrides``, the ``--set`` items applied, gave named by their ``--set``)."""
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -423,7 +428,7 @@ def parse_config(model: type[BaseModel], data: Any, source: str) -> Any:
     try:
         return model.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(_format_validation(err, source)) from None
+        raise ConfigError(_format_validation(err, source, overrides)) from None
 
 
 def read_yaml(path: str | Path) -> dict:
@@ -470,13 +475,13 @@ def load_config(path: str | Path | None, overrides: list[str] = (), seed: int | 
     """Load a dataset config file or shipped preset (``indoor``, ``bench/room-rich``; None:
     defaults), apply overrides and an optional seed. Files the config names (meshes,
     trajectories) are found relative to the config file's folder."""
-    if path is not None:
-        from .resources import config_path
+    from .resources import config_label, config_path
 
+    if path is not None:
         path = config_path(path, "scenes")
     data = read_yaml(path) if path is not None else {}
     data = apply_overrides(data, list(overrides))
     data = _resolve_files(data, Path(path).resolve().parent if path is not None else Path.cwd())
     if seed is not None:
         data["seed"] = seed
-    return parse_config(DatasetConfig, data, str(path or "defaults"))
+    return parse_config(DatasetConfig, data, config_label(path), overrides)

@@ -122,7 +122,9 @@ def _write(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress: bo
              n_all - n_todo)  # fmt: skip
     if tasks:
         eng.check_shared(out)
-    bar = tqdm(total=n_todo, desc="render", unit="frame", disable=not progress)
+    if progress and not n_todo:
+        tqdm.write(f"{out}: all {n_all} frames already complete, nothing to render")
+    bar = tqdm(total=n_todo, desc="render", unit="frame", disable=not progress or not n_todo)
     spec = Workers(ChunkWorker, (scene, K, cfg.model_dump(mode="json")), method="render")
     try:
         for done in eng.map(spec, tasks, workers):

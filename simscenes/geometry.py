@@ -183,20 +183,14 @@ def pose_errors(T_est: np.ndarray, T_gt: np.ndarray) -> tuple[np.ndarray, np.nda
 
 # --------------------------------------------------------------------------- quaternions
 def quat_wxyz_to_R(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix (...,3,3) from unit quaternion(s) (...,4) in (w, x, y, z) order."""
+    """Rotation matrix (...,3,3) from quaternion(s) (...,4) in (w, x, y, z) order (normalised)."""
+    from scipy.spatial.transform import Rotation
+
     q = np.asarray(q, dtype=np.float64)
-    norm = np.linalg.norm(q, axis=-1, keepdims=True)
-    if np.any(norm < 1e-12):
+    if np.any(np.linalg.norm(q, axis=-1) < 1e-12):
         raise GeometryError("quaternion with zero norm")
-    w, x, y, z = np.moveaxis(q / norm, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
+    xyzw = np.concatenate([q[..., 1:], q[..., :1]], axis=-1).reshape(-1, 4)
+    return Rotation.from_quat(xyzw).as_matrix().reshape(*q.shape[:-1], 3, 3)
 
 
 def R_to_quat_wxyz(R: np.ndarray) -> np.ndarray:

@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .engines import Workers, make_engine
-from .errors import DatasetFileError
+from .errors import DatasetFileError, SimscenesError
 from .io import files
+from .io.formats import detect_format, load_dataset
 from .io.formats.simscenes import layout, manifest
 
 
@@ -28,6 +29,7 @@ class Report:
     damaged: dict = field(default_factory=dict)  # (split, seq, index) -> [problems]
     dataset: list = field(default_factory=list)  # problems of the folder itself
     notes: list = field(default_factory=list)  # what is sound but worth saying
+    repairable: bool = True  # a generated dataset, which `repair` can render again
 
     @property
     def ok(self) -> bool:
@@ -54,12 +56,32 @@ class FrameChecker:
 CHECK_CHUNK = 16  # frames per verify task
 
 
+def read_all(root: str | Path) -> Report:
+    """A dataset of another format (7Scenes, COLMAP, ...), which records no checksums: every frame
+    read through its reader (images decoded, poses and intrinsics checked), each failure a problem."""
+    ds = load_dataset(root)
+    rep = Report(Path(root), repairable=False)
+    for split in ds.splits():
+        for q in ds.sequences(split):
+            for i in range(ds.num_frames(split, q)):
+                rep.frames += 1
+                try:
+                    ds.raw(split, q, i)
+                except SimscenesError as err:
+                    rep.damaged[(split, q, i)] = [str(err)]
+    rep.notes.append(f"the {ds.format} format records no checksums: every frame was read and checked, nothing more")
+    return rep
+
+
 def verify(
     root: str | Path, deep: bool = False, workers: int = 1, engine: str = "local", address: str | None = None
 ) -> Report:
     """Check every frame of a simscenes dataset folder (see ``check_frame``) and its manifest,
-    in ``workers`` processes of the execution engine ``engine``."""
+    in ``workers`` processes of the execution engine ``engine``; a folder of another format is
+    read whole (``read_all``)."""
     root = Path(root)
+    if detect_format(root) != "simscenes":
+        return read_all(root)
     info = manifest.read_dataset_json(root)
     rep = Report(root)
     jobs = list(manifest.frame_jobs(root, info))

@@ -51,3 +51,14 @@ def config_path(arg: str | Path, kind: str) -> Path:
         f"config file not found: {arg} (nor a shipped {want_kind} preset of that name; "
         f"presets: {', '.join(presets(want_kind))})"
     )
+
+
+def config_label(path: Path | None) -> str:
+    """How errors name a config: ``KIND/NAME (a shipped preset)`` for a preset, else its path."""
+    if path is None:
+        return "defaults"
+    try:
+        rel = Path(path).resolve().relative_to(shipped("configs").resolve())
+    except ValueError:
+        return str(path)
+    return f"{rel.with_suffix('').as_posix()} (a shipped preset)"

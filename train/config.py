@@ -14,7 +14,7 @@ from simscenes.hashing import digest
 from simscenes.io.labels import check_policy
 from simscenes.io.noise import LabelNoise
 from simscenes.io.sparsity import parse_sparsity
-from simscenes.resources import config_path
+from simscenes.resources import config_label, config_path
 
 from .terms import TERMS
 
@@ -185,9 +185,9 @@ class TrainConfig(Strict):
         return digest(self.result_fields(with_steps=False))
 
     @classmethod
-    def parse(cls, data: dict, source: str) -> TrainConfig:
+    def parse(cls, data: dict, source: str, overrides=()) -> TrainConfig:
         """A config of any schema version (``migrate``), validated; errors name ``source``."""
-        return parse_config(cls, migrate(data or {}, source), source)
+        return parse_config(cls, migrate(data or {}, source), source, overrides)
 
 
 def load_train_config(path, overrides=()) -> TrainConfig:
@@ -195,4 +195,4 @@ def load_train_config(path, overrides=()) -> TrainConfig:
     if path is not None:
         path = config_path(path, "train")
     data = read_yaml(path) if path is not None else {}
-    return TrainConfig.parse(apply_overrides(data, list(overrides)), str(path or "defaults"))
+    return TrainConfig.parse(apply_overrides(data, list(overrides)), config_label(path), overrides)

@@ -28,7 +28,7 @@ from simscenes.errors import TrainingError
 from simscenes.generate import generate
 from simscenes.hashing import digest
 from simscenes.io import files
-from simscenes.resources import config_path
+from simscenes.resources import config_label, config_path
 
 from .data import FrameSource, collate, colour_jitter_draw, lighting_draw, photometric, rotate_sample, scene_mean
 from .distributed import resolve_device
@@ -88,7 +88,7 @@ def load_pretrain_config(path, overrides=()) -> PretrainConfig:
     if path is not None:
         path = config_path(path, "pretrain")
     data = read_yaml(path) if path is not None else {}
-    return parse_config(PretrainConfig, apply_overrides(data, list(overrides)), str(path or "defaults"))
+    return parse_config(PretrainConfig, apply_overrides(data, list(overrides)), config_label(path), overrides)
 
 
 def universe(cfg: PretrainConfig) -> list[tuple[str, object]]:

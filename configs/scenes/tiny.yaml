@@ -1,4 +1,4 @@
-# Tiny dataset for tests and the demo: one small room, 40x32 images, a few frames.
+# Tiny dataset for tests (and the pytest plugin's fixtures): one small room, 40x32 images, a few frames.
 name: tiny
 seed: 0
 scene:

@@ -1,4 +1,4 @@
-# Tests and the demo: seconds on a CPU. Tuned for learning fast, not faithful to the paper.
+# Tests: seconds on a CPU. Tuned for learning fast, not faithful to the paper.
 steps: 150
 image_height: 32
 sequences_per_batch: 2

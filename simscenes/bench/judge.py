@@ -55,9 +55,12 @@ def saturated_fraction(w: np.ndarray) -> float:
     return float((np.asarray(w) == 1.0).mean())
 
 
-def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overlays: int = 0) -> dict:
+def judge(
+    poses: dict[str, Path], data, split: str, out, thresholds=None, overlays: int = 0, keep: bool = False
+) -> dict:
     """Write ``out/metrics.json`` and ``out/frames.csv`` for the poses files ``{estimator: path}``
-    of the frames of ``split`` of ``data``; return the metrics."""
+    of the frames of ``split`` of ``data``; return the metrics. ``keep``: also copy each poses file
+    to ``out/poses/ESTIMATOR.txt`` once it has been judged (``simscenes view --eval`` reads them)."""
     ds = load_dataset(data)
     out = Path(out)
     kind = ds.scene_kind
@@ -83,7 +86,7 @@ def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overla
         t_err[e], r_err[e] = a[:, 0], a[:, 1]
         timed = np.array(ms)[~np.isnan(ms)]
         metrics["estimators"][e] = {**summarize(a[:, 0], a[:, 1], thresholds),
-                                    "ms_per_frame": float(timed.mean()) if timed.size else float("nan"),
+                                    "ms_per_frame": float(np.median(timed)) if timed.size else float("nan"),
                                     "untimed_frames": int(len(ms) - timed.size)}  # fmt: skip
         metrics["per_sequence"][e] = {
             q: summarize(np.array(v)[:, 0], np.array(v)[:, 1], thresholds) for q, v in per_seq.items()
@@ -97,6 +100,11 @@ def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overla
     if weights.is_file():
         metrics.update(_weight_metrics(ds, keys, weights, out, overlays))
     out.mkdir(parents=True, exist_ok=True)
+    for e, path in poses.items() if keep else ():
+        kept = out / "poses" / f"{e}.txt"
+        if not kept.exists() or not kept.samefile(path):
+            kept.parent.mkdir(exist_ok=True)
+            files.atomic_write_text(kept, files.read_text(path))
     _plots(ds, split, keys, truth, estimates, t_err, r_err, out)
     files.write_csv(out / "frames.csv", rows, list(rows[0]), durable=True)
     files.write_json(out / "metrics.json", metrics, sort_keys=False, durable=True)  # last: a cell's "finished" marker
@@ -105,15 +113,9 @@ def judge(poses: dict[str, Path], data, split: str, out, thresholds=None, overla
 
 def judge_file(poses: Path, data, split: str, out, name: str | None = None) -> dict:
     """Judge one poses file (any method's, e.g. a tool's log turned by ``convert-poses``) against
-    ``data``'s ``split``; a copy of it is kept as ``out/poses/NAME.txt``, as a run's judgement
-    keeps its estimators' (``simscenes view --eval`` reads them)."""
-    read_poses(poses)  # its own errors name the file the user gave
-    name = name or Path(poses).stem
-    kept = Path(out) / "poses" / f"{name}.txt"
-    if not kept.exists() or not kept.samefile(poses):
-        kept.parent.mkdir(parents=True, exist_ok=True)
-        files.atomic_write_text(kept, files.read_text(poses))
-    return judge({name: kept}, data, split, out)
+    ``data``'s ``split``; once judged, a copy of it is kept as ``out/poses/NAME.txt``, as a run's
+    judgement keeps its estimators'. Errors name the file the user gave; a refused file leaves no copy."""
+    return judge({name or Path(poses).stem: Path(poses)}, data, split, out, keep=True)
 
 
 def _plots(ds, split: str, keys, truth, estimates, t_err, r_err, out: Path) -> None:

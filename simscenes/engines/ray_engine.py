@@ -15,6 +15,7 @@ writes anything. Without an address the engine starts a Ray instance of this mac
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 import os
 import socket
@@ -69,6 +70,8 @@ class RayEngine:
     name = "ray"
 
     def __init__(self, address: str | None = None):
+        if importlib.util.find_spec("ray") is None:
+            raise EngineError("the ray engine needs Ray, an optional extra: pip install 'simscenes[ray]'")
         self.address = address
         if address not in (None, "auto"):
             _probe(address)

@@ -1,19 +1,44 @@
 """Raster RGB with pyrender (OSMesa: single-sample rasterisation at pixel centres).
 
 Lighting follows the sequence's time of day; the sky (no surface) is the scene's sky colour.
+The OpenGL platform is chosen when the first renderer is made, never at import: the user's
+``PYOPENGL_PLATFORM`` when set, else OSMesa, set only while pyrender creates its context.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 
-os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+import numpy as np
 
-import numpy as np  # noqa: E402
+from .. import geometry as geo
+from ..scene import Mesh, Scene
+from .lighting import SequenceLighting, light_scale
 
-from .. import geometry as geo  # noqa: E402
-from ..scene import Mesh, Scene  # noqa: E402
-from .lighting import SequenceLighting, light_scale  # noqa: E402
+PLATFORM_ENV = "PYOPENGL_PLATFORM"
+DEFAULT_PLATFORM = "osmesa"  # depth at pixel centres (EGL's multisampled depth is offset a sub-pixel)
+
+
+_chose_platform = False  # whether this module chose OpenGL's platform (it is fixed at OpenGL's import)
+
+
+@contextlib.contextmanager
+def _gl_platform():
+    """PyOpenGL fixes its platform when ``OpenGL`` is first imported and pyrender reads it when it
+    makes a context, both from ``PYOPENGL_PLATFORM``: the user's when set (or when something else
+    imported OpenGL first), else OSMesa, for this block only; the environment is left as it was."""
+    global _chose_platform
+    if PLATFORM_ENV in os.environ or ("OpenGL" in sys.modules and not _chose_platform):
+        yield
+        return
+    _chose_platform = True
+    os.environ[PLATFORM_ENV] = DEFAULT_PLATFORM
+    try:
+        yield
+    finally:
+        os.environ.pop(PLATFORM_ENV, None)
 
 
 def _fix_pyrender_program_cache() -> None:
@@ -59,9 +84,11 @@ class RasterRenderer:
         zfar: float = 1000.0,
         ambient: float = 0.35,
     ):
-        import pyrender
+        with _gl_platform():
+            import pyrender
 
-        _fix_pyrender_program_cache()
+            _fix_pyrender_program_cache()
+            self._renderer = pyrender.OffscreenRenderer(width, height)
         self._pr = pyrender
         self.scene = scene
         self._ambient = ambient
@@ -92,7 +119,6 @@ class RasterRenderer:
         K = np.asarray(K, dtype=np.float64)
         cam = pyrender.IntrinsicsCamera(fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], znear=znear, zfar=zfar)
         self._cam_node = self._pscene.add(cam, pose=np.eye(4))
-        self._renderer = pyrender.OffscreenRenderer(width, height)
 
     def set_dynamic(self, objects) -> None:
         """Replace the dynamic objects (each sequence has its own occluders)."""
