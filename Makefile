@@ -6,7 +6,7 @@ OUT ?= out/demo
 # the torch build setup installs: cpu, cuda or keep (scripts/install_torch.sh)
 TORCH ?= cpu
 
-.PHONY: setup demo test test-fast lint bench clean
+.PHONY: setup demo test test-fast test-minimums lint bench clean
 
 $(VENV)/.setup-done: pyproject.toml scripts/setup.sh scripts/install_torch.sh
 	VENV=$(VENV) TORCH=$(TORCH) bash scripts/setup.sh
@@ -31,6 +31,9 @@ test: setup lint
 
 test-fast: setup  # the edit-test loop: everything but the slow, Ray and sweep tests (make test runs them all)
 	$(PY) -m pytest -q -m "not slow and not ray and not sweep" tests
+
+test-minimums:  # every dependency at its declared minimum (uv's lowest-direct), the fast tests
+	TORCH=$(TORCH) bash scripts/check_minimums.sh
 
 lint: setup
 	$(VENV)/bin/ruff check .

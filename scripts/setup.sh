@@ -4,7 +4,7 @@
 #    screen), iproute2 (the Ray tests' loopback-only network namespaces); with apt-get on
 #    Debian/Ubuntu, elsewhere it names what to install
 #  - a venv in $VENV (default .venv) with torch first (TORCH=cpu|cuda|keep: scripts/install_torch.sh),
-#    then simscenes[test,view,ray] in one `pip install` (nothing is fixed up after it) and `pip check`
+#    then simscenes[test,view,ray,tensorboard] in one `pip install` (nothing is fixed up after it) and `pip check`
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=${VENV:-.venv}
@@ -39,6 +39,6 @@ if [ ! -x "$VENV/bin/python" ]; then
   python3 -m venv "$VENV"
 fi
 bash scripts/install_torch.sh "$VENV"
-"$VENV/bin/pip" --disable-pip-version-check -q install -e ".[test,view,ray]"
+"$VENV/bin/pip" --disable-pip-version-check -q install -e ".[test,view,ray,tensorboard]"
 "$VENV/bin/pip" --disable-pip-version-check check
 "$VENV/bin/python" -c "import mitsuba, pyrender, OpenEXR, torch, cv2; print('simscenes setup ok: torch', torch.__version__)"

@@ -94,7 +94,7 @@ Engine = _choices("Engine", ENGINES)
 app = typer.Typer(
     cls=_Commands,
     no_args_is_help=True,
-    rich_markup_mode=None,  # help text as written: `pip install 'simscenes[view]'` keeps its brackets
+    rich_markup_mode="rich",  # help text is rich markup: a literal bracket is written \\[
     help="Synthetic scenes with exact ground truth for camera relocalization.",
 )
 
@@ -341,6 +341,9 @@ def train(
     nproc: int = typer.Option(
         1, "--nproc", help="Processes of one DDP run on this machine (torchrun; gloo on CPU, nccl on GPU)."
     ),
+    tensorboard: bool = typer.Option(
+        False, help="Also write TensorBoard logs (losses, lr, test errors) to RUN/tensorboard (\\[tensorboard] extra)."
+    ),
 ):
     """Train the method (resumes from --out/checkpoint.pt when it exists). Under torchrun, each
     process is one rank of a DDP run."""
@@ -352,12 +355,13 @@ def train(
     if nproc != 1:
         distributed.check_split(cfg, nproc, distributed.resolve_device(cfg.device))
         sets = [a for s in set_ for a in ("--set", s)]
-        distributed.launch(nproc, [str(config), "--data", str(data), "--out", str(out), *sets, "--quiet"])
+        board = ["--tensorboard"] if tensorboard else []
+        distributed.launch(nproc, [str(config), "--data", str(data), "--out", str(out), *sets, *board, "--quiet"])
         typer.echo(f"wrote {out / 'checkpoint.pt'}")
         return
     group = distributed.from_env(cfg)
     try:
-        ckpt = Trainer(cfg, data, out, progress=not quiet, group=group).train()
+        ckpt = Trainer(cfg, data, out, progress=not quiet, group=group, tensorboard=tensorboard).train()
     except BaseException as err:
         # the tracebacks' frames hold the trainer, and so the DDP model: free it before its group
         chained = err
@@ -476,7 +480,7 @@ def view(
     sparsity: str = typer.Option("dense", help="GT sparsity whose labelled pixels are shown. " + SPARSITY_HELP),
 ):
     """RGB, depth, scene coordinates, instances, occluders, labels and camera frusta of every
-    sequence, the static map and (--eval) the estimates, in rerun (pip install 'simscenes[view]')."""
+    sequence, the static map and (--eval) the estimates, in rerun (pip install 'simscenes\\[view]')."""
     from .view import view as run_view
 
     got = run_view(data, eval_dir, out, [s.value for s in split] or None, every, sparsity)

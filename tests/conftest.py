@@ -86,7 +86,8 @@ def assert_figure_png(path, size_in, dpi, min_colours=50):
 
     img = cv2.imread(str(path), cv2.IMREAD_COLOR)
     assert img is not None, f"{path} is not a readable PNG"
-    assert img.shape[:2] == (round(size_in[1] * dpi), round(size_in[0] * dpi)), (img.shape, size_in, dpi)
+    want = np.array(size_in[::-1]) * dpi  # (rows, cols); matplotlib or numpy releases floor or round 459.99999
+    assert np.all(np.abs(np.array(img.shape[:2]) - want) < 1), (img.shape, size_in, dpi)
     assert len(np.unique(img.reshape(-1, 3), axis=0)) >= min_colours, f"{path} looks blank"
 
 

@@ -175,11 +175,12 @@ def test_a_sweep_folder_made_before_the_methods_axis_resumes_without_recomputing
     m_new = evaluate(ckpt.parent, data, "test", tmp_path / "again", tuple(m_old["estimators"]))
     # The fixture was made on another CPU: the network's float path differs in the last digits, and
     # this 6-step model's poses (3 m, 150 deg off) amplify that, measured on a second VM kind
-    # (2026-12-20), to 7e-7 relative for Kabsch and 2e-5 for PnP-RANSAC's rotation. The closest two
-    # estimators here, weighted and uniform Kabsch, differ by 7e-5: the tolerances still tell them apart.
+    # (2026-12-20), to 7e-7 relative for Kabsch and 2e-5 for PnP-RANSAC's rotation; with the declared
+    # minimum OpenCV (4.8) PnP-RANSAC's translation moves 1.4e-5. The closest two estimators here,
+    # weighted and uniform Kabsch, differ by 7e-5: the tolerances still tell them apart.
     rel = {"pnp-ransac": 1e-4}
     for e, r in m_old["estimators"].items():
-        assert m_new["estimators"][e]["median_t_m"] == pytest.approx(r["median_t_m"], rel=1e-5), e
+        assert m_new["estimators"][e]["median_t_m"] == pytest.approx(r["median_t_m"], rel=rel.get(e, 1e-5)), e
         assert m_new["estimators"][e]["median_r_deg"] == pytest.approx(r["median_r_deg"], rel=rel.get(e, 1e-5)), e
 
 

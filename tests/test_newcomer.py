@@ -3,6 +3,7 @@ reads, documented commands that exist, README examples that run clean, one-line 
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import re
 import subprocess
@@ -69,7 +70,7 @@ def test_the_pytest_plugin_loads_and_changes_no_setting(tmp_path):
 def _help(*args: str) -> str:
     r = CliRunner().invoke(app, [*args, "--help"], terminal_width=400)
     assert r.exit_code == 0, r.output
-    return " ".join(r.output.split())
+    return " ".join(r.output.translate({ord(c): " " for c in "│╭╮╰╯─"}).split())  # rich's boxes and wraps
 
 
 @pytest.mark.parametrize("verb", ["info", "verify", "preview", "view", "export", "train", "localize", "evaluate"])
@@ -183,3 +184,88 @@ def test_readme_python_examples_run_clean(simscenes_dataset, tmp_path):
     code = code.replace("    ...\n", "    pass\n")
     r = _python(code, cwd=tmp_path)
     assert r.returncode == 0 and r.stderr == "", r.stderr
+
+
+@pytest.mark.slow
+def test_every_documented_verb_runs_on_tiny_data(tmp_path):
+    """Each verb README.md and docs/CLI.md document, run once as documented, on tiny data, in the
+    order a user would (exit 0); a verb documented without a run here fails the test."""
+    import shutil
+
+    import numpy as np
+    import pycolmap
+    from scipy.spatial.transform import Rotation
+
+    import simscenes
+    from simscenes import geometry as geo
+
+    t = tmp_path
+    d = str(t / "ds")
+
+    def undistort_input() -> list[str]:  # the COLMAP export seen through a lens with k1 = 0.05
+        shutil.copytree(t / "col", t / "distorted")
+        rec = pycolmap.Reconstruction(str(t / "distorted" / "sparse" / "0"))
+        for cid, cam in list(rec.cameras.items()):
+            fx, fy, cx, cy = cam.params
+            rec.cameras[cid] = pycolmap.Camera(model="OPENCV", width=cam.width, height=cam.height,
+                                               params=[fx, fy, cx, cy, 0.05, 0, 0, 0], camera_id=cid)  # fmt: skip
+        rec.write(str(t / "distorted" / "sparse" / "0"))
+        return ["undistort", str(t / "distorted"), "--out", str(t / "pinhole")]
+
+    def dsac_log() -> list[str]:  # a DSAC*-style log of the test frames' true poses (world-to-camera, w first)
+        ds = simscenes.load_dataset(d)
+        lines = []
+        for i, T in enumerate(ds.poses("test", "seq-00")):
+            T_cw = geo.invert_pose(T)
+            x, y, z, w = Rotation.from_matrix(T_cw[:3, :3]).as_quat()
+            lines.append(f"seq-00-frame-{i:06d}.color.png {w} {x} {y} {z} {' '.join(map(str, T_cw[:3, 3]))} 0 0 1")
+        (t / "poses_tiny_.txt").write_text("\n".join(lines) + "\n")
+        return ["convert-poses", str(t / "poses_tiny_.txt"), "--data", str(t / "dsac"), "--out", str(t / "conv.txt")]
+
+    runs = [
+        ("generate", lambda: ["generate", "tiny", "--out", d, "--quiet"]),
+        ("verify", lambda: ["verify", d, "--deep"]),
+        ("info", lambda: ["info", d, "--sparsity", "count:15", "--label-stride", "8"]),
+        ("preview", lambda: ["preview", d, "--out", str(t / "p.png"), "--frames", "2"]),
+        ("export", lambda: ["export", d, "--format", "colmap", "--out", str(t / "col"), "--quiet"]),
+        ("export", lambda: ["export", d, "--format", "7scenes", "--resample", "--out", str(t / "7s"), "--quiet"]),
+        ("export", lambda: ["export", d, "--format", "dsac", "--calibration", "matrix", "--out", str(t / "dsac")]),
+        ("undistort", undistort_input),
+        ("export-scene", lambda: ["export-scene", "tiny", "--out", str(t / "scene.glb")]),
+        ("train", lambda: ["train", "tiny", "--data", d, "--out", str(t / "run"), "--quiet", "--set", "steps=4"]),
+        ("localize", lambda: ["localize", str(t / "run"), "--data", d, "--out", str(t / "poses.txt")]),
+        ("evaluate", lambda: ["evaluate", str(t / "run"), "--data", d, "--out", str(t / "ev")]),
+        ("evaluate", lambda: ["evaluate", "--poses", str(t / "poses.txt"), "--data", d, "--out", str(t / "ev2")]),
+        ("convert-poses", dsac_log),
+        ("pretrain", lambda: ["pretrain", "tiny", "--out", str(t / "pre"), "--quiet", "--workers", "1"]),
+        (
+            "ablate",
+            lambda: [
+                "ablate",
+                "sparsity",
+                "--quick",
+                "--quiet",
+                "--out",
+                str(t / "sw"),
+                "--setting",
+                "dense",
+                "--variant",
+                "full",
+                "--methods",
+                "scr-paper",
+            ],
+        ),  # fmt: skip
+        ("config", lambda: ["config", "show", "indoor"]),
+        ("config", lambda: ["config", "schema", "sweep"]),
+        ("--version", lambda: ["--version"]),
+    ]
+    if importlib.util.find_spec("rerun") is not None:
+        runs.append(("view", lambda: ["view", d, "--eval", str(t / "ev"), "--out", str(t / "v.rrd")]))
+    documented = {line.split()[1] for _, line in _documented_commands() if not line.split()[1].startswith("[")}
+    documented = {v.split("|")[0] for v in documented}  # `--version | --install-completion`
+    documented -= {"VERB"} | ({"view"} if importlib.util.find_spec("rerun") is None else set())
+    assert documented <= {v for v, _ in runs}, sorted(documented - {v for v, _ in runs})
+    for verb, args in runs:
+        r = CliRunner().invoke(app, args())
+        assert r.exit_code == 0, (verb, r.output)
+    assert np.isfinite(np.loadtxt(t / "conv.txt", usecols=range(3, 19))).all()

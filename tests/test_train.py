@@ -296,3 +296,23 @@ def test_the_lighting_augmentation_is_a_pixel_gain_and_leaves_older_configs_as_t
     assert lighting_draw(rng, 0.0) is None
     assert TrainConfig().digest() == TrainConfig(lighting_gain=0.0).digest() != TrainConfig(lighting_gain=0.3).digest()
     assert "lighting_gain" not in TrainConfig().result_fields(with_steps=True)
+
+
+def test_the_cosine_schedule_is_torchs_and_resumes_at_its_step(tiny_dataset, tmp_path):
+    """The lr at every step is lr * (1 + cos(pi * step / steps)) / 2, also after a resume, and
+    TensorBoard logs the loss terms and lr at every log step (the optional extra)."""
+    pytest.importorskip("tensorboard")
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    cfg = load_train_config(TINY, ["steps=12", "ckpt_every=4", "log_every=2", "lr_schedule=cosine", "lr=0.01"])
+    run = tmp_path / "run"
+    Trainer(cfg, tiny_dataset, run, progress=False, tensorboard=True).train(stop_after=5)  # checkpoint at 5
+    t = Trainer(cfg, tiny_dataset, run, progress=False, tensorboard=True)
+    assert t.step == 5 and t.sched.get_last_lr()[0] == pytest.approx(0.01 * (1 + np.cos(np.pi * 5 / 12)) / 2)
+    t.train()
+    acc = EventAccumulator(str(run / "tensorboard"), size_guidance={"scalars": 0})
+    acc.Reload()
+    lr = {e.step: e.value for e in acc.Scalars("lr")}
+    for step in (2, 4, 6, 8, 10, 12):  # logged after the step: the lr of the next one
+        assert lr[step] == pytest.approx(0.01 * (1 + np.cos(np.pi * step / 12)) / 2, rel=1e-6)
+    assert {"loss/total", "loss/l3d", "loss/pose"} <= set(acc.Tags()["scalars"])

@@ -139,6 +139,7 @@ def test_view_logs_every_frame_and_pose_and_the_estimates(occluded_dataset, tmp_
 def test_view_refuses_what_it_cannot_do(tiny_dataset, tmp_path, monkeypatch):
     """One-line errors: an output that is not .rrd, no display to open a viewer on, an --eval folder
     without poses, a bad --every; nothing is written."""
+    pytest.importorskip("rerun")  # the [view] extra (without it: test_package's one-line error)
     cases = [
         (["--out", str(tmp_path / "v.png")], "ends in .rrd"),
         (["--eval", str(tmp_path), "--out", str(tmp_path / "v.rrd")], "no poses"),

@@ -35,7 +35,7 @@ from .distributed import resolve_device
 from .encoder import save_encoder
 from .network import Head, RelocNet, encoder_state
 from .terms import TERMS, Maps
-from .trainer import learning_rate, load_checkpoint, run_steps, save_checkpoint
+from .trainer import load_checkpoint, lr_schedule, run_steps, save_checkpoint
 
 STYLES = ("rich", "rich", "repeated", "plain")  # texture styles, cycled over the scenes
 
@@ -166,6 +166,7 @@ class Pretrainer:
             self.model.load_state_dict(ck["model"])
             self.opt.load_state_dict(ck["optim"])
             self.step = int(ck["step"])
+        self.sched = lr_schedule(self.opt, cfg.lr, cfg.steps, "cosine", self.step)
 
     def batch(self, step: int):
         """(scene index, collated batch) pairs of step ``step``: deterministic in (seed, step)."""
@@ -201,14 +202,13 @@ class Pretrainer:
 
     def step_once(self, step: int) -> dict:
         """One optimiser step on the batch of ``step`` (the same step loop as training's)."""
-        for g in self.opt.param_groups:
-            g["lr"] = learning_rate(self.cfg.lr, step, self.cfg.steps, "cosine")
         total, l3d, ld = self.losses(step)
         if not torch.isfinite(total):
             raise TrainingError(f"pretraining step {step}: loss is {total.item()} (not finite)")
         self.opt.zero_grad(set_to_none=True)
         total.backward()
         self.opt.step()
+        self.sched.step()
         self.step += 1
         return {"total": total, "l3d": l3d, "ld": ld}
 

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from simscenes.errors import TrainingError
+from simscenes.errors import ConfigError, TrainingError
 from simscenes.io import files
 
 from . import losses as L
@@ -71,10 +71,13 @@ def save_checkpoint(path: Path, model, opt, step: int, cfg, **extra) -> None:
     files.atomic_write_bytes(path, buf.getvalue(), durable=True)
 
 
-def learning_rate(lr: float, step: int, steps: int, schedule: str = "cosine") -> float:
-    """The learning rate at ``step`` of ``steps``: ``constant``, or ``cosine`` decay to 0 (the
-    trainer's and the pretrainer's schedule)."""
-    return lr * 0.5 * (1 + math.cos(math.pi * step / steps)) if schedule == "cosine" else lr
+def lr_schedule(opt, lr: float, steps: int, schedule: str, start: int):
+    """torch's ``LambdaLR`` over ``opt``: ``constant``, or ``cosine`` decay to 0 over ``steps``
+    (the trainer's and the pretrainer's schedule), at step ``start`` (a resumed run's)."""
+    for g in opt.param_groups:
+        g["initial_lr"] = lr
+    factor = (lambda s: 0.5 * (1 + math.cos(math.pi * s / steps))) if schedule == "cosine" else (lambda s: 1.0)
+    return torch.optim.lr_scheduler.LambdaLR(opt, factor, last_epoch=start - 1)
 
 
 def run_steps(owner, inputs, step_once, end: int, ckpt_every: int, log=None, f=None, bar=None, after=None) -> None:
@@ -98,6 +101,15 @@ def run_steps(owner, inputs, step_once, end: int, ckpt_every: int, log=None, f=N
             owner.save()
         if bar is not None:
             bar.update(1)
+
+
+def _summary_writer():
+    """TensorBoard's ``SummaryWriter`` (the optional extra ``simscenes[tensorboard]``)."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        raise ConfigError("--tensorboard needs TensorBoard: pip install 'simscenes[tensorboard]'") from None
+    return SummaryWriter
 
 
 def build_model(cfg: TrainConfig, depth_init: float) -> RelocNet:
@@ -222,9 +234,17 @@ class Trainer:
     run when ``group`` has several; rank 0 alone writes the run folder)."""
 
     def __init__(
-        self, cfg: TrainConfig, data: str | Path, run: str | Path, progress: bool = True, group: Group | None = None
+        self,
+        cfg: TrainConfig,
+        data: str | Path,
+        run: str | Path,
+        progress: bool = True,
+        group: Group | None = None,
+        tensorboard: bool = False,
     ):
         self.group = group or Group(device=torch.device(resolve_device(cfg.device)))
+        self._writer = _summary_writer() if tensorboard else None  # refused at once without the extra
+        self.board = None
         check_split(cfg, self.group.world, self.group.device.type)
         self.cfg, self.run, self.progress = cfg, Path(run), progress and self.group.main
         self._hold = ExitStack()  # the run folder, held by rank 0 from here to the end of train()
@@ -331,6 +351,7 @@ class Trainer:
             self.opt.load_state_dict(ck["optim"])
             if "scaler" in ck:
                 self.scaler.load_state_dict(ck["scaler"])
+        self.sched = lr_schedule(self.opt, cfg.lr, cfg.steps, cfg.lr_schedule, self.step)
 
     def batch(self, step: int) -> dict:
         """This rank's share of step's batch on the training device."""
@@ -352,9 +373,6 @@ class Trainer:
             pin_memory=self.device.type == "cuda",
             prefetch_factor=4 if self.cfg.loader_workers else None,
         )
-
-    def _lr(self, step: int) -> float:
-        return learning_rate(self.cfg.lr, step, self.cfg.steps, self.cfg.lr_schedule)
 
     def _weight_pose(self, step: int) -> float:
         w = self.cfg.losses.pose_warmup_steps
@@ -399,6 +417,9 @@ class Trainer:
                "median_r_deg": f"{np.median(e[:, 1]):.3f}"}  # fmt: skip
         self.eval_log[1].writerow(row)
         self.eval_log[0].flush()
+        if self.board is not None:
+            self.board.add_scalar("test/median_t_m", float(np.median(e[:, 0])), self.step)
+            self.board.add_scalar("test/median_r_deg", float(np.median(e[:, 1])), self.step)
 
     def _train_mode(self) -> None:
         """Training mode; a frozen encoder stays in eval mode (its BatchNorm statistics fixed)."""
@@ -409,8 +430,6 @@ class Trainer:
 
     def step_once(self, batch: dict) -> dict:
         """One optimiser step on this rank's batch; the whole batch's loss terms."""
-        for g in self.opt.param_groups:
-            g["lr"] = self._lr(self.step)
         objective, terms = forward_losses(
             self.net, batch, self.cfg, self.mean_t, self.pairs, self._weight_pose(self.step), self.group
         )
@@ -421,6 +440,7 @@ class Trainer:
         self.scaler.scale(objective).backward()
         self.scaler.step(self.opt)
         self.scaler.update()
+        self.sched.step()
         if self.ema is not None:
             self.ema.update_parameters(self.model)
         self.step += 1
@@ -452,6 +472,8 @@ class Trainer:
             f, log = files.resume_csv(self.run / "losses.csv", ["step", "total", *TERMS, "seconds"], self.step)
             if self.cfg.eval_every:
                 self.eval_log = files.resume_csv(self.run / "eval.csv", EVAL_FIELDS, self.step)
+            if self._writer is not None:  # beside losses.csv: RUN/tensorboard (a resumed run appends)
+                self.board = self._writer(str(self.run / "tensorboard"))
         end = self.cfg.steps if stop_after is None else min(self.cfg.steps, self.step + stop_after)
         bar = tqdm(total=end, initial=self.step, desc="train", disable=not self.progress)
         self._train_mode()
@@ -462,6 +484,10 @@ class Trainer:
             if self.step % self.cfg.log_every == 0:
                 bar.set_postfix({k: f"{v.item():.3f}" for k, v in terms.items() if k != "total"})
                 f.flush()
+                if self.board is not None:
+                    for k, v in terms.items():
+                        self.board.add_scalar(f"loss/{k}", v.item(), self.step)
+                    self.board.add_scalar("lr", self.sched.get_last_lr()[0], self.step)
             if self.cfg.eval_every and self.step % self.cfg.eval_every == 0:
                 self._evaluate(seconds)
 
@@ -473,5 +499,7 @@ class Trainer:
                 f.close()
                 if self.cfg.eval_every:
                     self.eval_log[0].close()
+            if self.board is not None:
+                self.board.close()
             bar.close()
         return self.ckpt_path

@@ -35,14 +35,19 @@ TOKEN_HELP = (
 )
 
 
-def _probe(address: str, timeout_s: float = 5.0) -> None:
-    """Fail fast, with a clear error, when nothing listens at ``HOST:PORT`` (Ray itself retries
-    for minutes before giving up)."""
+def _host_port(address: str) -> tuple[str, int]:
     host, _, port = address.rpartition(":")
     if not host or not port.isdigit():
         raise EngineError(f"--address must be auto or HOST:PORT, got {address!r}")
+    return host, int(port)
+
+
+def _probe(address: str, timeout_s: float = 5.0) -> None:
+    """Fail fast, with a clear error, when nothing listens at ``HOST:PORT`` (Ray itself retries
+    for minutes before giving up)."""
+    host, port = _host_port(address)
     try:
-        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+        socket.create_connection((host, port), timeout=timeout_s).close()
     except OSError as err:
         raise EngineError(f"no Ray cluster answers at --address {address}: {err.strerror or err}") from None
 
@@ -70,6 +75,8 @@ class RayEngine:
     name = "ray"
 
     def __init__(self, address: str | None = None):
+        if address not in (None, "auto"):
+            _host_port(address)  # a malformed address first: it is the user's to fix either way
         if importlib.util.find_spec("ray") is None:
             raise EngineError("the ray engine needs Ray, an optional extra: pip install 'simscenes[ray]'")
         self.address = address
