@@ -228,7 +228,10 @@ def verify(
 def export(
     path: Path = typer.Argument(..., help=DATA_HELP),
     format: ExportFormat = typer.Option(
-        ..., "--format", help=f"Target layout: {', '.join(EXPORT_FORMATS)} (7scenes: raw Kinect; dsac: DSAC*/ACE)."
+        ...,
+        "--format",
+        help=f"Target layout: {', '.join(EXPORT_FORMATS)} (7scenes: raw Kinect; dsac: DSAC*/ACE; simscenes: "
+        "a dataset of another format in this package's own, checksummed layout).",
     ),
     out: Path = typer.Option(..., "--out", help="Target folder (written as OUT.partial, then renamed)."),
     resample: bool = typer.Option(
@@ -252,7 +255,8 @@ def export(
     overwrite: bool = typer.Option(False, help="Replace an earlier export in --out (never another folder)."),
     quiet: bool = typer.Option(False, help="No progress bar."),
 ):
-    """Write a dataset in the 7Scenes, DSAC*/ACE or COLMAP layout, as those tools' own readers read it."""
+    """Write a dataset in the 7Scenes, DSAC*/ACE or COLMAP layout, as those tools' own readers read it,
+    or a dataset of another format in the simscenes layout."""
     from .export import DepthCamera
     from .export import export as run
     from .io import files
@@ -560,6 +564,12 @@ def ablate(
         help="Comma-separated methods (default: the sweep's `methods`, else the default ones): registered "
         f"({', '.join(METHODS)}), a stanza of the sweep, or a YAML file holding a command stanza.",
     ),
+    data: Optional[Path] = typer.Option(
+        None,
+        "--data",
+        help=f"Run on this dataset folder ({READABLE}: a COLMAP capture with a test_list.txt, a 7-Scenes scene) "
+        "instead of the sweep's scene; only sweeps that vary labels and methods, not the scene, apply.",
+    ),
     quiet: bool = typer.Option(False, help="No progress bar."),
 ):
     """Fit, localize and judge every method x setting x variant x seed; write results.csv, results.md, plots.png."""
@@ -580,6 +590,7 @@ def ablate(
         regime=regime(encoder.value),
         methods=[m.strip() for m in methods.split(",") if m.strip()] if methods else None,
         train=train,
+        data=data,
     ).run(engine=engine.value, address=address, cell_cpus=cell_cpus)
     typer.echo(rep["markdown"])
     cells = {

@@ -83,7 +83,7 @@ def verify(
     if detect_format(root) != "simscenes":
         return read_all(root)
     info = manifest.read_dataset_json(root)
-    rep = Report(root)
+    rep = Report(root, repairable="imported_from" not in info)  # an imported capture: nothing renders it again
     jobs = list(manifest.frame_jobs(root, info))
     tasks = [(jobs[k : k + CHECK_CHUNK],) for k in range(0, len(jobs), CHECK_CHUNK)]
     with make_engine(engine, address) as eng:

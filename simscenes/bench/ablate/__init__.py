@@ -19,8 +19,8 @@ class Sweep:
     unfinished cells and reports."""
 
     def __init__(self, path, out, size=None, progress: bool = True, seeds=None, settings=None, variants=None,
-                 regime=None, methods=None, train=None):  # fmt: skip
-        self.plan = Plan(path, out, size, seeds, settings, variants, regime, methods, train)
+                 regime=None, methods=None, train=None, data=None):  # fmt: skip
+        self.plan = Plan(path, out, size, seeds, settings, variants, regime, methods, train, data)
         self.progress = progress
 
     def __getattr__(self, name):  # the plan's cells, configs, folders (cfg, out, cells, configs, run_dir, ...)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import copy
 from typing import Literal, Optional, Union
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from simscenes.config import Strict, parse_config, read_yaml
 from simscenes.errors import SweepError
@@ -47,7 +47,8 @@ class MethodEntry(Strict):
 
 class SweepConfig(Strict):
     name: str
-    scene: str  # dataset YAML, relative to the sweep file
+    scene: Optional[str] = None  # dataset YAML, relative to the sweep file
+    data: Optional[str] = None  # or a dataset folder in any readable format (a COLMAP capture), relative to it
     train: str  # training YAML, relative to the sweep file
     axis_label: str = "setting"
     seeds: list[int] = [0]
@@ -59,6 +60,19 @@ class SweepConfig(Strict):
     # options, or command stanzas; none given: those registered with ``Method.default = True``);
     # not part of the sweep's identity: methods can be added to a folder later
     methods: Optional[list[Union[str, MethodEntry, CommandStanza]]] = None
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        if (self.scene is None) == (self.data is None):
+            raise ValueError("give the sweep's data as `scene:` (a scene config) or `data:` (a dataset folder), one")
+        return self
+
+    def synthetic_axes(self) -> list[str]:
+        """The settings and variants that change the generated scene (``dataset``, ``eval_dataset``):
+        what a sweep on real data cannot vary."""
+        return [f"setting {s.name}" for s in self.settings if s.dataset or s.eval_dataset] + [
+            f"variant {v.name}" for v in self.variants if v.dataset
+        ]
 
 
 def deep_merge(base: dict, *over: dict) -> dict:

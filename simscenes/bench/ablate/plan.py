@@ -23,6 +23,18 @@ from .config import Setting, Size, Variant, deep_merge, load_sweep
 
 
 @dataclass(frozen=True)
+class Captured:
+    """A sweep's data given as a dataset folder (``data:``, ``ablate --data``): the training and the
+    evaluation data of every cell, imported once into the sweep folder in the simscenes layout."""
+
+    path: Path
+    identity: str  # the reader's identity of the folder's content
+
+    def digest(self) -> str:
+        return _digest({"captured": self.identity})
+
+
+@dataclass(frozen=True)
 class Cell:
     method: str
     setting: Setting
@@ -59,8 +71,10 @@ class Plan:
         regime: dict | None = None,
         methods: list[str] | None = None,
         train: str | None = None,
+        data: str | Path | None = None,
     ):
         self.path, self.out = config_path(path, "ablations"), Path(out)
+        self.data_arg = data  # a dataset folder in place of the sweep's scene or data
         self.train_preset = train  # another training preset than the sweep's (its regime, no copied sweep file)
         # training overrides applied to every cell after its variant (e.g. the encoder regime of
         # ``ablate --encoder``); part of the sweep's identity when given
@@ -91,14 +105,34 @@ class Plan:
         self.seeds = list(seeds) if seeds else (self.size.seeds or self.cfg.seeds)  # not in the digest:
         # a later run with more seeds reuses the finished cells
         base = self.path.parent
-        self.scene_raw = read_yaml((base / self.cfg.scene).resolve())
+        folder = Path(data) if data is not None else (base / self.cfg.data) if self.cfg.data else None
+        self.captured, self.scene_raw = None, None
+        if folder is not None:
+            synthetic = self.cfg.synthetic_axes()
+            if synthetic:
+                raise SweepError(
+                    f"{path}: {', '.join(synthetic)} change the generated scene (`dataset:`), which a dataset folder "
+                    "cannot; a sweep on your data varies the label settings (sparsity, label noise) and the methods"
+                )
+            from simscenes.io.formats import load_dataset
+
+            ds = load_dataset(folder)
+            if not {"train", "test"} <= set(ds.splits()):
+                raise SweepError(f"{folder}: a sweep's data needs a train and a test split, it has {ds.splits()}")
+            self.captured = Captured(folder.resolve(), f"{ds.format}:{ds.identity()}")
+        else:
+            self.scene_raw = read_yaml((base / self.cfg.scene).resolve())
         self.train_raw = read_yaml(config_path(train, "train") if train else (base / self.cfg.train).resolve())
+        source = {"data"} if self.captured is None else {"scene", "data"}  # the data's content stands for it
         ident = {  # the methods are not part of it: a folder's methods can grow
-            "sweep": self.cfg.model_dump(mode="json", exclude={"methods"}),
+            "sweep": self.cfg.model_dump(mode="json", exclude={"methods"} | source),
             "size": size,
-            "scene": self.scene_raw,
             "train": self.train_raw,
         }
+        if self.captured is None:
+            ident["scene"] = self.scene_raw
+        else:
+            ident["data"] = self.captured.identity
         if self.regime:  # a sweep without one keeps the digest it had before regimes
             ident["regime"] = self.regime
         self.digest = _digest(ident)
@@ -156,9 +190,11 @@ class Plan:
         sweep's ``train:`` under the cell's size, setting, variant and regime, with its seed; the
         bench reads the label spec from them (``LabelSpec.of``), the method the rest."""
         s, v = cell.setting, cell.variant
+        tcfg = deep_merge(self.train_raw, self.size.train, s.train, v.train, self.regime, {"seed": cell.seed})
+        if self.captured is not None:  # the data as it is: a size's dataset part does not apply
+            return self.captured, self.captured, tcfg
         train_ds = deep_merge(self.scene_raw, self.size.dataset, v.dataset, s.dataset)
         eval_ds = deep_merge(train_ds, s.eval_dataset)
-        tcfg = deep_merge(self.train_raw, self.size.train, s.train, v.train, self.regime, {"seed": cell.seed})
         return (
             parse_config(DatasetConfig, train_ds, f"{self.path} [{s.name}/{v.name}] dataset"),
             parse_config(DatasetConfig, eval_ds, f"{self.path} [{s.name}/{v.name}] eval dataset"),
@@ -189,8 +225,13 @@ class Plan:
         name = spec.cell_folder(cell.seed) if spec else Method.cell_folder(cell.method, cell.seed)
         return self.out / "cells" / cell.setting.name / cell.variant.name / name
 
-    def dataset_dir(self, cfg: DatasetConfig) -> Path:
+    def dataset_dir(self, cfg: DatasetConfig | Captured) -> Path:
         return self.out / "datasets" / cfg.digest()
+
+    def occluded(self, cell: Cell) -> bool:
+        """Whether the cell's evaluation data has occluders (the judge then draws weight overlays)."""
+        ev = self.configs(cell)[1]
+        return isinstance(ev, DatasetConfig) and ev.occluders.count > 0
 
     def eval_stats(self, cell: Cell) -> dict:
         """``stats`` of the cell's evaluation dataset (occluder coverage per split and sequence)."""

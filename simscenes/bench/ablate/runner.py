@@ -24,16 +24,20 @@ from simscenes.io import files
 
 from ..judge import judge
 from ..methods.views import query_view, read_queries, training_view
-from .plan import Cell, Plan
+from .plan import Captured, Cell, Plan
 
 VIEWS = "views"  # cache of the methods' views and exports, in the sweep folder
 
 
 def dataset(plan: Plan, cfg, engine="local") -> Path:
-    """The sweep's folder of dataset ``cfg``, generated (or resumed) on first use."""
+    """The sweep's folder of dataset ``cfg``, generated (or resumed) on first use; a dataset folder
+    given as the sweep's data (``Captured``) is imported into the simscenes layout once."""
     path = plan.dataset_dir(cfg)
     meta = path / "dataset.json"
-    if not meta.is_file() or files.read_json(meta)["status"] != "complete":
+    if isinstance(cfg, Captured):
+        if not meta.is_file():
+            _export(cfg.path, "simscenes", path)
+    elif not meta.is_file() or files.read_json(meta)["status"] != "complete":
         generate(cfg, path, progress=False, engine=engine, wait=True)  # another sweep process may be at it
     return path
 
@@ -73,7 +77,7 @@ def run_cell(plan: Plan, cell: Cell, cpus: int = 1) -> Path:
         loc_data = _export(eval_data, method.layout, views / key, splits=(split,), queries=True, **opts)
     poses = method.localize(read_queries(qv), run, out, data=loc_data)
     files.atomic_write_text(out / "run.txt", f"{run}\n{train_data}\n{eval_data}\n", durable=True)
-    judge(poses, eval_data, split, out, overlays=4 if ev_cfg.occluders.count else 0)  # metrics.json last
+    judge(poses, eval_data, split, out, overlays=4 if plan.occluded(cell) else 0)  # metrics.json last
     return out
 
 
@@ -131,7 +135,7 @@ def run_cells(plan: Plan, cells: list[Cell], engine: str = "local", address: str
                 dataset(plan, cfg, engine=eng)
         args = {"path": str(plan.path.resolve()), "out": str(plan.out.resolve()), "size": plan.size_name,
                 "seeds": plan.seeds, "regime": plan.regime, "methods": plan.method_args,
-                "train": plan.train_preset}  # fmt: skip
+                "train": plan.train_preset, "data": None if plan.data_arg is None else str(plan.data_arg)}  # fmt: skip
         bar = tqdm(total=len(todo), desc=f"ablate {plan.cfg.name}", disable=not progress)
         for need in sorted({(gpus[r], cpus[r]) for r in groups}):
             tasks = [([c.key for c in g],) for r, g in groups.items() if (gpus[r], cpus[r]) == need]

@@ -75,7 +75,8 @@ def training_view(dataset: str | Path, cache: str | Path) -> Path:
         raise DataError(f"{dataset}: a method's training view needs a complete simscenes dataset")
 
     def build(tmp: Path) -> None:
-        _link(dataset / "scene" / "static.ply", tmp / "scene" / "static.ply")
+        if (dataset / "scene" / "static.ply").is_file():  # an imported capture has no mesh
+            _link(dataset / "scene" / "static.ply", tmp / "scene" / "static.ply")
         for seq in info["splits"]["train"]:
             folder = layout.sequence_file(dataset, "train", seq).parent  # checked: inside the dataset
             for p in sorted(folder.iterdir()):

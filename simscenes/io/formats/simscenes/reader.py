@@ -48,6 +48,7 @@ class SimscenesDataset(Dataset):
             if self.scene_kind == "mesh":  # a mesh room is indoor; an open mesh scene outdoor
                 self.scene_kind = "indoor" if scene["mesh"]["enclosed"] else "outdoor"
             self.K = np.array(self.meta["K"], dtype=np.float64)
+            self.z_up = bool(self.meta.get("z_up", True))  # an imported capture says (export --format simscenes)
             self.image_size = (int(self.meta["image_size"]["height"]), int(self.meta["image_size"]["width"]))
             if self.K.shape != (3, 3) or not np.isfinite(self.K).all() or min(self.K[0, 0], self.K[1, 1]) <= 0:
                 raise ValueError(f"K must be a finite 3x3 matrix with positive focal lengths, got {self.meta['K']}")
