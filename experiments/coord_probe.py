@@ -63,7 +63,7 @@ def fit(X, Y, width: int, layers: int, n_cells: int, minutes: float, lr: float, 
         opt.step()
         if sched is not None:
             sched.step()
-        return float(loss)
+        return loss.item()
 
     probe = torch.optim.AdamW(net.parameters(), lr=lr / 25)
     t0 = time.perf_counter()

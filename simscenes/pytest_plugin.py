@@ -11,7 +11,7 @@ Fixtures:
   generated dataset (``config``: a YAML path or ``DatasetConfig``, default the tiny room;
   overrides as in ``--set``, with ``__`` for dots: ``camera__width=80``). Datasets are written
   once into pytest's cache directory, keyed by the config digest and the simscenes source, and
-  reused by later runs (``pytest --cache-clear`` drops them).
+  reused by later runs (``pytest --cache-clear`` drops them; without the cache plugin, by this session only).
 
 Options: ``--simscenes-renderer raster|path`` (the RGB backend of every fixture; per test:
 ``@pytest.mark.simscenes_renderer("path")``).
@@ -76,7 +76,7 @@ def simscenes_frames(simscenes_scene, request):
 
 
 @pytest.fixture
-def simscenes_dataset(request):
+def simscenes_dataset(request, tmp_path_factory):
     import copy
 
     from simscenes.config import DatasetConfig, parse_config, read_yaml
@@ -95,7 +95,9 @@ def simscenes_dataset(request):
                 node = node.setdefault(part, {})
             node[leaf] = value
         cfg = parse_config(DatasetConfig, data, f"simscenes_dataset({config or 'tiny'})")
-        out = Path(request.config.cache.mkdir("simscenes")) / f"{cfg.digest()}-{_source_digest()}"
+        cache = getattr(request.config, "cache", None)  # None under -p no:cacheprovider: this session only
+        where = Path(cache.mkdir("simscenes")) if cache is not None else tmp_path_factory.getbasetemp() / "simscenes"
+        out = where / f"{cfg.digest()}-{_source_digest()}"
         meta = out / "dataset.json"
         if meta.is_file() and files.read_json(meta).get("status") == "complete":
             return out

@@ -10,9 +10,10 @@ for retrieval.
 
 Localization of each query, as hloc's structure-based pipeline does it with classical parts:
 SIFT on the query; retrieval of the ``retrieval_k`` training frames of highest VLAD similarity
-(hloc retrieves the top 10 on 7-Scenes); 2D-3D matches by mutual nearest neighbours with Lowe's
-ratio test on RootSIFT (hloc's ``NN-ratio`` matcher for SIFT, 0.8), from every retrieved
-frame's triangulated keypoints; pose by pycolmap's LO-RANSAC P3P with non-linear refinement
+(hloc retrieves the top 10 on 7-Scenes; pycolmap's ``VisualIndex.query`` returns its ranking into
+an argument Python cannot read back, so the VLAD stays ours); 2D-3D matches by pycolmap's SIFT
+matcher (``FeatureMatcher``: Lowe's ratio test at 0.8, COLMAP's distance bound, cross-check),
+from every retrieved frame's triangulated keypoints; pose by pycolmap's LO-RANSAC P3P with non-linear refinement
 (``estimate_and_refine_absolute_pose``), inlier threshold hloc's 12 px at 640 px width scaled
 to the image width (3 px at 160 x 120). Too few matches or a failed RANSAC: not localized.
 """
@@ -82,20 +83,6 @@ def _vocabulary(desc: np.ndarray, k: int, seed: int) -> np.ndarray:
     return centres / np.maximum(np.linalg.norm(centres, axis=1, keepdims=True), 1e-12)
 
 
-def _mutual_ratio(q_NK: np.ndarray, d_MK: np.ndarray, ratio: float) -> tuple[np.ndarray, np.ndarray]:
-    """Indices (i, j) of mutual nearest neighbours passing the ratio test (unit descriptors)."""
-    if len(q_NK) < 2 or len(d_MK) < 2:
-        return np.zeros(0, int), np.zeros(0, int)
-    dist = np.sqrt(np.maximum(2.0 - 2.0 * (q_NK @ d_MK.T), 0.0))
-    two = np.argpartition(dist, 1, axis=1)[:, :2]
-    d2 = np.take_along_axis(dist, two, axis=1)
-    first = np.where(d2[:, 0] <= d2[:, 1], two[:, 0], two[:, 1])
-    best, second = d2.min(1), d2.max(1)
-    back = np.argmin(dist, axis=0)
-    i = np.flatnonzero((best < ratio * second) & (back[first] == np.arange(len(q_NK))))
-    return i, first[i]
-
-
 class SiftPnp(Method):
     name = "sift-pnp"
     uses_labels, uses_variants = False, False
@@ -148,35 +135,41 @@ class SiftPnp(Method):
             m = {k: z[k] for k in z.files}
         off, points = m["offsets"], m["points"]
         per_frame = []
-        for n in range(len(off) - 1):  # each training frame's triangulated keypoints, unit descriptors
+        sift = pycolmap.FeatureExtractorType.SIFT
+        for n in range(len(off) - 1):  # each training frame's triangulated keypoints and their descriptors
             sl = slice(off[n], off[n + 1])
             has = m["point"][sl] >= 0
-            per_frame.append((_rootsift(m["descriptors"][sl][has]), m["point"][sl][has]))
+            per_frame.append((pycolmap.FeatureDescriptors(sift, m["descriptors"][sl][has]), m["point"][sl][has]))
         pycolmap.logging.minloglevel = 2
         extractor = pycolmap.FeatureExtractor.create(extraction_options(self._sfm_options(0)), pycolmap.Device.cpu)
+        opts = pycolmap.FeatureMatchingOptions()
+        opts.num_threads, opts.sift.max_ratio, opts.sift.cross_check = self.opts.threads, self.opts.ratio, True
+        matcher = pycolmap.FeatureMatcher.create(opts, pycolmap.Device.cpu)
         rows = []
         for q in queries:
             rgb = q.rgb()
             t0 = time.perf_counter()
-            T = self._one(q, rgb, extractor, per_frame, m, points)
+            T = self._one(q, rgb, extractor, matcher, per_frame, m, points)
             rows.append((q.key, T, 1000 * (time.perf_counter() - t0)))
         return {self.name: write_poses(Path(out) / "poses" / f"{self.name}.txt", rows)}
 
-    def _one(self, q, rgb, extractor, per_frame, m, points):
+    def _one(self, q, rgb, extractor, matcher, per_frame, m, points):
         import pycolmap
 
         grey = pycolmap.Bitmap.from_array(np.ascontiguousarray(rgb)).clone_as_grey()  # as COLMAP's mapping reads it
         kp, desc = extractor.extract(grey)
         uv = np.array([[k.x, k.y] for k in kp], np.float64).reshape(-1, 2)
-        qd = _rootsift(np.asarray(desc.data, np.uint8))
         if len(uv) < self.opts.min_matches:
             return None
+        qd = _rootsift(np.asarray(desc.data, np.uint8))
         top = np.argsort(-(m["vlad"] @ _vlad(qd, m["centres"])), kind="stable")[: self.opts.retrieval_k]
         pairs = set()
         for n in top:
             d, pts = per_frame[n]
-            i, j = _mutual_ratio(qd, d, self.opts.ratio)
-            pairs.update(zip(i.tolist(), pts[j].tolist()))
+            if d.data.shape[0] < 2:
+                continue
+            ij = matcher.match(None, desc, None, d)  # COLMAP's SIFT matcher: ratio test, mutual (cross-check)
+            pairs.update(zip(ij[:, 0].tolist(), pts[ij[:, 1]].tolist()))
         if len(pairs) < self.opts.min_matches:
             return None
         i, p = (np.array(x) for x in zip(*sorted(pairs)))
