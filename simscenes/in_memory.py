@@ -8,9 +8,8 @@ defaults) and plans it as ``generate`` would; ``render`` renders frames at the p
 with the same renderers and the same label code as a generated dataset, so a frame rendered
 here equals the dataset's frame at that pose (tested). Renderers are created per (renderer,
 K, size) on first use and kept in the scene. Moving occluders are planned against a camera
-path, so frames here show the static scene (use ``generate`` for occluded sequences).
-Measured (``benchmarks/memory.py``, 2-core CI-class VM, 2026-12-14): 89 frames/s at 160x120
-with the raster backend on the default indoor room, after a 0.8 s ``build_scene``.
+path, so frames here show the static scene (use ``generate`` for occluded sequences). Its speed
+is measured by ``benchmarks/memory.py`` (docs/results/rendering.md).
 """
 
 from __future__ import annotations

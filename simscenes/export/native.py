@@ -18,7 +18,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from .. import geometry as geo
-from ..config import DatasetConfig, OutputConfig
+from ..config import DatasetConfig, OutputConfig, parse_config
 from ..errors import ExportError
 from ..hashing import digest
 from ..io import files
@@ -63,12 +63,14 @@ class NativeWriter(Writer):
     def finish(self, part: Path, src: Path) -> None:
         H, W = self.ds.image_size
         K = self.K0
-        cfg = DatasetConfig.model_validate(
+        cfg = parse_config(
+            DatasetConfig,
             {
                 "name": self.ds.name,
                 "scene": {"kind": self.ds.scene_kind},
                 "camera": {"width": W, "height": H, "fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]},
-            }
+            },
+            f"{src} in the simscenes layout",
         )
         plans, splits = [], {s: {} for s in layout.SPLITS}
         for (s, q), name in self.names.items():
