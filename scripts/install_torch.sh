@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Install torch into the venv $1, the build chosen by TORCH (no default here: the Makefile passes
 # TORCH=cpu unless told otherwise):
-#   cpu   the CPU build, torch==2.13.0+cpu, from TORCH_INDEX (default: PyTorch's CPU wheel index;
+#   cpu   the CPU build, torch==2.13.0+cpu, from TORCH_INDEX beside PyPI (default: PyTorch's CPU index;
 #         TORCH_INDEX= (empty) takes it from the sources your pip is configured with, as CI does)
 #   cuda  torch==2.13.0 from PyPI (its Linux wheels are the CUDA build, several GB)
 #   keep  the torch already in the venv (refused if there is none)
@@ -20,7 +20,7 @@ case "$TORCH" in
   cpu)
     if ! has "torch.version.cuda is None"; then
       if [ -n "$TORCH_INDEX" ]; then
-        $PIP install "torch==$VERSION+cpu" --index-url "$TORCH_INDEX"
+        $PIP install "torch==$VERSION+cpu" --extra-index-url "$TORCH_INDEX"  # its dependencies: from PyPI
       else
         $PIP install "torch==$VERSION+cpu"
       fi
