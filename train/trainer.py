@@ -305,7 +305,7 @@ class Trainer:
                     f"(digest {ck.get('config_digest')} != {cfg.digest()}); use another --out"
                 )
             have, want = ck.get("data_identity"), self.data_identity
-            if have is not None and have != want:  # checkpoints before 2026-12-21 record none
+            if have is not None and have != want:  # an older checkpoint may record none
                 raise TrainingError(
                     f"{self.ckpt_path} was trained on another dataset (identity {have} != {want} of "
                     f"{self.source.ds.root}); resume with the --data it was trained on, or use another --out"

@@ -44,7 +44,7 @@ def _once(out: Path, done: str, build: Callable[[Path], None]) -> Path:
                 shutil.rmtree(tmp)
             tmp.mkdir(parents=True)
             build(tmp)
-            if out.exists():  # a view of symbolic links (sweeps before 2026-12-21): made again
+            if out.exists():  # a view of symbolic links (an older sweep): made again
                 shutil.rmtree(out)
             tmp.rename(out)
     return out

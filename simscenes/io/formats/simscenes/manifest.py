@@ -114,7 +114,7 @@ def dataset_digest(info: dict) -> str:
 def read_dataset_json(root: Path) -> dict:
     """A simscenes dataset.json, checked: a mapping of this format whose splits name plain
     sequences of sane frame counts, matching its own digest when it records one (datasets
-    written before 2026-12-21 record none: see docs/FORMAT.md)."""
+    of an older writer record none: see docs/FORMAT.md)."""
     path = Path(root) / layout.DATASET_FILE
     info = files.read_json(path)
     if not isinstance(info, dict) or info.get("format") != layout.FORMAT_NAME:
