@@ -37,6 +37,9 @@ METHODS = tuple(sorted(entry_points(group="simscenes.methods").names))
 _usage = importlib.import_module(TyperGroup.__mro__[1].__module__.rpartition(".")[0] + ".exceptions")
 
 
+INTERRUPTED = "interrupted (Ctrl-C): what was complete is kept; run the same command again to resume"
+
+
 class _Commands(TyperGroup):
     def main(self, *args, standalone_mode: bool = True, **kwargs):
         """Usage errors (a bad option, a bad choice) on one line, as user errors are."""
@@ -54,8 +57,9 @@ class _Commands(TyperGroup):
             typer.secho(f"error: {' '.join(err.format_message().split())}", fg=typer.colors.RED, err=True)
             code = err.exit_code
         except typer.Abort:
-            typer.secho("aborted", fg=typer.colors.RED, err=True)
             code = 130
+        if code == 130:  # Ctrl-C (typer makes it a silent exit 130, click an Abort)
+            typer.secho(INTERRUPTED, fg=typer.colors.RED, err=True)
         code = code if isinstance(code, int) else 0
         if not standalone_mode:
             return code
@@ -290,6 +294,7 @@ def export_scene(
         None, help="Also write a dataset config that renders the GLB along those trajectory files."
     ),
     set_: List[str] = typer.Option([], "--set", help="Override a config field: key.path=value."),
+    overwrite: bool = typer.Option(False, help="Replace existing files at --out, --trajectories, --config-out."),
 ):
     """Freeze a scene: its geometry and textures as GLB (Blender, MeshLab, `scene.kind: mesh`)."""
     from .config import DatasetConfig, load_config, parse_config
@@ -303,7 +308,7 @@ def export_scene(
         cfg = parse_config(DatasetConfig, ds.meta["config"], f"{source}/dataset.json")
     else:
         cfg = load_config(source, set_)
-    for path in run(cfg, out, trajectories, config_out):
+    for path in run(cfg, out, trajectories, config_out, overwrite, [source] if source.is_dir() else []):
         typer.echo(f"wrote {path}")
 
 
@@ -320,6 +325,7 @@ def preview(
         None, help="SEQ/INDEX: show that frame of --split rendered by every RGB backend side by side."
     ),
     spp: int = typer.Option(64, help="Samples per pixel of the path-traced image (with --backends)."),
+    overwrite: bool = typer.Option(False, help="Replace an existing file at --out."),
 ):
     """Contact sheet: RGB with occluders and labelled points, depth, coordinates, instances."""
     from .io.formats import load_dataset
@@ -330,9 +336,9 @@ def preview(
         seq, _, idx = backends.partition("/")
         if not idx.isdigit():
             raise ConfigError(f"--backends expects SEQ/INDEX, e.g. seq-00/3, got {backends!r}")
-        typer.echo(f"wrote {backend_comparison(ds, out, split.value, seq, int(idx), spp)}")
+        typer.echo(f"wrote {backend_comparison(ds, out, split.value, seq, int(idx), spp, overwrite)}")
     else:
-        typer.echo(f"wrote {contact_sheet(ds, out, split.value, frames)}")
+        typer.echo(f"wrote {contact_sheet(ds, out, split.value, frames, overwrite)}")
 
 
 @app.command()
@@ -401,11 +407,12 @@ def localize(
     split: Split = typer.Option("test", help="Split to localize."),
     out: Path = typer.Option(..., "--out", help="Pose file: split seq index T_wc(16, row-major) ms."),
     device: Device = typer.Option("auto", help="Where the network runs."),
+    overwrite: bool = typer.Option(False, help="Replace an existing file at --out."),
 ):
     """Per-frame poses by weighted Kabsch on the predicted maps; prints median errors."""
     from simscenes_train.evaluate import localize as run_localize
 
-    r = run_localize(run, data, split.value, out, device.value)
+    r = run_localize(run, data, split.value, out, device.value, overwrite=overwrite)
     typer.echo(f"wrote {out}: {r['frames']} frames, median {r['median_t_m']:.3f} m, {r['median_r_deg']:.2f} deg")
 
 
@@ -437,7 +444,9 @@ def evaluate(
         m = run_eval(run, data, split.value, out, tuple(e.value for e in estimator) or tuple(ESTIMATORS),
                      device.value, overlays=overlays)  # fmt: skip
     if as_json:
-        typer.echo(json.dumps(m, indent=2))
+        from .io.files import json_safe
+
+        typer.echo(json.dumps(json_safe(m), indent=2, allow_nan=False))  # as metrics.json holds it
         return
     typer.echo(metrics_table(m))
     if "references" in m and not any(v["beats_nearest_position"] for v in m["estimators"].values()):
@@ -482,12 +491,13 @@ def view(
     split: List[Split] = typer.Option([], "--split", help="Splits to log (repeatable; default: all)."),
     every: int = typer.Option(1, help="Log every Nth frame of each sequence."),
     sparsity: str = typer.Option("dense", help="GT sparsity whose labelled pixels are shown. " + SPARSITY_HELP),
+    overwrite: bool = typer.Option(False, help="Replace an existing recording at --out."),
 ):
     """RGB, depth, scene coordinates, instances, occluders, labels and camera frusta of every
     sequence, the static map and (--eval) the estimates, in rerun (pip install 'simscenes\\[view]')."""
     from .view import view as run_view
 
-    got = run_view(data, eval_dir, out, [s.value for s in split] or None, every, sparsity)
+    got = run_view(data, eval_dir, out, [s.value for s in split] or None, every, sparsity, overwrite=overwrite)
     n = sum(got["frames"].values())
     where = f"wrote {out}" if out is not None else "sent to the viewer"
     est = f", estimates of {', '.join(got['estimators'])}" if got["estimators"] else ""
@@ -522,12 +532,13 @@ def convert_poses(
     data: Path = typer.Option(..., "--data", help="The exported folder the tool localized (dsac or 7scenes layout)."),
     out: Path = typer.Option(..., "--out", help="simscenes poses file to write."),
     split: Split = typer.Option("test", help="The split the log covers."),
+    overwrite: bool = typer.Option(False, help="Replace an existing file at --out."),
 ):
     """Turn DSAC*'s, ACE's or hloc's pose log (file name, world-to-camera quaternion and
     translation) into a simscenes poses file, naming frames as the export did."""
     from simscenes.bench.poses import from_dsac_log
 
-    rows = from_dsac_log(log, data, split.value, out)
+    rows = from_dsac_log(log, data, split.value, out, overwrite)
     typer.echo(f"wrote {out}: {rows} frames")
 
 

@@ -18,9 +18,10 @@ from .hashing import digest
 
 
 class Strict(BaseModel):
-    """Base of every config model: unknown keys are errors, assignments are validated."""
+    """Base of every config model: unknown keys are errors, assignments are validated, a number
+    must be finite (no NaN or infinity)."""
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
 #: Cameras of the published datasets, as their tools (DSAC*, ACE, the setup scripts) describe
@@ -79,6 +80,11 @@ class CameraConfig(Strict):
             raise ValueError("camera: give all of fx, fy, cx, cy or none of them")
         if self.zfar <= self.znear:
             raise ValueError("camera: zfar must exceed znear")
+        if self.cx is not None and not (0 <= self.cx <= self.width and 0 <= self.cy <= self.height):
+            raise ValueError(
+                f"camera: the principal point (cx, cy) = ({self.cx:g}, {self.cy:g}) must lie inside the "
+                f"{self.width}x{self.height} image"
+            )
         return self
 
 
@@ -396,6 +402,63 @@ def _format_validation(err: ValidationError, source: str, overrides=()) -> str:
     return f"invalid config ({source}): " + "; ".join(parts)
 
 
+MAX_YAML_DEPTH = 32  # nesting of a config's mappings and lists
+MAX_YAML_NODES = 100_000  # values of a config with every alias expanded
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a document nested deeper than ``MAX_YAML_DEPTH`` (while it is
+    composed: no recursion runs out) or larger than ``MAX_YAML_NODES`` with its aliases expanded
+    (counted on the node graph, never expanded: an alias bomb costs nothing)."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                mark = self.peek_event().start_mark
+                raise ConfigError(f"nested deeper than {MAX_YAML_DEPTH} levels at line {mark.line + 1}")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+def _expanded_size(node, memo: dict, depth: int = 0) -> int:
+    """How many values ``node`` holds with its aliases expanded (memoized per node)."""
+    if id(node) in memo:
+        if memo[id(node)] is None:
+            raise ConfigError("an alias refers to a mapping or list that holds it (a cycle)")
+        return memo[id(node)]
+    if depth > MAX_YAML_DEPTH:
+        raise ConfigError(f"nested deeper than {MAX_YAML_DEPTH} levels (through aliases)")
+    memo[id(node)] = None
+    n = 1
+    if isinstance(node, yaml.SequenceNode):
+        n += sum(_expanded_size(c, memo, depth + 1) for c in node.value)
+    elif isinstance(node, yaml.MappingNode):
+        n += sum(_expanded_size(k, memo, depth + 1) + _expanded_size(v, memo, depth + 1) for k, v in node.value)
+    memo[id(node)] = n
+    return n
+
+
+def load_yaml_text(text: str):
+    """YAML text to Python values within ``MAX_YAML_DEPTH`` and ``MAX_YAML_NODES`` (a ``ConfigError``
+    naming the limit), through the safe loader; ``yaml.YAMLError`` for text that is not YAML."""
+    loader = _BoundedLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        if _expanded_size(node, {}) > MAX_YAML_NODES:
+            raise ConfigError(f"holds more than {MAX_YAML_NODES} values once its aliases are expanded")
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
 def apply_overrides(data: dict, overrides: list[str]) -> dict:
     """Apply ``key.path=value`` overrides (values parsed as YAML) to a raw config dict."""
     data = copy.deepcopy(data)
@@ -406,15 +469,19 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
         parts = [p for p in key.strip().split(".") if p]
         if not parts:
             raise ConfigError(f"--set: empty key in {item!r}")
+        if len(parts) > MAX_YAML_DEPTH:
+            raise ConfigError(f"--set {key[:60]}...: a key path deeper than {MAX_YAML_DEPTH} levels")
         node = data
         for p in parts[:-1]:
             node = node.setdefault(p, {})
             if not isinstance(node, dict):
                 raise ConfigError(f"--set {key}: {p} is not a section")
         try:
-            node[parts[-1]] = yaml.safe_load(raw)
+            node[parts[-1]] = load_yaml_text(raw)
         except yaml.YAMLError as err:
             raise ConfigError(f"--set {key}: value {raw!r} is not valid YAML ({str(err).splitlines()[0]})") from None
+        except ConfigError as err:
+            raise ConfigError(f"--set {key}: its value {err}") from None
     return data
 
 
@@ -443,7 +510,9 @@ def read_yaml(path: str | Path) -> dict:
     except UnicodeDecodeError as err:
         raise ConfigError(f"config file {path} is not UTF-8 text ({err.reason} at byte {err.start})") from None
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml_text(text)
+    except ConfigError as err:
+        raise ConfigError(f"config file {path} {err}; refused") from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""

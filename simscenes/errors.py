@@ -69,6 +69,10 @@ class SweepError(SimscenesError, ValueError):
     """An ablation sweep file or folder is invalid."""
 
 
+class GateError(SimscenesError, ValueError):
+    """A verb was about to write, link or remove outside what it owns (``io/gate.py``)."""
+
+
 class FolderBusyError(SimscenesError, RuntimeError):
     """Another process is writing the same output folder (a dataset, a run): one writer at a time."""
 

@@ -19,7 +19,7 @@ from tqdm import tqdm
 from .config import DatasetConfig
 from .engines import Engine, Workers, make_engine
 from .errors import GenerationError
-from .io import files
+from .io import files, gate
 from .io.formats.simscenes import layout, manifest, writer
 from .planning import plan
 from .renderers import FrameRenderer
@@ -37,8 +37,8 @@ def _check_target(out: Path, cfg: DatasetConfig, overwrite: bool) -> None:
             if p.is_dir() and not p.is_symlink():
                 shutil.rmtree(p)
             elif p.exists() or p.is_symlink():
-                p.unlink()
-        files.remove_stale_temporaries(out)
+                p.unlink()  # a link itself, never what it leads to
+        _remove_temporaries(out, [])
         return
     if meta.is_file():
         info = files.read_json(meta)
@@ -94,18 +94,24 @@ def _write(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress: bo
 
     _check_target(out, cfg, overwrite)
     scene, K, plans = plan(cfg)
-    if files.remove_stale_temporaries(out):
+    sealed = _sealed_digest(out)
+    if _remove_temporaries(out, plans):
         log.info("%s: removed temporary files of an interrupted run", out)
     objects = [m.name for m in scene.static] if scene.objects else None
-    files.write_json(out / "dataset.json", writer.dataset_json(cfg, K, plans, "in_progress", objects=objects))
-    (out / "scene").mkdir(exist_ok=True)
+    files.write_json(  # first: a folder killed after it is this dataset's, and resumes
+        gate.check_inside(out, out / layout.DATASET_FILE),
+        writer.dataset_json(cfg, K, plans, "in_progress", objects=objects),
+    )
+    for sp in plans:  # every folder of the layout made (or found) real and inside `out` before a write
+        gate.folder(out, sp.split, sp.name)
+    scene_dir = gate.folder(out, layout.SCENE_DIR)
     verts, faces = scene.static_merged()
     files.atomic_write_bytes(
-        out / "scene" / "static.ply", trimesh.Trimesh(verts, faces, process=False).export(file_type="ply")
+        gate.check_inside(out, scene_dir / layout.SCENE_MESH),
+        trimesh.Trimesh(verts, faces, process=False).export(file_type="ply"),
     )
     tasks = []
     for sp in plans:
-        (out / sp.split / sp.name).mkdir(parents=True, exist_ok=True)
         writer.write_sequence(out, sp)
         occ = [o.instance_id for o in sp.occluders]
         size = (cfg.camera.height, cfg.camera.width)
@@ -118,6 +124,16 @@ def _write(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress: bo
         tasks += [(str(out), sp, todo[k : k + CHUNK]) for k in range(0, len(todo), CHUNK)]
     n_todo = sum(len(t[2]) for t in tasks)
     n_all = sum(len(sp.poses) for sp in plans)
+    if (
+        sealed is not None
+        and not n_todo
+        and manifest.manifest_digest(out, writer.dataset_json(cfg, K, plans, "x")) != sealed
+    ):
+        raise GenerationError(
+            f"{out}: every frame checks against its meta.json, but those files differ from the manifest digest the "
+            "finished dataset recorded (edited by hand?); which frame changed cannot be told: generate the dataset "
+            "again in a new folder"
+        )
     log.info("%s: %d sequences, %d frames; %d to render (%d already complete)", out, len(plans), n_all, n_todo,
              n_all - n_todo)  # fmt: skip
     if tasks:
@@ -138,12 +154,25 @@ def _write(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress: bo
         ) from None
     finally:
         bar.close()
-    if files.remove_stale_temporaries(out):  # writers killed mid-file (their chunks were retried)
+    if _remove_temporaries(out, plans):  # writers killed mid-file (their chunks were retried)
         log.info("%s: removed temporary files of workers that died", out)
     stats = writer.stats(out, plans)
     info = writer.seal(out, writer.dataset_json(cfg, K, plans, "complete", stats, objects))
     files.write_json(out / layout.DATASET_FILE, info, durable=True)  # the dataset's completion marker
     return out
+
+
+def _remove_temporaries(out: Path, plans) -> int:
+    """Killed writers' temporaries in the layout's own folders, under the layout's own names."""
+    folders = [out, out / layout.SCENE_DIR, *(out / sp.split / sp.name for sp in plans)]
+    return gate.remove_stale_temporaries(folders, layout.is_layout_file)
+
+
+def _sealed_digest(out: Path) -> str | None:
+    """The manifest digest a finished dataset in ``out`` recorded (None: none there)."""
+    meta = out / layout.DATASET_FILE
+    info = files.read_json(meta) if meta.is_file() else {}
+    return info.get("manifest_digest") if info.get("status") == "complete" else None
 
 
 class ChunkWorker:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .engines import Workers, make_engine
 from .errors import DatasetFileError, SimscenesError
-from .io import files
+from .io import files, gate
 from .io.formats import detect_format, load_dataset
 from .io.formats.simscenes import layout, manifest
 
@@ -134,6 +134,16 @@ def repair(
             f"{info.get('format_version')}; generate it again in a new folder"
         )
     with files.exclusive(root, "simscenes verify --repair"):
+        for split, seqs in info["splits"].items():  # nothing is removed or written through a link out
+            for seq in seqs:
+                gate.folder(root, split, seq)
+        gate.folder(root, layout.SCENE_DIR)
+        if not report.damaged and any("manifest_digest" in x for x in report.dataset):
+            raise DatasetFileError(
+                f"{root}: every frame checks against its meta.json, but those files differ from the manifest digest "
+                "the finished dataset recorded (edited by hand?); which frame changed cannot be told, so --repair "
+                "does not seal it again: generate the dataset again in a new folder"
+            )
         for split, seq, i in report.damaged:
             for kind in (*layout.frame_files(True, info["format_version"]), *layout.OPTIONAL_FILES):
                 layout.frame_path(root, split, seq, i, kind).unlink(missing_ok=True)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DataError
-from .io import files
+from .io import files, gate
 from .io.dataset import Dataset
 from .scene import NO_SURFACE, occluder_mask
 
@@ -28,9 +28,9 @@ def _instance_rgb(inst: np.ndarray) -> np.ndarray:
     return img
 
 
-def contact_sheet(ds: Dataset, out: str | Path, split: str = "train", frames: int = 4) -> Path:
-    """Write a PNG grid (one row per frame) and return its path."""
-    _check_out(out)
+def contact_sheet(ds: Dataset, out: str | Path, split: str = "train", frames: int = 4, overwrite: bool = False) -> Path:
+    """Write a PNG grid (one row per frame) and return its path (``overwrite``: replace a file there)."""
+    _check_out(ds, out, overwrite)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -74,27 +74,30 @@ def contact_sheet(ds: Dataset, out: str | Path, split: str = "train", frames: in
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg")
 
 
-def _check_out(out) -> None:
-    """The picture's name must say its format (matplotlib picks the writer by the ending)."""
+def _check_out(ds: Dataset, out, overwrite: bool) -> None:
+    """The picture's name must say its format (matplotlib picks the writer by the ending); it is
+    a new file (or ``overwrite``) outside the dataset shown (``gate.output_file``)."""
     if Path(out).suffix.lower() not in IMAGE_SUFFIXES:
         raise DataError(f"--out {out}: name the picture with one of the endings {', '.join(IMAGE_SUFFIXES)}")
+    gate.output_file(out, [ds.root], overwrite)
 
 
 def _save(fig, out) -> Path:
     import matplotlib.pyplot as plt
 
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     with files.atomic_path(out) as tmp:
         fig.savefig(tmp, dpi=110, format=out.suffix[1:].lower())
     plt.close(fig)
     return out
 
 
-def backend_comparison(ds: Dataset, out: str | Path, split: str, seq: str, index: int, spp: int = 64) -> Path:
+def backend_comparison(
+    ds: Dataset, out: str | Path, split: str, seq: str, index: int, spp: int = 64, overwrite: bool = False
+) -> Path:
     """One frame rendered by every RGB backend from the dataset's own config (the scene is
     re-planned from its seed), beside its depth labels; RGB differences are appearance only."""
-    _check_out(out)
+    _check_out(ds, out, overwrite)
     import matplotlib
 
     matplotlib.use("Agg")

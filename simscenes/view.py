@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigError, DataError
-from .io import files
+from .io import files, gate
 from .io.formats import load_dataset
 
 JPEG_QUALITY = 90
@@ -58,14 +58,19 @@ def read_estimates(eval_dir: Path) -> dict[str, dict]:
     return {p.stem: {k: T for k, (T, _) in read_poses(p).items()} for p in found}
 
 
-def view(data, eval_dir=None, out=None, splits=None, every: int = 1, sparsity: str = "dense", spawn=None) -> dict:
-    """Log ``data`` (and ``eval_dir``'s estimates) to ``out`` (an ``.rrd`` file, written atomically),
+def view(
+    data, eval_dir=None, out=None, splits=None, every: int = 1, sparsity: str = "dense", spawn=None, overwrite=False
+) -> dict:
+    """Log ``data`` (and ``eval_dir``'s estimates) to ``out`` (a new ``.rrd`` file, or ``overwrite``,
+    outside ``data``; written atomically),
     or, without ``out``, to a viewer spawned here (``spawn``: rerun's, by default). Returns what
     was logged: frames per sequence and the estimators."""
     if every < 1:
         raise ConfigError(f"--every must be >= 1, got {every}")
     if out is not None and Path(out).suffix != ".rrd":
         raise ConfigError(f"--out {out}: a rerun recording ends in .rrd")
+    if out is not None:
+        gate.output_file(out, [data], overwrite)
     if out is None and spawn is None and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise ConfigError("no display here to open the rerun viewer; write a recording with --out FILE.rrd")
     rr = _rerun()

@@ -297,17 +297,17 @@ def test_bad_sweep_configs(tmp_path):
         Sweep(_write_sweep(tmp_path, settings=[{"name": "x", "value": 1, "colour": 3}]), tmp_path / "b", "quick")
     with pytest.raises(SweepError, match="no size 'huge'"):
         Sweep(_write_sweep(tmp_path), tmp_path / "c", "huge")
-    # a method that reads only the label spec (no training config of its own) still has it checked
+    # a method that reads only the label spec (no training config of its own) still has it checked,
+    # when the sweep is opened: before its sweep.json is written
     bad = _write_sweep(tmp_path, settings=[{"name": "x", "value": 1, "train": {"sparsity": "every:3"}}],
                        methods=["sift-pnp"])  # fmt: skip
-    sw = Sweep(bad, tmp_path / "d", "quick")
     with pytest.raises(SweepError, match=r"\[x/.*\] train: .*every:3"):
-        sw.method(sw.cells()[0])
+        Sweep(bad, tmp_path / "d", "quick")
+    assert not (tmp_path / "d").exists()
     noisy = _write_sweep(tmp_path, settings=[{"name": "n", "value": 1, "train": {"label_noise": {"depth_sigma": -1}}}],
                          methods=["sift-pnp"])  # fmt: skip
-    sw = Sweep(noisy, tmp_path / "e", "quick")
     with pytest.raises(SweepError, match=r"\] train: label_noise.depth_sigma: .*greater than or equal to 0"):
-        sw.method(sw.cells()[0])
+        Sweep(noisy, tmp_path / "e", "quick")
 
 
 @pytest.mark.parametrize("sweep", ["sparsity.yaml", "occlusion.yaml", "constraints.yaml"])

@@ -25,6 +25,7 @@ from simscenes.cli import app
 from simscenes.errors import DatasetFileError
 from simscenes.io import files
 from simscenes.io.formats.simscenes.layout import frame_path
+from simscenes.io.formats.simscenes.manifest import dataset_digest
 
 TRAIN_TINY = REPO / "configs/train/tiny.yaml"
 
@@ -199,11 +200,12 @@ def test_links_out_of_the_folder_and_hostile_records_are_refused(ds, tmp_path):
     assert any("differs from meta.json" in p for p in rep.damaged[("train", "seq-00", 1)])
     # a declared frame count no folder could hold, and a files record pointing out
     info = json.loads((ds / "dataset.json").read_text())
-    info.pop("dataset_sha256")
     info["files"]["../victim/frame-000000.meta.json"] = {"size": 8, "sha256": "0" * 64}
+    info["dataset_sha256"] = dataset_digest(info)  # a forger's dataset.json: its own digest matches
     (ds / "dataset.json").write_text(json.dumps(info))
     assert any("points outside the dataset folder" in p for p in integrity.verify(ds).dataset)
     info["splits"]["test"]["seq-00"]["frames"] = 10**12
+    info["dataset_sha256"] = dataset_digest(info)
     (ds / "dataset.json").write_text(json.dumps(info))
     with pytest.raises(DatasetFileError, match="declares 1000000000000 frames"):
         integrity.verify(ds)
@@ -213,8 +215,8 @@ def test_links_out_of_the_folder_and_hostile_records_are_refused(ds, tmp_path):
 def _edit_dataset_json(edit):
     def mutate(ds: Path) -> None:
         info = json.loads((ds / "dataset.json").read_text())
-        info.pop("dataset_sha256")  # a hostile folder need not carry a digest
         edit(info)
+        info["dataset_sha256"] = dataset_digest(info)  # a hostile folder's own digest matches
         (ds / "dataset.json").write_text(json.dumps(info))
 
     return mutate

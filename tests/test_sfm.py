@@ -60,14 +60,17 @@ def test_the_report_states_the_label_error_against_the_exact_surface(textured_da
     assert rep["points"] == len(sfm_sparsity.model(ds).points)
 
 
-def test_sfm_is_deterministic_and_cached(textured_dataset, tmp_path):
-    copy = tmp_path / "ds"
-    shutil.copytree(textured_dataset, copy, ignore=shutil.ignore_patterns("sfm"))
+def test_sfm_is_deterministic_and_cached_outside_the_dataset(textured_dataset, tmp_path, monkeypatch):
+    copy, cache = tmp_path / "ds", tmp_path / "cache"
+    monkeypatch.setenv("SIMSCENES_CACHE", str(cache))
+    shutil.copytree(textured_dataset, copy)
+    before = {p.name for p in copy.iterdir()}
     a = sfm_sparsity.model(simscenes.load_dataset(copy, sparsity="sfm"))
-    shutil.rmtree(copy / "sfm")
+    (model,) = (cache / "sfm").glob("*/model.npz")
+    model.write_bytes(model.read_bytes()[:100])  # a damaged cache is made again, not read
     b = sfm_sparsity.model(simscenes.load_dataset(copy, sparsity="sfm"))
     assert np.array_equal(a.points, b.points)  # single-threaded pycolmap: the same points every run
-    assert len(list((copy / "sfm").iterdir())) == 1
+    assert len(list((cache / "sfm").iterdir())) == 1 and {p.name for p in copy.iterdir()} == before
     c = simscenes.load_dataset(copy, sparsity="sfm:0.02", label_stride=STRIDE)
     f = c.frame("train", "seq-00", 0)
     assert 0 < f.label_mask.sum() <= round(0.02 * 15 * 20)

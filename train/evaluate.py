@@ -12,7 +12,7 @@ from simscenes.bench.judge import judge
 from simscenes.bench.methods.views import dataset_queries
 from simscenes.bench.poses import read_poses
 from simscenes.errors import ConfigError
-from simscenes.io import files
+from simscenes.io import files, gate
 from simscenes.io.formats import load_dataset
 
 from .config import TrainConfig
@@ -36,19 +36,22 @@ def evaluate(
     return judge(poses, data, split, out, thresholds, overlays)
 
 
-def localize(run, data, split: str, out, device: str = "auto", estimator: str = "kabsch-weighted") -> dict:
-    """Write ``estimator``'s poses file of ``split`` (``simscenes.bench.poses``) to ``out``; return
-    the frame count and the median errors against the dataset's poses."""
+def localize(
+    run, data, split: str, out, device: str = "auto", estimator: str = "kabsch-weighted", overwrite: bool = False
+) -> dict:
+    """Write ``estimator``'s poses file of ``split`` (``simscenes.bench.poses``) to ``out`` (a new
+    file outside ``data``, or ``overwrite``); return the frame count and the median
+    errors against the dataset's poses."""
     import shutil
     import tempfile
 
     from simscenes import geometry as geo
 
+    gate.output_file(out, [data], overwrite)
     cfg = TrainConfig.parse(load_checkpoint(Path(run) / "checkpoint.pt")["config"], f"{run}/checkpoint.pt")
     ds = load_dataset(data)
     with tempfile.TemporaryDirectory(prefix="simscenes-localize-") as tmp:
         got = ScrPaper(cfg, (estimator,), device=device).localize(dataset_queries(ds, split), Path(run), Path(tmp))
-        Path(out).parent.mkdir(parents=True, exist_ok=True)
         with files.atomic_path(out) as part:
             shutil.copyfile(got[estimator], part)
     truth = {q: ds.poses(split, q) for q in ds.sequences(split)}  # each sequence's poses read once

@@ -20,7 +20,7 @@ import torch
 from tqdm import tqdm
 
 from simscenes.errors import ConfigError, TrainingError
-from simscenes.io import files
+from simscenes.io import files, gate
 
 from . import losses as L
 from .config import SCHEMA_VERSION, TrainConfig
@@ -249,6 +249,7 @@ class Trainer:
         self.cfg, self.run, self.progress = cfg, Path(run), progress and self.group.main
         self._hold = ExitStack()  # the run folder, held by rank 0 from here to the end of train()
         if self.group.main:
+            gate.output_folder(self.run, [data])  # a run folder never lies in the dataset it reads
             self._hold.enter_context(files.exclusive(self.run, "simscenes train"))
         try:
             self.device = self.group.device

@@ -24,7 +24,7 @@ import numpy as np
 from simscenes import geometry as geo
 from simscenes.bench import plots
 from simscenes.bench.poses import read_poses
-from simscenes.io import files
+from simscenes.io import files, gate
 from simscenes.io.formats import load_dataset
 from simscenes.scene import occluder_coverage
 
@@ -61,8 +61,8 @@ def judge(
     """Write ``out/metrics.json`` and ``out/frames.csv`` for the poses files ``{estimator: path}``
     of the frames of ``split`` of ``data``; return the metrics. ``keep``: also copy each poses file
     to ``out/poses/ESTIMATOR.txt`` once it has been judged (``simscenes view --eval`` reads them)."""
+    out = gate.output_folder(out, [data])  # never written into the dataset judged against
     ds = load_dataset(data)
-    out = Path(out)
     kind = ds.scene_kind
     thresholds = thresholds or thresholds_for(kind)
     keys = [(split, q, i) for q in ds.sequences(split) for i in range(ds.num_frames(split, q))]

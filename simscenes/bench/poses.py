@@ -84,19 +84,21 @@ def read_poses(path: str | Path, expect: list[Key] | None = None) -> dict[Key, t
     return out
 
 
-def from_dsac_log(log: str | Path, data: str | Path, split: str, out: str | Path) -> int:
+def from_dsac_log(log: str | Path, data: str | Path, split: str, out: str | Path, overwrite: bool = False) -> int:
     """Write the poses of a DSAC* (``test.py``), ACE (``test_ace.py``) or hloc (``localize_sfm``
     with ``--prepend_camera_name``) pose log as a simscenes poses file; returns the number of
     frames. Their lines are ``FILE qw qx qy qz tx ty tz ...`` with (q, t) the world-to-camera pose
     and FILE ``SEQ-frame-NNNNNN.color.png`` as our ``dsac`` export names it (the 7scenes export's
     sequences are mapped back through its sidecar) or ``[SPLIT/]SEQ/frame-NNNNNN.png`` as the
-    ``colmap`` export does."""
+    ``colmap`` export does. ``out`` is a new file outside ``data`` (or ``overwrite``)."""
     import re
 
     from scipy.spatial.transform import Rotation
 
+    from simscenes.io import gate
     from simscenes.io.formats.common import read_sidecar
 
+    gate.output_file(out, [data], overwrite)
     seqs = {k.split("/", 1)[1]: v.split("/", 1)[1] for k, v in read_sidecar(Path(data)).get("sequences", {}).items()
             if k.startswith(f"{split}/")}  # fmt: skip
     name = re.compile(r"^(?P<seq>.+?)-frame-(?P<index>\d+)(?:\.color)?\.png$")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -18,6 +19,7 @@ _SPEC: Workers | None = None
 
 def _init(spec: Workers, threads: int) -> None:
     global _WORKER, _SPEC
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it ends the workers
     _SPEC, _WORKER = spec, build_worker(spec, threads)
 
 
@@ -63,6 +65,7 @@ class LocalEngine:
                 close(w)
             return
         threads = max(1, (os.cpu_count() or 1) // n)
+        before = set(mp.active_children())
         # the executor starts its processes when tasks are submitted: keep the environment set
         with (
             thread_env(threads),
@@ -70,11 +73,16 @@ class LocalEngine:
                 n, mp_context=mp.get_context("spawn"), initializer=_init, initargs=(spec, threads)
             ) as pool,
         ):
-            futures = []
+            futures, interrupted = [], False
             try:  # a worker can die while tasks are still being submitted: submit raises then
                 futures.extend(pool.submit(_run, t) for t in tasks)
                 for fut in as_completed(futures):
                     yield fut.result()
+            except KeyboardInterrupt:  # Ctrl-C: the workers (which ignore it) end now, mid-task
+                interrupted = True  # the pool marks its futures broken itself (cancelling them too races it)
+                for p in set(mp.active_children()) - before:
+                    p.terminate()
+                raise
             except BrokenProcessPool:
                 raise EngineError(
                     "a worker process died (killed, or out of memory); the work it and the others finished is "
@@ -82,5 +90,5 @@ class LocalEngine:
                     "restarts dead workers"
                 ) from None
             finally:
-                for fut in futures:
+                for fut in futures if not interrupted else ():
                     fut.cancel()

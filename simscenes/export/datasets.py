@@ -11,11 +11,10 @@ writer does not take (``Writer.options``) are refused by name. The export is wri
 from __future__ import annotations
 
 import logging
-import shutil
 from pathlib import Path
 
 from ..errors import ConfigError, ExportError
-from ..io import files
+from ..io import files, gate
 from ..io.formats import load_dataset
 from ..io.formats.common import SIDECAR
 from .base import WRITTEN_BY
@@ -68,9 +67,8 @@ def export(
     out = Path(out)
     _check_target(Path(src), out, overwrite)
     names = W.sequence_names(ds, splits)
-    part = out.with_name(out.name + ".partial")
-    with files.exclusive(part, "simscenes export"):  # a second export into the same --out is refused
-        files.clear(part)  # an interrupted export's files: start again (exports are cheap)
+    # a second export into the same --out is refused; an earlier export there goes only once this one is complete
+    with gate.staging(out, "simscenes export", replace=True) as part:
         writer = W(
             ds,
             names,
@@ -91,14 +89,8 @@ def export(
             for s, q, i in jobs:
                 writer.frame(part, s, q, i)
             writer.finish(part, Path(src))
-        except BaseException:
-            shutil.rmtree(part, ignore_errors=True)  # nothing half-written stays behind
-            raise
         finally:
             writer.close()
-        if out.exists():  # --overwrite: the old export goes only once the new one is complete
-            shutil.rmtree(out)
-        part.rename(out)
     log.info("exported %d frames of %s to %s (%s)", len(jobs), src, out, fmt)
     return out
 

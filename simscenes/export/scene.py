@@ -17,7 +17,7 @@ import yaml
 
 from ..config import DatasetConfig
 from ..errors import ExportError
-from ..io import files
+from ..io import files, gate
 from ..scene import Scene
 from ..scenegen.mesh import Y_UP_TO_Z_UP
 from ..trajectory import apply_similarity
@@ -47,9 +47,17 @@ def write_glb(scene: Scene, out: Path) -> Path:
     return out
 
 
-def export_scene(cfg: DatasetConfig, out: Path, trajectories: Path | None = None, config_out: Path | None = None):
+def export_scene(
+    cfg: DatasetConfig,
+    out: Path,
+    trajectories: Path | None = None,
+    config_out: Path | None = None,
+    overwrite: bool = False,
+    reads=(),
+):
     """Write ``out`` (GLB); with ``trajectories``, the planned sequences as TUM files there; with
-    ``config_out``, a dataset config that renders the frozen scene and trajectories."""
+    ``config_out``, a dataset config that renders the frozen scene and trajectories. Every file is
+    new (or ``overwrite``) and outside the folders of ``reads`` (the dataset it came from)."""
     from ..planning import plan
 
     if out.suffix.lower() != ".glb":
@@ -57,13 +65,16 @@ def export_scene(cfg: DatasetConfig, out: Path, trajectories: Path | None = None
     if config_out is not None and trajectories is None:
         raise ExportError("--config-out needs --trajectories (the frozen config replays those files)")
     scene, _, plans = plan(cfg)
+    targets = [out, *([config_out] if config_out else [])]
+    targets += [trajectories / sp.split / f"{sp.name}.tum" for sp in plans] if trajectories is not None else []
+    for path in targets:  # all checked before any is written
+        gate.output_file(path, reads, overwrite)
     written = [write_glb(scene, out)]
     given = {"train": [], "test": []}
     if trajectories is not None:
         to_file = TO_GLB @ (np.linalg.inv(scene.from_file) if scene.from_file is not None else np.eye(4))
         for sp in plans:
             path = trajectories / sp.split / f"{sp.name}.tum"
-            path.parent.mkdir(parents=True, exist_ok=True)
             with files.atomic_path(path) as tmp:
                 write_tum(tmp, apply_similarity(to_file, sp.poses), sp.timestamps)
             given[sp.split].append(path)
@@ -91,7 +102,6 @@ def _frozen_config(cfg: DatasetConfig, scene: Scene, glb: Path, given: dict, pat
         traj["from"][f"{split}_sha256"] = [source_sha256(p) for p in given[split]]
     d["trajectory"] = traj
     d["name"] = f"{cfg.name}-frozen"
-    path.parent.mkdir(parents=True, exist_ok=True)
     head = f"# Frozen from config '{cfg.name}' (digest {cfg.digest()[:12]}) by `simscenes export-scene`.\n"
     with files.atomic_path(path) as tmp:
         tmp.write_text(head + yaml.safe_dump(d, sort_keys=False))

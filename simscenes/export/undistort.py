@@ -11,7 +11,7 @@ import shutil
 from pathlib import Path
 
 from ..errors import ExportError
-from ..io import files
+from ..io import gate
 from ..io.formats.colmap import TEST_LIST, model_folder
 
 
@@ -27,19 +27,12 @@ def undistort(src: str | Path, out: str | Path) -> Path:
         raise ExportError(f"{out} exists; undistort writes a new folder")
     if out.resolve().is_relative_to(src.resolve()):
         raise ExportError(f"{out} is inside the source {src}; write it elsewhere")
-    part = out.with_name(out.name + ".partial")
-    with files.exclusive(part, "simscenes undistort"):
-        files.clear(part)  # an interrupted run's files
-        try:
-            keep = pycolmap.UndistortCameraOptions()
-            keep.min_scale = keep.max_scale = 1.0  # the image size stays (a network wants its multiples of 8)
-            pycolmap.undistort_images(str(part), str(model), str(src / "images"), output_type="COLMAP",
-                                      undistort_options=keep)  # fmt: skip
-            if (src / TEST_LIST).is_file():
-                shutil.copyfile(src / TEST_LIST, part / TEST_LIST)
-            pycolmap.Reconstruction(str(part / "sparse"))  # what the undistorter wrote must read back
-        except BaseException:
-            files.clear(part)  # nothing half-written stays (the empty folder goes with its lock)
-            raise
-        part.rename(out)
+    with gate.staging(out, "simscenes undistort") as part:
+        keep = pycolmap.UndistortCameraOptions()
+        keep.min_scale = keep.max_scale = 1.0  # the image size stays (a network wants its multiples of 8)
+        pycolmap.undistort_images(str(part), str(model), str(src / "images"), output_type="COLMAP",
+                                  undistort_options=keep)  # fmt: skip
+        if (src / TEST_LIST).is_file():
+            shutil.copyfile(src / TEST_LIST, part / TEST_LIST)
+        pycolmap.Reconstruction(str(part / "sparse"))  # what the undistorter wrote must read back
     return out

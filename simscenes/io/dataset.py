@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import ConfigError, DataError
 from ..hashing import digest
 from ..scene import NO_SURFACE, STATIC_ID, occluder_mask
-from . import files
+from . import files, validate
 from .labels import check_policy
 from .noise import LabelNoise, apply_label_noise, noise_rng
 from .sparsity import MODES, FrameContext, frame_rng, parse_sparsity, sparsity_mask
@@ -119,8 +119,19 @@ class Dataset:
         return None
 
     def poses(self, split: str, seq: str) -> np.ndarray:
-        """All camera-to-world poses (N, 4, 4) of a sequence."""
+        """All camera-to-world poses (N, 4, 4) of a sequence, each a checked rigid transform."""
+        T = self._poses(split, seq)
+        for i, Ti in enumerate(T):
+            validate.pose(Ti, f"{self.root} {split}/{seq}/{i}")
+        return T
+
+    def _poses(self, split: str, seq: str) -> np.ndarray:
         return np.stack([self._pose(split, seq, i) for i in range(self.num_frames(split, seq))])
+
+    def check(self) -> None:
+        """The validation gate on what the reader declares (``load_dataset`` runs it): image size, K."""
+        self.image_size = validate.image_size(self.image_size, f"{self.root}")
+        self.K = validate.intrinsics(self.K, self.image_size, f"{self.root}")
 
     def identity(self) -> str:
         """What identifies this dataset's content for a run trained on it (a resume on other data
@@ -138,14 +149,24 @@ class Dataset:
         return digest({"format": self.format, "K": self.K.tolist(), "size": list(self.image_size), "seqs": seqs}, 32)
 
     def frame_K(self, split: str, seq: str, index: int) -> np.ndarray:
-        """Intrinsics (3, 3) of one frame, without reading its images (readers whose frames
-        have their own K override this)."""
+        """Intrinsics (3, 3) of one frame, without reading its images, checked (``io/validate.py``)."""
         self._check_seq(split, seq)
+        return validate.intrinsics(
+            self._frame_K(split, seq, index), self.image_size, f"{self.root} {split}/{seq}/{index}"
+        )
+
+    def _frame_K(self, split: str, seq: str, index: int) -> np.ndarray:
+        """One frame's K (readers whose frames have their own K override this)."""
         return self.K.copy()
 
     def raw(self, split: str, seq: str, index: int) -> RawFrame:
-        """One frame's raw arrays as its files hold them: no label policy, sparsity or noise."""
-        return self._read(split, seq, index)
+        """One frame's raw arrays as its files hold them: no label policy, sparsity or noise; its
+        pose and K checked (``io/validate.py``)."""
+        r = self._read(split, seq, index)
+        where = f"{self.root} {split}/{seq}/{index}"
+        validate.pose(r.T_wc, where)
+        validate.intrinsics(r.K, self.image_size, where)
+        return r
 
     def _read(self, split: str, seq: str, index: int) -> RawFrame:
         raise NotImplementedError
@@ -157,7 +178,7 @@ class Dataset:
         n = self.num_frames(split, seq)
         if not 0 <= index < n:
             raise DataError(f"{split}/{seq} has {n} frames; index {index} out of range")
-        r = self._read(split, seq, index)
+        r = self.raw(split, seq, index)
         for name, a in (("rgb", r.rgb), ("depth", r.depth), ("coords", r.coords), ("instance", r.instance)):
             if a.shape[:2] != self.image_size:
                 raise files.DatasetFileError(

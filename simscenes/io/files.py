@@ -120,9 +120,13 @@ def record(data: bytes) -> dict:
 
 
 def check_record(path: Path, rec: dict | None) -> None:
-    """Raise ``DatasetFileError`` when ``path`` does not hold what its record says (size, sha256)."""
+    """Raise ``DatasetFileError`` when ``path`` does not hold what its record says (size, sha256),
+    or has no record (``None``): a file the layout records and its record does not is damage."""
     if rec is None:
-        return
+        raise DatasetFileError(
+            f"{path}: not recorded (its record in the frame's meta.json or in dataset.json is missing: damaged or "
+            "edited); `simscenes verify --repair` re-renders it"
+        )
     if not path.is_file():
         raise DatasetFileError(f"missing file: {path}")
     if not isinstance(rec, dict) or not isinstance(rec.get("size"), int) or not isinstance(rec.get("sha256"), str):
@@ -156,8 +160,30 @@ def atomic_write_text(path: str | Path, text: str, durable: bool = False) -> dic
     return atomic_write_bytes(path, text.encode(), durable)
 
 
+def json_safe(obj):
+    """``obj`` with every NaN or infinity (Python or numpy) as ``None``, numpy numbers as Python's:
+    what JSON can hold (``json.dumps`` would write ``NaN`` / ``Infinity``, which is not JSON)."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, (np.ndarray, np.generic)):
+        return json_safe(obj.tolist())
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
+
+
+def nulls_as_nan(d: dict) -> dict:
+    """A ``json.loads`` object hook: ``null`` values (what ``json_safe`` wrote for a number that was
+    not finite) read back as NaN."""
+    return {k: float("nan") if v is None else v for k, v in d.items()}
+
+
 def write_json(path: str | Path, obj, sort_keys: bool = True, durable: bool = False) -> dict:
-    return atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=sort_keys, default=float) + "\n", durable)
+    """``obj`` as JSON (NaN and infinity written as ``null``: ``json_safe``), atomically."""
+    text = json.dumps(json_safe(obj), indent=1, sort_keys=sort_keys, allow_nan=False)
+    return atomic_write_text(path, text + "\n", durable)
 
 
 def write_csv(path: str | Path, rows: list[dict], fieldnames: list[str], durable: bool = False) -> None:

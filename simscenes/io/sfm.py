@@ -12,16 +12,22 @@ its Cambridge labels.
    (``registration.sparse_labels``, as the Cambridge reader does): depth and coordinates are the
    point's, not the exact surface's, so the labels carry real SfM error.
 
-The model is cached in ``DATASET/sfm/KEY/`` (KEY: the options and the dataset's digest) and
-reused. pycolmap runs single-threaded by default: its multi-threaded matching and triangulation
-give slightly different point sets from run to run (measured: 1057 vs 1058 points), the
+The model is cached in the user's cache folder, never in the dataset (``$SIMSCENES_CACHE``, else
+``$XDG_CACHE_HOME/simscenes``, else ``~/.cache/simscenes``; ``sfm/KEY/``, KEY: the options and the
+dataset's identity), with the sha256 of its arrays: a damaged or edited cache is made again.
+pycolmap runs single-threaded by default: its multi-threaded matching and triangulation give
+slightly different point sets from run to run (measured: 1057 vs 1058 points), the
 single-threaded run the same points every time (tested). Test frames get no SfM labels.
 """
 
 from __future__ import annotations
 
+import hashlib
+import logging
+import os
 import shutil
 import tempfile
+import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -30,8 +36,12 @@ import numpy as np
 from .. import geometry as geo
 from ..errors import DataError
 from ..hashing import digest
-from . import files
+from . import files, gate
 from .registration import sparse_labels
+
+log = logging.getLogger(__name__)
+CACHE_ENV = "SIMSCENES_CACHE"
+MODEL_FILE, INFO_FILE = "model.npz", "sfm.json"
 
 EXHAUSTIVE_MAX = 200
 SEQUENTIAL_OVERLAP = 10
@@ -76,7 +86,7 @@ class SfmModel:
 
     def save(self, folder: Path) -> None:
         keys = sorted(self.seen)
-        with files.atomic_path(folder / "model.npz") as tmp, open(tmp, "wb") as f:
+        with files.atomic_path(folder / MODEL_FILE) as tmp, open(tmp, "wb") as f:
             np.savez_compressed(
                 f,
                 points=self.points,
@@ -89,27 +99,57 @@ class SfmModel:
 
     @classmethod
     def load(cls, folder: Path) -> SfmModel:
-        with np.load(folder / "model.npz") as z:
+        with np.load(folder / MODEL_FILE, allow_pickle=False) as z:
             off, seen = z["offsets"], z["seen"]
             frames = [(f.rsplit("/", 1)[0], int(f.rsplit("/", 1)[1])) for f in z["frames"]]
             per = {k: seen[off[n] : off[n + 1]] for n, k in enumerate(frames)}
             return cls(z["points"], z["track_length"], z["error_px"], per)
 
 
+def cache_root() -> Path:
+    """The user's cache folder for simscenes (``$SIMSCENES_CACHE``, ``$XDG_CACHE_HOME/simscenes``
+    or ``~/.cache/simscenes``)."""
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "simscenes"
+
+
 def _key(ds, opts: SfmOptions) -> str:
-    ident = ds.meta.get("manifest_digest") or ds.meta.get("config_digest") or str(ds.root)
+    ident = ds.identity() if ds.format == "simscenes" else [ds.format, ds.identity(), os.path.realpath(ds.root)]
     return digest({"dataset": ident, **opts.key()})
 
 
-def model_for(ds, opts: SfmOptions = SfmOptions()) -> SfmModel:
-    """The dataset's SfM model: loaded from its cache, else reconstructed and cached."""
-    folder = Path(ds.root) / "sfm" / _key(ds, opts)
-    if (folder / "model.npz").is_file():
+def _cached(folder: Path) -> SfmModel | None:
+    """The model cached in ``folder`` when its sha256 matches the one recorded beside it, else None
+    (nothing there, or damaged or edited: a warning, and it is made again)."""
+    if not (folder / MODEL_FILE).is_file():
+        return None
+    try:
+        info = files.read_json(folder / INFO_FILE)
+        if hashlib.sha256((folder / MODEL_FILE).read_bytes()).hexdigest() != info.get("model_sha256"):
+            raise files.DatasetFileError("its sha256 differs from the one recorded")
         return SfmModel.load(folder)
+    except (files.DatasetFileError, OSError, ValueError, KeyError, TypeError, AttributeError, EOFError,
+            zipfile.BadZipFile) as err:  # fmt: skip
+        log.warning("%s: the cached SfM model is unusable (%s); reconstructing it", folder, err)
+        return None
+
+
+def model_for(ds, opts: SfmOptions = SfmOptions()) -> SfmModel:
+    """The dataset's SfM model: loaded from the user's cache (``cache_root``), else reconstructed
+    and cached there."""
+    key = _key(ds, opts)
+    cached = _cached(cache_root() / "sfm" / key)
+    if cached is not None:
+        return cached
     model, stats = reconstruct(ds, opts)
-    folder.mkdir(parents=True, exist_ok=True)
+    root = cache_root()
+    root.mkdir(parents=True, exist_ok=True)
+    folder = gate.folder(root, "sfm", key)
     model.save(folder)
-    files.write_json(folder / "sfm.json", {"options": asdict(opts), **stats})
+    sha = hashlib.sha256((folder / MODEL_FILE).read_bytes()).hexdigest()
+    files.write_json(folder / INFO_FILE, {"options": asdict(opts), "model_sha256": sha, **stats})
     return model
 
 

@@ -8,7 +8,8 @@ from typing import Literal, Optional, Union
 from pydantic import Field, model_validator
 
 from simscenes.config import Strict, parse_config, read_yaml
-from simscenes.errors import SweepError
+from simscenes.errors import DatasetFileError, SweepError
+from simscenes.io import files
 
 from ..methods.command import CommandStanza
 
@@ -84,9 +85,16 @@ def deep_merge(base: dict, *over: dict) -> dict:
 
 
 def load_sweep(path) -> SweepConfig:
-    """A sweep file; names must not contain '/' (they are folder names)."""
+    """A sweep file; its setting and variant names are folder names, so each is a plain name
+    (``files.safe_name``: no separator, ``..``, leading dot, NUL or newline) and unique."""
     cfg = parse_config(SweepConfig, read_yaml(path), str(path))
-    for n in [s.name for s in cfg.settings] + [v.name for v in cfg.variants]:
-        if "/" in n:
-            raise SweepError(f"{path}: names must not contain '/': {n!r}")
+    for kind, names in (("setting", [s.name for s in cfg.settings]), ("variant", [v.name for v in cfg.variants])):
+        for n in names:
+            try:
+                files.safe_name(n, f"{path}: {kind}")
+            except DatasetFileError as err:
+                raise SweepError(str(err).replace("file or folder name", f"{kind} name (it names a folder)")) from None
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise SweepError(f"{path}: two {kind}s are named {twice[0]!r}; each names its own folder")
     return cfg

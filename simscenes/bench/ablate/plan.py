@@ -136,6 +136,9 @@ class Plan:
         if self.regime:  # a sweep without one keeps the digest it had before regimes
             ident["regime"] = self.regime
         self.digest = _digest(ident)
+        for cell in self.cells(self.seeds[:1]):  # the whole sweep is valid before sweep.json is written
+            self.method(cell)  # its training options, read by the method, and so its datasets' configs
+            self.configs(cell)
         self._claim()
 
     def _claim(self) -> None:

@@ -42,7 +42,7 @@ def rows(plan: Plan) -> list[dict]:
         base = {"method": c.method, "setting": c.setting.name, "value": c.setting.value, "variant": c.variant.name,
                 "seed": c.seed, "uses_labels": _uses_labels(plan, c.method)}  # fmt: skip
         if (cell / "metrics.json").is_file():
-            m = json.loads((cell / "metrics.json").read_text())
+            m = json.loads((cell / "metrics.json").read_text(), object_hook=files.nulls_as_nan)
             cov = plan.eval_stats(c).get("occluder_coverage_mean", {}).get(plan.cfg.split)
             diag = (
                 {k: m["weights"][k] for k in ("auc_occluder", "mean_weight_occluder", "mean_weight_static")}
@@ -208,7 +208,7 @@ def per_sequence_markdown(plan: Plan) -> str:
         cell = plan.cell_dir(c)
         if not (cell / "metrics.json").is_file():
             continue
-        m = json.loads((cell / "metrics.json").read_text())
+        m = json.loads((cell / "metrics.json").read_text(), object_hook=files.nulls_as_nan)
         for e, seqs in m["per_sequence"].items():
             rs.append({"method": c.method, "variant": c.variant.name, "estimator": e})
             for q, r in seqs.items():

@@ -60,6 +60,7 @@ def load_dataset(
         raise DatasetFileError(f"dataset folder not found: {path}")
     name = detect_format(path) if format == "auto" else format
     ds = READERS[name](path, sparsity=sparsity, labels=labels, label_stride=label_stride, seed=seed)
+    ds.check()
     if label_noise is not None:
         ds.label_noise = label_noise if isinstance(label_noise, LabelNoise) else _noise(label_noise)
     return ds

@@ -152,8 +152,7 @@ class CambridgeDataset(Dataset):
     def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
         return self._frames[(split, seq)][index][1].copy()
 
-    def frame_K(self, split: str, seq: str, index: int) -> np.ndarray:
-        self._check_seq(split, seq)
+    def _frame_K(self, split: str, seq: str, index: int) -> np.ndarray:
         return self._K(self._frames[(split, seq)][index][2][1])
 
     def _read(self, split: str, seq: str, index: int) -> RawFrame:

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ... import geometry as geo
-from .. import files
+from .. import files, validate
 from ..dataset import Dataset, RawFrame, static_instance
 from ..registration import sparse_labels
 from .common import read_rgb, read_sidecar, scene_kind_from_centres
@@ -63,9 +63,9 @@ class ColmapDataset(Dataset):
         self.name = side.get("name", self.root.name)
         tests = self._test_names()
         groups: dict[tuple[str, str], list] = {}
-        for im in rec.images.values():
-            if not im.has_pose:
-                continue
+        registered = [im for im in rec.images.values() if im.has_pose]
+        validate.unique((im.name for im in registered), f"{folder} images")
+        for im in registered:
             cam = rec.cameras[im.camera_id]
             model = cam.model.name
             if model not in PINHOLE_MODELS:
@@ -77,6 +77,11 @@ class ColmapDataset(Dataset):
             K = geo.intrinsics(p[0], p[0], p[1], p[2]) if model == "SIMPLE_PINHOLE" else geo.intrinsics(*p[:4])
             T_cw = np.eye(4)
             T_cw[:3] = im.cam_from_world().matrix()
+            q = np.asarray(im.cam_from_world().rotation.quat)
+            if not abs(float(np.linalg.norm(q)) - 1.0) < validate.POSE_TOL:  # pycolmap does not normalize it
+                norm = float(np.linalg.norm(q))
+                raise files.DatasetFileError(f"{folder} image {im.name}: its quaternion has norm {norm:g}, not 1")
+            validate.pose(geo.invert_pose(T_cw), f"{folder} image {im.name}")
             seen = np.array([rec.points3D[q.point3D_id].xyz for q in im.points2D if q.has_point3D()]).reshape(-1, 3)
             path = files.inside(self.root / "images", im.name, f"{folder} image {im.image_id}")
             split = "test" if (im.name in tests if tests is not None else im.name.startswith("test/")) else "train"
@@ -109,8 +114,7 @@ class ColmapDataset(Dataset):
     def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
         return self._frames[(split, seq)][index][2].copy()
 
-    def frame_K(self, split: str, seq: str, index: int) -> np.ndarray:
-        self._check_seq(split, seq)
+    def _frame_K(self, split: str, seq: str, index: int) -> np.ndarray:
         return self._frames[(split, seq)][index][3].copy()
 
     def _read(self, split: str, seq: str, index: int) -> RawFrame:

@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import Literal, Optional
 
 import cv2
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .. import files
 
@@ -16,9 +18,53 @@ from .. import files
 SIDECAR = "simscenes.json"
 
 
+Row3 = list[float]
+
+
+class _Open(BaseModel):
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
+
+
+class DepthCameraSide(_Open):
+    K: list[Row3] = Field(min_length=3, max_length=3)
+    T_rgb_depth: list[list[float]] = Field(min_length=4, max_length=4)
+    height: int = Field(gt=0, le=65535)
+    width: int = Field(gt=0, le=65535)
+
+
+class Sidecar(_Open):
+    """What a reader takes from ``simscenes.json`` (the rest is description, kept as written)."""
+
+    name: Optional[str] = None
+    scene_kind: Optional[Literal["indoor", "outdoor"]] = None
+    K: Optional[list[Row3]] = Field(None, min_length=3, max_length=3)
+    depth_camera: Optional[DepthCameraSide] = None
+    sequences: dict[str, str] = {}
+
+
 def read_sidecar(root: Path) -> dict:
-    p = Path(root) / SIDECAR
-    return files.read_json(p) if p.is_file() else {}
+    """The folder's ``simscenes.json`` checked against ``Sidecar`` ({} when there is none); a
+    malformed one is a ``DatasetFileError`` naming the field. Its matrices are checked as every
+    reader's are (``io/validate.py``) where the reader uses them."""
+    p = files.contained(root, Path(root) / SIDECAR)
+    if not p.is_file():
+        return {}
+    data = files.read_json(p)
+    try:
+        Sidecar.model_validate(data)
+        if isinstance(data.get("depth_camera"), dict):
+            dc = data["depth_camera"]
+            if any(len(r) != 3 for r in dc["K"]) or any(len(r) != 4 for r in dc["T_rgb_depth"]):
+                raise ValueError("depth_camera: K must be 3x3 and T_rgb_depth 4x4")
+        if data.get("K") is not None and any(len(r) != 3 for r in data["K"]):
+            raise ValueError("K must be a 3x3 matrix")
+    except ValidationError as err:
+        e = err.errors()[0]
+        where = ".".join(str(x) for x in e["loc"]) or "top level"
+        raise files.DatasetFileError(f"{p}: {where}: {e['msg']}") from None
+    except ValueError as err:
+        raise files.DatasetFileError(f"{p}: {err}") from None
+    return data
 
 
 def read_rgb(path: Path, size_hw: tuple[int, int] | None = None) -> np.ndarray:

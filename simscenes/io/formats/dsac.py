@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ... import geometry as geo
-from .. import files
+from .. import files, validate
 from ..dataset import Dataset, RawFrame, static_instance
 from ..registration import depth_labels, no_labels
 from .common import frame_key, read_rgb, read_sidecar, scene_kind_from_centres, sequence_of
@@ -24,7 +24,10 @@ from .common import frame_key, read_rgb, read_sidecar, scene_kind_from_centres, 
 SPLIT_DIRS = {"train": ("train", "training"), "test": ("test",)}
 
 
-def _index(folder: Path, required: bool) -> dict[str, Path]:
+def _index(root: Path, folder: Path, required: bool) -> dict[str, Path]:
+    """The files of one of a split's folders by frame name; a folder or file that is a link out of
+    the dataset ``root`` is refused."""
+    files.contained(root, folder)
     if not folder.is_dir():
         if required:
             raise files.DatasetFileError(f"missing folder: {folder}")
@@ -32,6 +35,7 @@ def _index(folder: Path, required: bool) -> dict[str, Path]:
     out: dict[str, Path] = {}
     for p in sorted(folder.iterdir()):
         if p.is_file() and not p.name.startswith("."):
+            files.contained(root, p)
             k = frame_key(p.name)
             if k in out:
                 raise files.DatasetFileError(f"{folder}: {out[k].name} and {p.name} share the frame name {k!r}")
@@ -40,9 +44,14 @@ def _index(folder: Path, required: bool) -> dict[str, Path]:
 
 
 def read_calibration(path: Path, hw: tuple[int, int]) -> np.ndarray:
-    """One focal length or a 3x3 K (index convention) -> K in this package's convention."""
+    """One focal length or a 3x3 K (index convention) -> K in this package's convention, checked
+    (``io/validate.py``)."""
     v = files.read_numbers(path).ravel()
+    if not np.isfinite(v).all():
+        raise files.DatasetFileError(f"{path}: intrinsics must be a finite 3x3 matrix or focal length: {v.tolist()}")
     if v.size == 1:
+        if not v[0] > 0:
+            raise files.DatasetFileError(f"{path}: the focal length must be positive, got {v[0]:g}")
         K = geo.intrinsics(v[0], v[0], hw[1] / 2.0, hw[0] / 2.0)
     elif v.size == 9:
         K = v.reshape(3, 3)
@@ -50,7 +59,7 @@ def read_calibration(path: Path, hw: tuple[int, int]) -> np.ndarray:
             raise files.DatasetFileError(f"{path}: not a pinhole K (positive fx, fy and last row 0 0 1)")
     else:
         raise files.DatasetFileError(f"{path}: expected one focal length or 9 numbers (3x3 K), got {v.size}")
-    return geo.intrinsics_from_index_convention(K)
+    return validate.intrinsics(geo.intrinsics_from_index_convention(K), hw, str(path))
 
 
 class DsacDataset(Dataset):
@@ -72,8 +81,8 @@ class DsacDataset(Dataset):
             self._splits[split] = {}
             if d is None:
                 continue
-            rgb, poses = _index(d / "rgb", True), _index(d / "poses", True)
-            calib, depth = _index(d / "calibration", True), _index(d / "depth", False)
+            rgb, poses = _index(self.root, d / "rgb", True), _index(self.root, d / "poses", True)
+            calib, depth = _index(self.root, d / "calibration", True), _index(self.root, d / "depth", False)
             for k in rgb:
                 for what, idx in (("pose", poses), ("calibration", calib)):
                     if k not in idx:
@@ -106,8 +115,7 @@ class DsacDataset(Dataset):
     def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
         return files.read_pose(self._frames[(split, seq)][index][1], tol=1e-3, repair=True)
 
-    def frame_K(self, split: str, seq: str, index: int) -> np.ndarray:
-        self._check_seq(split, seq)
+    def _frame_K(self, split: str, seq: str, index: int) -> np.ndarray:
         return read_calibration(self._frames[(split, seq)][index][2], self.image_size)
 
     def _read(self, split: str, seq: str, index: int) -> RawFrame:

@@ -79,10 +79,10 @@ class SevenScenesDataset(Dataset):
             seqs = read_split_file(self.root / fname)
             self._splits[split] = {}
             for q in seqs:
-                d = self.root / q
+                d = files.contained(self.root, self.root / q)  # a link out of the dataset is refused
                 if not d.is_dir():
                     raise files.DatasetFileError(f"{self.root / fname} names {q}, but {d} does not exist")
-                colour = sorted(d.glob("frame-*.color.png"))
+                colour = [files.contained(self.root, c) for c in sorted(d.glob("frame-*.color.png"))]
                 if not colour:
                     raise files.DatasetFileError(f"{d}: no frame-*.color.png images")
                 for c in colour:

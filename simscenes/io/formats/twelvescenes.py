@@ -110,7 +110,7 @@ class TwelveScenesDataset(Dataset):
         )
         ext = info.get("m_calibrationDepthExtrinsic", np.eye(4).ravel().tolist())
         self.T_colour_depth = geo.check_pose(np.array(ext).reshape(4, 4), 1e-4, f"{self.root}/info.txt depth extrinsic")
-        data = self.root / "data"
+        data = files.contained(self.root, self.root / "data")  # a link out of the dataset is refused
         seqs = read_split(self.root / "split.txt")
         self._frames: dict[tuple[str, str], list[int]] = {}
         self.skipped: list[str] = []

@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import operator
 import os
+import re
 from pathlib import Path
 
 from ... import files
@@ -15,8 +16,9 @@ READABLE_VERSIONS = (1, 2)
 SPLITS = ("train", "test")
 DATASET_FILE = "dataset.json"
 SEQUENCE_FILE = "sequence.json"
+SCENE_DIR, SCENE_MESH = "scene", "static.ply"  # the static scene mesh, scene/static.ply
 #: What generate writes at a dataset's top level: all that ``generate --overwrite`` removes.
-OWNED = (DATASET_FILE, "scene", *SPLITS)
+OWNED = (DATASET_FILE, SCENE_DIR, *SPLITS)
 META_FILE = "meta.json"  # written last: a frame is complete iff it exists
 #: Files of a frame per format version: (always, only in sequences with occluders). Version 2
 #: stores no coordinates (they are the depth back-projected through the pose, derived on load)
@@ -70,6 +72,16 @@ def _contained_dir(root: str, split: str, seq: str) -> None:
     """A sequence folder that, links followed, stays inside ``root`` (checked once a process: a
     frame's file is then checked only when it is a link itself)."""
     files.contained(root, Path(root) / split / seq)
+
+
+_FRAME_FILE = re.compile(r"^frame-\d{6}\.(?P<kind>.+)$")
+
+
+def is_layout_file(name: str) -> bool:
+    """Whether ``name`` is a file name the layout writes (a frame's file, ``sequence.json``,
+    ``dataset.json``, the scene mesh): what a killed writer's temporary may stand for."""
+    m = _FRAME_FILE.match(name)
+    return name in (DATASET_FILE, SEQUENCE_FILE, SCENE_MESH) or bool(m and m["kind"] in KINDS)
 
 
 def frame_files(has_occluders: bool, version: int = FORMAT_VERSION) -> tuple[str, ...]:

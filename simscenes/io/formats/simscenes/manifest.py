@@ -61,7 +61,9 @@ def _check_frame(root, split, seq, index, version, occluders, size_hw, deep) -> 
             problems.append(f"{path.name}: missing")
             continue
         rec = records.get(kind)
-        if rec and not (isinstance(rec, dict) and isinstance(rec.get("size"), int) and "sha256" in rec):
+        if rec is None and version != 1:  # version 2 records every file of its frames
+            problems.append(f"{path.name}: not recorded in meta.json (damaged or edited)")
+        elif rec and not (isinstance(rec, dict) and isinstance(rec.get("size"), int) and "sha256" in rec):
             problems.append(f"{path.name}: meta.json's record of it is malformed")
         elif rec and (path.stat().st_size != rec["size"] or _sha256(path) != rec["sha256"]):
             problems.append(f"{path.name}: size or sha256 differs from meta.json")
@@ -107,15 +109,15 @@ def dataset_digest(info: dict) -> str:
     """The sha256 of a dataset.json's content without its own ``dataset_sha256`` (canonical JSON):
     an edit to the file (K, splits, frame counts, file records) shows. It detects damage and
     edits by hand, not a forger, who can compute it again."""
-    body = {k: v for k, v in info.items() if k != "dataset_sha256"}
-    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":"), default=float).encode()).hexdigest()
+    body = files.json_safe({k: v for k, v in info.items() if k != "dataset_sha256"})  # as write_json writes it
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
 def read_dataset_json(root: Path) -> dict:
     """A simscenes dataset.json, checked: a mapping of this format whose splits name plain
     sequences of sane frame counts, matching its own digest when it records one (datasets
     of an older writer record none: see docs/FORMAT.md)."""
-    path = Path(root) / layout.DATASET_FILE
+    path = files.contained(root, Path(root) / layout.DATASET_FILE)  # a link out of the folder is refused
     info = files.read_json(path)
     if not isinstance(info, dict) or info.get("format") != layout.FORMAT_NAME:
         raise DatasetFileError(f"{path}: not a simscenes dataset")
@@ -139,6 +141,11 @@ def read_dataset_json(root: Path) -> dict:
                 )
     if "files" in info and not isinstance(info["files"], dict):
         raise DatasetFileError(f"{path}: 'files' must map file names to their records")
+    if "files" in info and "dataset_sha256" not in info:  # every writer of the records writes the digest too
+        raise DatasetFileError(
+            f"{path}: records files but not its own dataset_sha256 (edited or damaged); generate the dataset again, "
+            "or restore the file"
+        )
     return info
 
 

@@ -76,10 +76,11 @@ class SimscenesDataset(Dataset):
         path = files.contained(self.root, files.inside(self.root, name, f"{self.root}/{layout.DATASET_FILE}"))
         if not path.is_file():
             return None
-        files.check_record(path, (self.meta.get("files") or {}).get(name))
+        if "files" in self.meta:  # a dataset written before the records has none to check
+            files.check_record(path, self.meta["files"].get(name))
         return path
 
-    def poses(self, split: str, seq: str) -> np.ndarray:
+    def _poses(self, split: str, seq: str) -> np.ndarray:
         """A sequence's T_wc (N, 4, 4): its sequence.json, checked against dataset.json's record of it;
         a dataset written before those records takes them from its frames' pose.txt (each checked
         against its meta.json) instead, so the poses the judge reads are always checksummed."""
@@ -97,7 +98,10 @@ class SimscenesDataset(Dataset):
     def _checked_pose(self, split: str, seq: str, index: int) -> np.ndarray:
         p = layout.frame_path(self.root, split, seq, index, "pose.txt")
         meta = files.read_json(layout.frame_path(self.root, split, seq, index, layout.META_FILE))
-        files.check_record(p, (meta.get("files") or {}).get("pose.txt") if isinstance(meta, dict) else None)
+        if not isinstance(meta, dict) or not isinstance(meta.get("files", {}), dict):
+            raise files.DatasetFileError(f"{p.with_name(layout.META_FILE)}: not a frame's metadata mapping")
+        if self.version != 1:  # version 1 records no file
+            files.check_record(p, meta.get("files", {}).get("pose.txt"))
         return files.read_pose(p)
 
     def _pose(self, split: str, seq: str, index: int) -> np.ndarray:
@@ -108,7 +112,11 @@ class SimscenesDataset(Dataset):
         meta = files.read_json(p(layout.META_FILE))
         if not isinstance(meta, dict) or not isinstance(meta.get("files", {}), dict):
             raise files.DatasetFileError(f"{p(layout.META_FILE)}: not a frame's metadata mapping")
-        for kind, rec in meta.get("files", {}).items():  # version 2 records every file: no silent damage
+        records = meta.get("files", {})
+        if self.version != 1:  # version 2 records every file: one without its record is damage
+            for kind in layout.frame_files(self.has_occluders(split, seq), self.version)[:-1]:
+                files.check_record(p(kind), records.get(kind))
+        for kind, rec in records.items():
             files.check_record(p(kind), rec)
         rgb = files.read_png(p("color.png"), 3, np.uint8)
         depth = files.read_exr(p("depth.exr"), ("Z",))
