@@ -1,5 +1,6 @@
-"""Pose estimators on the same predicted maps: weighted / uniform Kabsch, PnP + RANSAC (OpenCV)
-and LO-RANSAC PnP (poselib, with its non-linear refinement).
+"""Pose estimators on the same predicted maps: weighted / uniform Kabsch, RANSAC over minimal
+Kabsch hypotheses (``kabsch_ransac.py``), PnP + RANSAC (OpenCV) and LO-RANSAC PnP (poselib, with
+its non-linear refinement).
 
 Each takes numpy maps of one frame: world coordinates (3,h,w), depth (h,w), weights (h,w),
 per-cell pixel centres uv (2,h,w) of the network-input image and its K, and returns a 4x4
@@ -12,6 +13,8 @@ import cv2
 import numpy as np
 
 from simscenes import geometry as geo
+
+from .kabsch_ransac import kabsch_ransac
 
 PNP_ITERATIONS = 2000
 PNP_THRESHOLD_PX = 10.0
@@ -96,6 +99,7 @@ def pnp_poselib(coords, depth, weights, uv, K, seed: int = 0):
 ESTIMATORS = {
     "kabsch-weighted": lambda c, d, w, uv, K: kabsch(c, d, w, uv, K, uniform=False),
     "kabsch-uniform": lambda c, d, w, uv, K: kabsch(c, d, w, uv, K, uniform=True),
+    "kabsch-ransac": kabsch_ransac,
     "pnp-ransac": pnp_ransac,
     "pnp-poselib": pnp_poselib,
 }
