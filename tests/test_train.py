@@ -182,7 +182,7 @@ def test_configs_of_earlier_schemas_migrate_with_their_digests(tiny_dataset, tmp
     knob at any other value is refused, naming it and the version that removed it."""
     from simscenes_train.config import HISTORY, SCHEMA_VERSION, TrainConfig
 
-    assert SCHEMA_VERSION == HISTORY[-1].number == 3
+    assert SCHEMA_VERSION == HISTORY[-1].number == 4
     now = load_train_config(TINY, ["steps=4", "ckpt_every=2"])
     old = now.model_dump(mode="json")
     old.update(block_kernel=3, cell_batch=0, coords_hidden=0, coords_layers=2, tilt_deg=0.0)
@@ -191,7 +191,7 @@ def test_configs_of_earlier_schemas_migrate_with_their_digests(tiny_dataset, tmp
     # a run folder whose checkpoint holds such a config trains on and localizes
     Trainer(now, tiny_dataset, tmp_path / "run", progress=False).train()
     ck = torch.load(tmp_path / "run/checkpoint.pt", weights_only=True)
-    assert ck["config_schema"] == 3
+    assert ck["config_schema"] == 4
     torch.save({**ck, "config": old}, tmp_path / "run/checkpoint.pt")
     more = load_train_config(TINY, ["steps=6", "ckpt_every=2"])
     Trainer(more, tiny_dataset, tmp_path / "run", progress=False).train()  # resumed: same digest

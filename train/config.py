@@ -84,6 +84,18 @@ HISTORY = (
         removed={"block_kernel": 3, "cell_batch": 0, "coords_hidden": 0, "coords_layers": 2, "tilt_deg": 0.0},
         removed_losses={"pose_grad": "all"},
     ),
+    Version(
+        4,
+        "0.2.0, the two-stage fit (train/two_stage.py)",
+        added={
+            "trunk_width": 0,
+            "trunk_layers": 3,
+            "stage_a_steps": 0,
+            "stage_a_cells": 4096,
+            "stage_a_lr": 5e-3,
+            "stage_b_trunk_lr": 1.0,
+        },  # fmt: skip
+    ),
 )
 SCHEMA_VERSION = HISTORY[-1].number
 #: fields out of the digest at these values (``Version.added``, over the whole history)
@@ -131,6 +143,18 @@ class TrainConfig(Strict):
     # taken before them); 0: all frozen, as in ACE
     adapt_blocks: int = Field(0, ge=0, le=3)
     weights_head: Literal["learned", "uniform"] = "learned"
+    # > 0: coordinates and depth from one shared per-cell trunk of this many channels (1x1 layers),
+    # ACE's head form, instead of the paper's two heads; 0: the paper's
+    trunk_width: int = Field(0, ge=0, le=4096)
+    trunk_layers: int = Field(3, ge=1, le=8)
+    # the two-stage fit (train/two_stage.py): the first stage_a_steps steps fit the trunk on
+    # stage_a_cells labelled cells drawn across the whole feature buffer (L3D + LD, one-cycle lr up
+    # to stage_a_lr); the steps after are the joint K x N objective, the trunk at stage_b_trunk_lr
+    # times lr (0: frozen, only the weight head learns)
+    stage_a_steps: int = Field(0, ge=0)
+    stage_a_cells: int = Field(4096, ge=16)
+    stage_a_lr: float = Field(5e-3, gt=0.0)
+    stage_b_trunk_lr: float = Field(1.0, ge=0.0)
     lr: float = Field(1e-4, gt=0.0)
     betas: tuple[float, float] = (0.9, 0.999)
     eps: float = Field(1e-8, gt=0.0)
@@ -163,6 +187,13 @@ class TrainConfig(Strict):
             raise ValueError("image_height must be a multiple of 8 (output stride)")
         if self.adapt_blocks and self.encoder != "pretrained":
             raise ValueError("adapt_blocks applies to encoder: pretrained (a frozen encoder) only")
+        if self.stage_a_steps:
+            if self.encoder != "pretrained" or self.adapt_blocks or not self.trunk_width:
+                raise ValueError(
+                    "stage_a_steps (the two-stage fit) needs encoder: pretrained, adapt_blocks: 0 and a trunk_width"
+                )
+            if self.stage_a_steps >= self.steps:
+                raise ValueError(f"stage_a_steps ({self.stage_a_steps}) must be below steps ({self.steps})")
         return self
 
     def result_fields(self, with_steps: bool) -> dict:

@@ -61,7 +61,9 @@ class Head(nn.Module):
 class RelocNet(nn.Module):
     """Image (B,3,H,W), normalised -> coords (B,3,H/8,W/8), depth (B,1,..), weights (B,1,..)."""
 
-    def __init__(self, width: int = 32, depth_init: float = 2.0, norm: str = "none"):
+    def __init__(
+        self, width: int = 32, depth_init: float = 2.0, norm: str = "none", trunk_width: int = 0, trunk_layers: int = 3
+    ):
         super().__init__()
         if norm not in NORMS:
             raise ConfigError(f"norm must be one of {NORMS}, got {norm!r}")
@@ -74,13 +76,20 @@ class RelocNet(nn.Module):
         )
         # the paper's 3x3 blocks: each cell's receptive field is 113 input pixels
         self.blocks = nn.Sequential(*[_Residual(8 * w, norm) for _ in range(3)])
-        self.coords = Head(8 * w, 3)
-        self.depth = Head(8 * w, 1)
         self.weights = Head(8 * w, 1)
-        with torch.no_grad():  # start depth near the scene's typical depth, weights at 0.5
-            self.depth.body[-1].bias.fill_(float(torch.log(torch.expm1(torch.tensor(depth_init)))))
-            self.depth.body[-1].weight.mul_(0.1)
-            self.coords.body[-1].weight.mul_(0.1)
+        depth_bias = float(torch.log(torch.expm1(torch.tensor(depth_init))))
+        if trunk_width:  # one shared per-cell trunk: xyz offset and depth (ACE's head form)
+            self.trunk = Head(8 * w, 4, hidden=trunk_width, layers=trunk_layers)
+            with torch.no_grad():
+                self.trunk.body[-1].weight.mul_(0.1)
+                self.trunk.body[-1].bias[3] = depth_bias
+        else:  # the paper's two heads
+            self.coords = Head(8 * w, 3)
+            self.depth = Head(8 * w, 1)
+            with torch.no_grad():  # start depth near the scene's typical depth, weights at 0.5
+                self.depth.body[-1].bias.fill_(depth_bias)
+                self.depth.body[-1].weight.mul_(0.1)
+                self.coords.body[-1].weight.mul_(0.1)
 
     def encode(self, img_B3HW: torch.Tensor, upto: int | None = None) -> torch.Tensor:
         """The encoder (stem and residual blocks; only the first ``upto`` blocks when given):
@@ -94,8 +103,12 @@ class RelocNet(nn.Module):
         ``start``, ``f_BChw`` is ``encode(img, start)`` and residual blocks ``start:`` run first."""
         if start is not None:
             f_BChw = self.blocks[start:](f_BChw)
-        depth = nn.functional.softplus(self.depth(f_BChw)) + 1e-3
-        return self.coords(f_BChw), depth, torch.sigmoid(self.weights(f_BChw))
+        if hasattr(self, "trunk"):
+            out = self.trunk(f_BChw)
+            coords, depth = out[:, :3], out[:, 3:]
+        else:
+            coords, depth = self.coords(f_BChw), self.depth(f_BChw)
+        return coords, nn.functional.softplus(depth) + 1e-3, torch.sigmoid(self.weights(f_BChw))
 
     def forward(self, img_B3HW: torch.Tensor):
         return self.decode(self.encode(img_B3HW))

@@ -39,6 +39,7 @@ from .encoder import FeatureBuffer, frozen_params, frozen_start, load_encoder
 from .estimators import ESTIMATORS
 from .network import RelocNet
 from .terms import TERMS, Maps, Poses
+from .two_stage import CellBuffer, cell_losses, lr_factors, param_groups
 
 EVAL_FIELDS = ["step", "train_seconds", "median_t_m", "median_r_deg"]
 
@@ -115,7 +116,7 @@ def _summary_writer():
 def build_model(cfg: TrainConfig, depth_init: float) -> RelocNet:
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(cfg.seed)
-        return RelocNet(cfg.width, depth_init, cfg.norm)
+        return RelocNet(cfg.width, depth_init, cfg.norm, cfg.trunk_width, cfg.trunk_layers)
 
 
 def network_maps(model, image_B3HW: torch.Tensor, amp: str):
@@ -201,6 +202,7 @@ class Batches(torch.utils.data.Dataset):
         self.source, self.sampler, self.cfg, self.group = source, sampler, cfg, group
         self.cache: dict = {}
         self.buffer = None  # a FeatureBuffer (frozen encoder): batches of features, not images
+        self.cells = None  # a CellBuffer (the two-stage fit): stage A's steps are batches of cells
 
     def sample(self, q, i):
         if (q, i) not in self.cache:
@@ -211,6 +213,8 @@ class Batches(torch.utils.data.Dataset):
         return self.cfg.steps
 
     def __getitem__(self, step: int) -> dict:
+        if self.cells is not None and step < self.cfg.stage_a_steps:
+            return self.cells.draw(step)
         rng = np.random.default_rng([self.cfg.seed, step])
         rows = self.sampler.batch(step)
         if self.buffer is not None:  # each frame as one of its buffered augmentations
@@ -326,6 +330,8 @@ class Trainer:
             for p in frozen_params(self.model, cfg.adapt_blocks):
                 p.requires_grad_(False)
             self.batches.buffer = FeatureBuffer(self.model, self.source, self.source.frames(), cfg, self.device)
+            if cfg.stage_a_steps:
+                self.batches.cells = CellBuffer(self.batches.buffer, self.mean, cfg.stage_a_cells, cfg.seed)
         if cfg.channels_last:
             self.model.to(memory_format=torch.channels_last)
         self.net = wrap(self.model, self.group)
@@ -340,8 +346,9 @@ class Trainer:
             )
             if ck is not None:
                 self.ema.load_state_dict(ck["ema"])
+        trained = [p for p in self.model.parameters() if p.requires_grad]
         self.opt = torch.optim.Adam(
-            [p for p in self.model.parameters() if p.requires_grad],
+            param_groups(self.model) if cfg.stage_a_steps else trained,
             lr=cfg.lr,
             betas=cfg.betas,
             eps=cfg.eps,
@@ -352,7 +359,12 @@ class Trainer:
             self.opt.load_state_dict(ck["optim"])
             if "scaler" in ck:
                 self.scaler.load_state_dict(ck["scaler"])
-        self.sched = lr_schedule(self.opt, cfg.lr, cfg.steps, cfg.lr_schedule, self.step)
+        if cfg.stage_a_steps:  # per group and stage (two_stage.lr_factors)
+            for g in self.opt.param_groups:
+                g["initial_lr"] = cfg.lr
+            self.sched = torch.optim.lr_scheduler.LambdaLR(self.opt, lr_factors(cfg), last_epoch=self.step - 1)
+        else:
+            self.sched = lr_schedule(self.opt, cfg.lr, cfg.steps, cfg.lr_schedule, self.step)
 
     def batch(self, step: int) -> dict:
         """This rank's share of step's batch on the training device."""
@@ -376,8 +388,9 @@ class Trainer:
         )
 
     def _weight_pose(self, step: int) -> float:
+        """The pose terms' warm-up factor, counted from the joint objective's first step."""
         w = self.cfg.losses.pose_warmup_steps
-        return 1.0 if w == 0 else min(1.0, step / w)
+        return 1.0 if w == 0 else min(1.0, (step - self.cfg.stage_a_steps) / w)
 
     def save(self) -> None:
         """The checkpoint (rank 0 only; every rank holds the same weights)."""
@@ -431,9 +444,12 @@ class Trainer:
 
     def step_once(self, batch: dict) -> dict:
         """One optimiser step on this rank's batch; the whole batch's loss terms."""
-        objective, terms = forward_losses(
-            self.net, batch, self.cfg, self.mean_t, self.pairs, self._weight_pose(self.step), self.group
-        )
+        if "cell_features" in batch:  # stage A of the two-stage fit
+            objective, terms = cell_losses(self.net, batch, self.cfg)
+        else:
+            objective, terms = forward_losses(
+                self.net, batch, self.cfg, self.mean_t, self.pairs, self._weight_pose(self.step), self.group
+            )
         for k, v in terms.items():
             if not torch.isfinite(v):
                 raise TrainingError(f"step {self.step}: loss term {k!r} is {v.item()} (not finite)")
