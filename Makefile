@@ -17,11 +17,11 @@ setup: $(VENV)/.setup-done
 demo: setup
 	$(SIM) generate demo --out $(OUT)/data --overwrite --quiet --workers 2
 	$(SIM) info $(OUT)/data
-	$(SIM) preview $(OUT)/data --out $(OUT)/preview.png
+	$(SIM) preview $(OUT)/data --out $(OUT)/preview.png --overwrite
 	rm -rf $(OUT)/run
 	$(SIM) train cpu-frozen --data $(OUT)/data --out $(OUT)/run --quiet --set steps=3000 --set adapt_blocks=0 --set eval_every=0
-	$(SIM) localize $(OUT)/run --data $(OUT)/data --split train --out $(OUT)/poses_train.txt
-	$(SIM) localize $(OUT)/run --data $(OUT)/data --split test --out $(OUT)/poses_test.txt
+	$(SIM) localize $(OUT)/run --data $(OUT)/data --split train --out $(OUT)/poses_train.txt --overwrite
+	$(SIM) localize $(OUT)/run --data $(OUT)/data --split test --out $(OUT)/poses_test.txt --overwrite
 	$(SIM) evaluate $(OUT)/run --data $(OUT)/data --split test --out $(OUT)/report --overlays 2
 	@echo "demo written to $(OUT)/ (report: $(OUT)/report/metrics.json, frames.csv, trajectories.png, errors.png, weights.png; preview.png)"
 
