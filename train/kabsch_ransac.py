@@ -12,8 +12,12 @@ departure from the paper (Sec. III-C estimates the pose by weighted Kabsch on ev
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 from simscenes import geometry as geo
+
+from .kabsch import weighted_kabsch
+from .losses import backproject
 
 HYPOTHESES = 256
 INLIER_M = 0.10
@@ -21,26 +25,17 @@ REFINE_ROUNDS = 3
 MIN_AREA_M2 = 1e-4  # a minimal set whose camera points span less is (nearly) collinear: no rotation
 
 
-def kabsch_batch(pts_cam_HN3: np.ndarray, pts_world_HN3: np.ndarray, w_HN: np.ndarray):
-    """Weighted Kabsch for H point sets at once: (R (H,3,3), t (H,3)) with
-    ``pts_world ~ R @ pts_cam + t``, weights ``w`` (each set's sum > 0)."""
-    w = w_HN / w_HN.sum(1, keepdims=True)
-    mc = np.einsum("hn,hni->hi", w, pts_cam_HN3)
-    mw = np.einsum("hn,hni->hi", w, pts_world_HN3)
-    M = np.einsum("hn,hni,hnj->hij", w, pts_world_HN3 - mw[:, None], pts_cam_HN3 - mc[:, None])
-    U, _, Vt = np.linalg.svd(M)
-    d = np.sign(np.linalg.det(U @ Vt))
-    U[:, :, 2] *= np.where(d == 0, 1.0, d)[:, None]  # the proper rotation (det +1)
-    R = U @ Vt
-    return R, mw - np.einsum("hij,hj->hi", R, mc)
+def _kabsch(y_HN3: np.ndarray, x_HN3: np.ndarray, w_HN: np.ndarray):
+    """The project's weighted Kabsch (``kabsch.weighted_kabsch``) on numpy point sets."""
+    R, t = weighted_kabsch(*(torch.from_numpy(np.ascontiguousarray(a)) for a in (y_HN3, x_HN3, w_HN)))
+    return R.numpy(), t.numpy()
 
 
 def camera_points(depth_hw: np.ndarray, uv_2hw: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """Each cell's camera point (h*w, 3): its depth along the ray through its pixel centre."""
-    K = np.asarray(K, np.float64)
-    u, v = uv_2hw.reshape(2, -1).astype(np.float64)
-    d = depth_hw.reshape(-1).astype(np.float64)
-    return np.stack([(u - K[0, 2]) / K[0, 0] * d, (v - K[1, 2]) / K[1, 1] * d, d], 1)
+    """Each cell's camera point (h*w, 3): its depth along the ray through its pixel centre
+    (``losses.backproject``, the method's own)."""
+    d, uv = torch.from_numpy(np.asarray(depth_hw, np.float64)), torch.from_numpy(np.asarray(uv_2hw, np.float64))
+    return backproject(d[None, None], uv[None], torch.from_numpy(np.asarray(K, np.float64))[None])[0].numpy()
 
 
 def kabsch_ransac(coords, depth, weights, uv, K, seed: int = 0, hypotheses: int = HYPOTHESES, inlier_m=INLIER_M):
@@ -60,7 +55,7 @@ def kabsch_ransac(coords, depth, weights, uv, K, seed: int = 0, hypotheses: int 
     keep = area > MIN_AREA_M2
     if not keep.any():
         return None
-    R, t = kabsch_batch(ys[keep], x_N3[idx_H3[keep]], np.ones((int(keep.sum()), 3)))
+    R, t = _kabsch(ys[keep], x_N3[idx_H3[keep]], np.ones((int(keep.sum()), 3)))
     res_HN = np.linalg.norm(np.einsum("hij,nj->hni", R, y_N3) + t[:, None] - x_N3[None], axis=2)
     score = ((res_HN < inlier_m) * w_N).sum(1)
     best = int(np.argmax(score))
@@ -69,7 +64,7 @@ def kabsch_ransac(coords, depth, weights, uv, K, seed: int = 0, hypotheses: int 
         inl = np.linalg.norm(y_N3 @ R_b.T + t_b - x_N3, axis=1) < inlier_m
         if inl.sum() < 3:
             break
-        R_new, t_new = kabsch_batch(y_N3[inl][None], x_N3[inl][None], w_N[inl][None])
+        R_new, t_new = _kabsch(y_N3[inl][None], x_N3[inl][None], w_N[inl][None])
         if np.allclose(R_new[0], R_b) and np.allclose(t_new[0], t_b):
             break
         R_b, t_b = R_new[0], t_new[0]
