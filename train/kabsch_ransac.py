@@ -12,12 +12,8 @@ departure from the paper (Sec. III-C estimates the pose by weighted Kabsch on ev
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 from simscenes import geometry as geo
-
-from .kabsch import weighted_kabsch
-from .losses import backproject
 
 HYPOTHESES = 256
 INLIER_M = 0.10
@@ -27,6 +23,10 @@ MIN_AREA_M2 = 1e-4  # a minimal set whose camera points span less is (nearly) co
 
 def _kabsch(y_HN3: np.ndarray, x_HN3: np.ndarray, w_HN: np.ndarray):
     """The project's weighted Kabsch (``kabsch.weighted_kabsch``) on numpy point sets."""
+    import torch  # on first use: the CLI lists the estimators without loading torch
+
+    from .kabsch import weighted_kabsch
+
     R, t = weighted_kabsch(*(torch.from_numpy(np.ascontiguousarray(a)) for a in (y_HN3, x_HN3, w_HN)))
     return R.numpy(), t.numpy()
 
@@ -34,6 +34,10 @@ def _kabsch(y_HN3: np.ndarray, x_HN3: np.ndarray, w_HN: np.ndarray):
 def camera_points(depth_hw: np.ndarray, uv_2hw: np.ndarray, K: np.ndarray) -> np.ndarray:
     """Each cell's camera point (h*w, 3): its depth along the ray through its pixel centre
     (``losses.backproject``, the method's own)."""
+    import torch
+
+    from .losses import backproject
+
     d, uv = torch.from_numpy(np.asarray(depth_hw, np.float64)), torch.from_numpy(np.asarray(uv_2hw, np.float64))
     return backproject(d[None, None], uv[None], torch.from_numpy(np.asarray(K, np.float64))[None])[0].numpy()
 

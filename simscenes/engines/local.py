@@ -5,9 +5,11 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import signal
+import threading
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from pathlib import Path
 
 from ..errors import ConfigError, EngineError
@@ -25,6 +27,20 @@ def _init(spec: Workers, threads: int) -> None:
 
 def _run(task):
     return call(_WORKER, _SPEC, task)
+
+
+@contextmanager
+def _sigint_ignored():
+    """SIGINT ignored in this (main) thread while the block runs: processes started in it inherit
+    that, so a Ctrl-C while a worker still imports cannot print its traceback; elsewhere a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 class LocalEngine:
@@ -75,7 +91,8 @@ class LocalEngine:
         ):
             futures, interrupted = [], False
             try:  # a worker can die while tasks are still being submitted: submit raises then
-                futures.extend(pool.submit(_run, t) for t in tasks)
+                with _sigint_ignored():  # the workers start (on the first submit) with Ctrl-C ignored
+                    futures.extend(pool.submit(_run, t) for t in tasks)
                 for fut in as_completed(futures):
                     yield fut.result()
             except KeyboardInterrupt:  # Ctrl-C: the workers (which ignore it) end now, mid-task

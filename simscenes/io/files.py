@@ -15,7 +15,6 @@ import hashlib
 import json
 import logging
 import os
-import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -105,15 +104,6 @@ def exclusive(folder: str | Path, what: str, wait: bool = False) -> Iterator[Non
         os.close(fd)  # releases the lock
 
 
-def clear(folder: Path) -> None:
-    """Remove what ``folder`` holds, keeping the folder (one held by ``exclusive``)."""
-    for child in Path(folder).iterdir():
-        if child.is_dir() and not child.is_symlink():
-            shutil.rmtree(child)
-        else:
-            child.unlink()
-
-
 def record(data: bytes) -> dict:
     """What a frame's ``meta.json`` records of one of its files: size and sha256."""
     return {"size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
@@ -136,17 +126,6 @@ def check_record(path: Path, rec: dict | None) -> None:
             f"{path}: damaged or edited (size or sha256 differs from its record in the frame's meta.json or in "
             "dataset.json); `simscenes verify --repair` re-renders it"
         )
-
-
-def remove_stale_temporaries(root: Path) -> int:
-    """Delete the temporary files of writers that were killed before renaming (``.NAME.tmpPID.EXT``
-    under ``root``); returns how many."""
-    n = 0
-    for p in Path(root).rglob(".*.tmp*"):
-        if p.is_file():
-            p.unlink()
-            n += 1
-    return n
 
 
 def atomic_write_bytes(path: str | Path, data: bytes, durable: bool = False) -> dict:
