@@ -6,6 +6,9 @@
 # 5e-3; stage B (6000 steps) is the paper's joint objective on whole frames in 4 x 4 batches (the
 # batch shape measured better than 2 x 8 on three unseen rooms), the weight head at 3e-3 (cosine)
 # and the trunk at a tenth of it. Wants many mapping frames (`--set trajectory.train.sequences=16`).
+# Measured on unseen rooms 31337 and 16180 (docs/results/accuracy.md): its map reads 2.2-2.8x better
+# by PnP than cpu-accurate's at 4 x 4, its weighted-Kabsch pose is 1.3-1.8x worse (stage A is
+# under-trained for its buffer); not yet the preset to use.
 steps: 10000
 image_height: 120
 sequences_per_batch: 4
