@@ -4,6 +4,7 @@ and the bytes per frame on disk.
 
 Usage: python benchmarks/render.py [--frames 200] [--sizes 160x120 640x480] [--workers 2]
        [--exr none|rle|zips|zip|piz] [--occluders N] [--renderer path --spp 16] [--engine ray]
+       [--looks version=1 version=2]  (one row per override, measured side by side)
 Writes benchmarks/results/render.json.
 
 Path tracing: python benchmarks/render.py --path [--spp 4 16 64] [--variant llvm_ad_rgb|scalar_rgb]
@@ -167,6 +168,7 @@ def main():
     ap.add_argument("--engine", default="local", help="local, or ray (a Ray instance on this machine, loopback)")
     ap.add_argument("--spp", nargs="+", type=int, default=[4, 16, 64], help="samples per pixel (--path)")
     ap.add_argument("--variant", default="llvm_ad_rgb", help="mitsuba variant (--path)")
+    ap.add_argument("--looks", nargs="+", default=None, help="raster rows: one per override (version=1 version=2)")
     ap.add_argument("--out", default=None, help="result JSON (default under benchmarks/results/)")
     args = ap.parse_args()
     if args.path:
@@ -193,8 +195,9 @@ def main():
 def raster_rows(args) -> list[dict]:
     """Raster + label cast: whole frames (1 and N workers) vs the raw backend calls, per size."""
     rows = []
-    for size in args.sizes:
+    for size, look in [(size, look) for size in args.sizes for look in args.looks or [None]]:
         extra = [f"output.exr_compression={args.exr}"] if args.exr else []
+        extra += [look] if look else []
         if args.renderer == "path":
             extra += ["render.renderer=path", f"render.path.spp={args.spp[0]}"]
         if args.occluders:
@@ -205,6 +208,7 @@ def raster_rows(args) -> list[dict]:
         par_s, _, bytes_per_frame = whole(cfg, args.workers, args.engine)
         row = {
             "size": size,
+            "look": look,
             "frames": n,
             "engine": args.engine,
             "renderer": cfg.render.renderer,

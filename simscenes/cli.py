@@ -167,7 +167,9 @@ def info(
     label_stride: int = typer.Option(1, help="Apply the spec on the grid of stride-S cell centres."),
     format: DatasetFormat = typer.Option("auto", "--format", help="Dataset format (auto-detected by default)."),
 ):
-    """Frames per split, image size, depth range, labelled fraction, occluder coverage."""
+    """Frames per split, image size, depth range, labelled fraction, occluder coverage and
+    distinctiveness (SIFT matches between training frames that join wrong places)."""
+    from .io import distinctiveness
     from .io.formats import load_dataset
 
     ds = load_dataset(path, format=format.value, sparsity=sparsity, labels=labels.value, label_stride=label_stride)
@@ -199,6 +201,9 @@ def info(
                 f"{'':<11} surface {100 * st['labelled_fraction'][split]:.1f}% of pixels; occluders "
                 f"{100 * np.mean(cov):.1f}% (per frame {100 * min(cov):.1f}-{100 * max(cov):.1f}%)"
             )
+    if "train" in ds.splits():
+        fig = st["distinctiveness"] if st and "distinctiveness" in st else distinctiveness.of_dataset(ds)
+        typer.echo(f"distinct    {distinctiveness.describe(fig)}")
     about = MODES[ds.sparsity.mode].describe(ds)  # a mode's state (sfm: the reconstruction)
     if about:
         typer.echo(about)

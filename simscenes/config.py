@@ -97,6 +97,20 @@ class TextureConfig(Strict):
     repeat_tile_m: float = Field(0.5, gt=0.0)
 
 
+class AppearanceConfig(Strict):
+    """How procedural scenes look from config ``version: 2`` on (version 1 keeps the old look).
+    ``repetition``: 0 every tile, brick, plank and stain drawn on its own, 1 each surface an exact
+    tiling (``textures.style: repeated`` and ``plain`` remain the ends beyond it); ``textureless``:
+    the share of walls, ceilings and furniture left one flat colour; ``clutter``: small objects
+    per square metre of floor (books, bottles, frames, switches, vents, radiators, clocks, rugs);
+    ``light_variety``: the spread of the raster backend's per-room light colour and placement."""
+
+    repetition: float = Field(0.0, ge=0.0, le=1.0)
+    textureless: float = Field(0.1, ge=0.0, le=1.0)
+    clutter: float = Field(1.5, ge=0.0, le=4.0)
+    light_variety: float = Field(1.0, ge=0.0, le=1.0)
+
+
 class IndoorConfig(Strict):
     """Rooms in a row along x, joined by doors. Sizes in metres."""
 
@@ -198,6 +212,7 @@ class SceneConfig(Strict):
     outdoor: OutdoorConfig = OutdoorConfig()
     mesh: Optional[MeshConfig] = None
     textures: TextureConfig = TextureConfig()
+    appearance: Optional[AppearanceConfig] = None  # set from version 2 on (see DatasetConfig.version)
 
     @model_validator(mode="after")
     def _mesh(self):
@@ -364,8 +379,11 @@ class OutputConfig(Strict):
 
 
 class DatasetConfig(Strict):
-    """Top-level generation config."""
+    """Top-level generation config. ``version`` 1 (the default, so older files keep their look and
+    digests) builds procedural scenes as simscenes 0.2 did; ``version: 2`` adds ``scene.appearance``
+    (surfaces with detail and a repetition knob, clutter, varied raster lights)."""
 
+    version: int = Field(1, ge=1, le=2)
     name: str = "simscenes"
     seed: int = Field(0, ge=0)
     scene: SceneConfig = SceneConfig()
@@ -375,12 +393,22 @@ class DatasetConfig(Strict):
     render: RenderConfig = RenderConfig()
     output: OutputConfig = OutputConfig()
 
+    @model_validator(mode="after")
+    def _appearance(self):
+        if self.version == 1 and self.scene.appearance is not None:
+            raise ValueError("scene.appearance needs version: 2 (version 1 is the look of older configs)")
+        if self.version >= 2 and self.scene.appearance is None:
+            object.__setattr__(self.scene, "appearance", AppearanceConfig())
+        return self
+
     def digest(self) -> str:
         """Stable hash of the resolved config (identifies a dataset's content for resume and
         sweeps); ``output`` (the lossless encoding) is left out, and so are file paths: the
         files' sha256 stand for them. Fields added later are left out while unset, so older
         datasets keep their digests."""
         d = self.model_dump(mode="json", exclude={"output"})
+        if d["version"] == 1:  # version 1 configs predate the field
+            del d["version"], d["scene"]["appearance"]
         for section, key, paths in (("scene", "mesh", ("path",)), ("trajectory", "from_", ("train", "test"))):
             if d[section][key] is None:
                 del d[section][key]

@@ -156,7 +156,7 @@ def _write(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress: bo
         bar.close()
     if _remove_temporaries(out, plans):  # writers killed mid-file (their chunks were retried)
         log.info("%s: removed temporary files of workers that died", out)
-    stats = writer.stats(out, plans)
+    stats = writer.stats(out, plans, K)
     info = writer.seal(out, writer.dataset_json(cfg, K, plans, "complete", stats, objects))
     files.write_json(out / layout.DATASET_FILE, info, durable=True)  # the dataset's completion marker
     return out

@@ -29,13 +29,15 @@ def occluder_coverage(instance_HW: np.ndarray) -> float:
 
 @dataclass
 class Mesh:
-    """Triangle mesh with per-vertex UVs and one RGB texture (uint8, H x W x 3)."""
+    """Triangle mesh with per-vertex UVs and one RGB texture (uint8, H x W x 3). Meshes of one
+    ``group`` (UVs within [0, 1]) may be drawn as one by a raster backend; labels keep each."""
 
     name: str
     vertices: np.ndarray  # (V, 3) float64, object or world frame
     faces: np.ndarray  # (F, 3) int32
     uv: np.ndarray  # (V, 2) float32, texture coordinates (may exceed [0,1]: wrap)
     texture: np.ndarray  # (h, w, 3) uint8
+    group: str | None = None
 
     def __post_init__(self):
         self.vertices = np.asarray(self.vertices, dtype=np.float64)

@@ -1,7 +1,7 @@
 # Paper Sec. V-B question: which shape of the constraint network helps at 1% labels?
 # K sequences x N frames per batch (16 frames each): along-only, the paper's 2x8, 4x4, across-only.
 name: constraints
-scene: ../scenes/indoor.yaml
+scene: ../scenes/indoor-v1.yaml
 train: ../train/cpu-small.yaml
 axis_label: sequences per batch K (N = 16 / K)
 seeds: [0, 1, 2]

@@ -3,7 +3,7 @@
 # 16 x 100 mapping frames. Settings and variants are occlusion.yaml's.
 # `--size cpu`: 2 variants x 5 seeds x 10000 steps ~ 4 h on 2 cores (all 80 cells run by 2026-12-18, see RESULTS).
 name: occlusion-accurate
-scene: ../scenes/indoor.yaml
+scene: ../scenes/indoor-v1.yaml
 train: ../train/cpu-accurate.yaml
 axis_label: test-time occluder coverage (%)
 seeds: [0, 1, 2, 3, 4]

@@ -2,7 +2,7 @@
 # training? Test-time occluder coverage x estimator, for a model trained without occluders
 # and one trained with occluders under static-map labels (the realistic label noise).
 name: occlusion
-scene: ../scenes/indoor.yaml
+scene: ../scenes/indoor-v1.yaml
 train: ../train/cpu-small.yaml
 axis_label: test-time occluder coverage (%)
 seeds: [0, 1, 2]

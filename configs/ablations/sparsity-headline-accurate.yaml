@@ -5,7 +5,7 @@
 # must differ only in sparsity.
 # `--size cpu`: 2 settings x 2 variants x 5 seeds x 10000 steps ~ 3-7 h on 2 cores (35 min a seed on the faster VM; all 5 run, see RESULTS).
 name: sparsity-headline-accurate
-scene: ../scenes/indoor.yaml
+scene: ../scenes/indoor-v1.yaml
 train: ../train/cpu-accurate.yaml
 axis_label: labelled cells of the stride-8 grid (%)
 seeds: [0, 1, 2, 3, 4]

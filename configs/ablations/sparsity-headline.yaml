@@ -2,7 +2,7 @@
 # coordinate-only baseline (L3D + LD, uniform-weight Kabsch) vs the full method.
 # `--size cpu`: 4 runs x 1500 steps ~ 25 min on 2 cores.
 name: sparsity-headline
-scene: ../scenes/indoor.yaml
+scene: ../scenes/indoor-v1.yaml
 train: ../train/cpu-small.yaml
 axis_label: labelled cells of the stride-8 grid (%)
 seeds: [0]

@@ -1,7 +1,7 @@
 # Paper Table I question: does the constraint network learn from very sparse 3D labels where
 # coordinate-only training fails? Labelled share of the stride-8 output grid x training variant.
 name: sparsity
-scene: ../scenes/indoor.yaml
+scene: ../scenes/indoor-v1.yaml
 train: ../train/cpu-small.yaml
 axis_label: labelled cells of the stride-8 grid (%)
 seeds: [0, 1, 2]

@@ -1,5 +1,6 @@
 # The README's main command (make demo): a small furnished room at 160x120, enough frames for
 # the frozen pretrained encoder's heads to localize to decimetres in a couple of minutes.
+version: 2  # surfaces with detail, clutter, varied lights (version 1: the look of older configs)
 name: demo
 seed: 7
 scene:

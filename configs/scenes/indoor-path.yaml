@@ -1,5 +1,6 @@
 # The default indoor scene, path traced (mitsuba): real shadows and interreflections, a ceiling
 # lamp and a window per room; lamps dimmed or off per sequence, daylight by time of day.
+version: 2  # surfaces with detail, clutter, varied lights (version 1: the look of older configs)
 name: indoor-path
 seed: 0
 scene:

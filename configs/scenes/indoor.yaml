@@ -1,4 +1,5 @@
 # Default indoor scene: a 6-8 m room with furniture, 7Scenes-like walking sequences.
+version: 2  # surfaces with detail, clutter, varied lights (version 1: the look of older configs)
 name: indoor
 seed: 0
 scene:

@@ -57,6 +57,48 @@ def _fix_pyrender_program_cache() -> None:
     sp.OpenGL = types.SimpleNamespace(contextdata=types.SimpleNamespace(getContext=context_id))
 
 
+ATLAS_PAD = 4  # edge pixels around each packed texture, so mipmaps do not bleed a neighbour in
+
+
+def _grouped(meshes: list[Mesh]) -> list[Mesh]:
+    """``meshes`` with each ``group`` merged into one mesh on one texture atlas (pyrender's cost
+    is per mesh: a room's dozens of small clutter objects drawn one by one cost more than the room)."""
+    groups: dict[str, list[Mesh]] = {}
+    out = []
+    for m in meshes:
+        if m.group is None or m.uv.min() < 0 or m.uv.max() > 1:
+            out.append(m)
+        else:
+            groups.setdefault(m.group, []).append(m)
+    return out + [_merged(name, ms) for name, ms in groups.items()]
+
+
+def _merged(name: str, meshes: list[Mesh]) -> Mesh:
+    """One mesh for ``meshes``: textures packed in shelves (tallest first), UVs moved onto them."""
+    p = ATLAS_PAD
+    order = sorted(range(len(meshes)), key=lambda k: (-meshes[k].texture.shape[0], k))
+    width = max(1024, max(m.texture.shape[1] for m in meshes) + 2 * p)
+    places, x, y, row_h = {}, 0, 0, 0
+    for k in order:
+        h, w = meshes[k].texture.shape[:2]
+        if x + w + 2 * p > width:
+            x, y, row_h = 0, y + row_h, 0
+        places[k] = (x + p, y + p)
+        x, row_h = x + w + 2 * p, max(row_h, h + 2 * p)
+    H = y + row_h
+    atlas = np.zeros((H, width, 3), np.uint8)
+    verts, faces, uvs, base = [], [], [], 0
+    for k, m in enumerate(meshes):
+        (x0, y0), (h, w) = places[k], m.texture.shape[:2]
+        atlas[y0 - p : y0 + h + p, x0 - p : x0 + w + p] = np.pad(m.texture, ((p, p), (p, p), (0, 0)), mode="edge")
+        # pyrender uploads the image flipped (v = 0 is its last row): v counts from the bottom
+        uvs.append(np.stack([(x0 + m.uv[:, 0] * w) / width, (H - y0 - h + m.uv[:, 1] * h) / H], 1))
+        verts.append(m.vertices)
+        faces.append(m.faces + base)
+        base += len(m.vertices)
+    return Mesh(name, np.concatenate(verts), np.concatenate(faces), np.concatenate(uvs), atlas)
+
+
 def _vertex_normals(m: Mesh) -> np.ndarray:
     v, f = m.vertices, m.faces
     fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
@@ -94,7 +136,7 @@ class RasterRenderer:
         self._ambient = ambient
         self._time_of_day = 0.5
         self._pscene = pyrender.Scene(bg_color=[*scene.sky_color, 1.0], ambient_light=[ambient] * 3)
-        for m in scene.static:
+        for m in _grouped(scene.static):
             # pyrender sorts nodes by distance of their pose to the camera and falls back to
             # set (object-id) order on ties; a per-node centroid pose makes the draw order,
             # and so the pixels on shared edges, the same in every process.

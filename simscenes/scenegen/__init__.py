@@ -13,8 +13,8 @@ def build_scene(cfg):
         return load_mesh_scene(cfg)
     rng = streams.rng(cfg.seed, streams.SCENE)
     if cfg.scene.kind == "indoor":
-        return build_indoor(cfg.scene.indoor, cfg.scene.textures, rng)
-    return build_outdoor(cfg.scene.outdoor, cfg.scene.textures, rng)
+        return build_indoor(cfg.scene.indoor, cfg.scene.textures, rng, cfg.scene.appearance)
+    return build_outdoor(cfg.scene.outdoor, cfg.scene.textures, rng, cfg.scene.appearance)
 
 
 __all__ = ["build_scene", "build_indoor", "build_outdoor", "load_mesh_scene", "make_occluders"]

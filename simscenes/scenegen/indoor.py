@@ -6,7 +6,8 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..scene import Box2D, Light, Scene
-from .primitives import Quad, box_quads, mesh_from_quads, prism_quads, quad
+from .clutter import Piece, clutter, door_meshes, room_walls
+from .primitives import Quad, Surfaces, box_quads, prism_quads, quad
 
 WALL_GAP = 0.2  # thickness of the wall between adjacent rooms (the door reveal depth)
 # Surfaces meeting at a concave corner overlap by this much: a ray through an exact
@@ -14,6 +15,8 @@ WALL_GAP = 0.2  # thickness of the wall between adjacent rooms (the door reveal 
 OVERLAP = 1e-3
 WALL_KINDS = ("plaster", "posters", "bricks", "tiles", "noise")
 FURNITURE = ("table", "shelf", "box", "column", "cabinet")
+# version 2: walls as rooms have them, mostly painted plaster
+WALLS_V2 = {"plaster": 0.4, "noise": 0.2, "posters": 0.15, "bricks": 0.15, "tiles": 0.1}
 
 
 def _wall_with_door(x: float, y0: float, y1: float, h: float, door, inward: int) -> list[Quad]:
@@ -84,8 +87,29 @@ def _furniture(kind: str, rng, room: Box2D, h_room: float):
     return box_quads((cx, cy, sz / 2), (sx, sy, sz)), foot, ("wood" if kind == "cabinet" else "noise")
 
 
-def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
-    """Rooms of random size in [size_min, size_max], joined by doors in the shared walls."""
+def _room_lights(rng, r: Box2D, h: float, look) -> list[Light]:
+    """The raster backend's lights of a room: version 1 one white point light at the centre;
+    version 2 one or two, moved off the centre and tinted warm to cool by ``look.light_variety``."""
+    w, d = r.x1 - r.x0, r.y1 - r.y0
+    total = 6.0 * w * d / 20.0
+    if look is None:
+        return [Light("point", position=(r.x0 + w / 2, r.y0 + d / 2, h - 0.3), intensity=total)]
+    v, n = look.light_variety, 1 + int(rng.random() < 0.5 * look.light_variety)
+    warmth = rng.uniform(-1, 1) * v  # -1 cool daylight .. +1 warm tungsten
+    colour = np.clip(np.array([1.0 + 0.12 * warmth, 1.0, 1.0 - 0.25 * warmth]), 0, None)
+    colour = tuple(float(c) for c in colour / colour.max())
+    lights = []
+    for _ in range(n):
+        x = r.x0 + w * (0.5 + v * rng.uniform(-0.35, 0.35))
+        y = r.y0 + d * (0.5 + v * rng.uniform(-0.35, 0.35))
+        scale = 1 + v * rng.uniform(-0.3, 0.3)
+        lights.append(Light("point", color=colour, position=(x, y, h - 0.3), intensity=total * scale / n))
+    return lights
+
+
+def build_indoor(cfg, tex_cfg, rng: np.random.Generator, look=None) -> Scene:
+    """Rooms of random size in [size_min, size_max], joined by doors in the shared walls;
+    ``look``: the scene's ``AppearanceConfig`` (config version 2: surfaces, clutter, lights)."""
     sizes = [rng.uniform(cfg.size_min, cfg.size_max) for _ in range(cfg.rooms)]
     rooms, x = [], 0.0
     for sx, sy, sz in sizes:
@@ -99,6 +123,7 @@ def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
         d0 = rng.uniform(0.2, span - cfg.door_width - 0.2)
         doors.append((d0, d0 + cfg.door_width, cfg.door_height))
     meshes, obstacles, lights = [], [], []
+    surf = Surfaces(rng, tex_cfg, look)
     e = OVERLAP
     for i, (r, h) in enumerate(rooms):
         left = doors[i - 1] if i > 0 else None
@@ -110,29 +135,18 @@ def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
             [quad((r.x0 - e, r.y1, -e), (r.x1 - r.x0 + 2 * e, 0, 0), (0, 0, h + 2 * e))],  # y = y1, faces -y
         ]
         for k, wq in enumerate(walls):
-            meshes.append(
-                mesh_from_quads(f"room{i}_wall{k}", wq, WALL_KINDS[int(rng.integers(len(WALL_KINDS)))], rng, tex_cfg)
-            )
+            if look is None:
+                kind = WALL_KINDS[int(rng.integers(len(WALL_KINDS)))]
+            else:
+                kind = str(rng.choice(list(WALLS_V2), p=list(WALLS_V2.values())))
+            meshes.append(surf.mesh(f"room{i}_wall{k}", wq, kind))
         w, d = r.x1 - r.x0, r.y1 - r.y0
-        meshes.append(
-            mesh_from_quads(
-                f"room{i}_floor",
-                [quad((r.x0 - e, r.y0 - e, 0), (w + 2 * e, 0, 0), (0, d + 2 * e, 0))],
-                str(rng.choice(["wood", "tiles"])),
-                rng,
-                tex_cfg,
-            )
-        )
-        meshes.append(
-            mesh_from_quads(
-                f"room{i}_ceiling",
-                [quad((r.x0 - e, r.y1 + e, h), (w + 2 * e, 0, 0), (0, -d - 2 * e, 0))],
-                "plaster",
-                rng,
-                tex_cfg,
-            )
-        )
+        floor = [quad((r.x0 - e, r.y0 - e, 0), (w + 2 * e, 0, 0), (0, d + 2 * e, 0))]
+        meshes.append(surf.mesh(f"room{i}_floor", floor, str(rng.choice(["wood", "tiles"])), plain_ok=False))
+        ceiling = [quad((r.x0 - e, r.y1 + e, h), (w + 2 * e, 0, 0), (0, -d - 2 * e, 0))]
+        meshes.append(surf.mesh(f"room{i}_ceiling", ceiling, "plaster"))
         placed: list[Box2D] = []
+        pieces: list[Piece] = []
         keep_out = []  # 1 m in front of each doorway stays free
         if left:
             keep_out.append(Box2D(r.x0 - 0.01, left[0] - 0.5, r.x0 + 1.0, left[1] + 0.5))
@@ -148,10 +162,19 @@ def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
                 if any(_overlap(foot.grown(0.3), p) for p in placed) or any(_overlap(foot, b) for b in keep_out):
                     continue
                 placed.append(foot)
-                meshes.append(mesh_from_quads(f"room{i}_{kind}{k}", quads, tex, rng, tex_cfg))
+                pieces.append(
+                    Piece(foot, None if kind == "column" else float(max(q.corners[:, 2].max() for q in quads)))
+                )
+                if look is not None and kind == "shelf":
+                    tex = "books"  # version 2: a shelf is full of books
+                meshes.append(surf.mesh(f"room{i}_{kind}{k}", quads, tex))
                 break
         obstacles += placed
-        lights.append(Light("point", position=(r.x0 + w / 2, r.y0 + d / 2, h - 0.3), intensity=6.0 * w * d / 20.0))
+        if look is not None:
+            rw = room_walls(r, left, right)
+            meshes += door_meshes(surf, rw, cfg.door_height, pieces, f"room{i}")
+            meshes += clutter(surf, r, h, rw, pieces, look.clutter, f"room{i}")
+        lights += _room_lights(surf.stream("lights", f"room{i}") if look else rng, r, h, look)
         # path tracing: a ceiling lamp and a window (emitters 2 mm off their surfaces)
         lights.append(
             Light("lamp", position=(r.x0 + w / 2, r.y0 + d / 2, h - 0.002), direction=(0, 0, -1), size=(0.8, 0.8))
@@ -173,7 +196,7 @@ def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
             quad((x0, dd[1], dd[2]), (x1 - x0, 0, 0), (0, dd[0] - dd[1], 0)),
             quad((x0, dd[0], 0), (x1 - x0, 0, 0), (0, dd[1] - dd[0], 0)),
         ]
-        meshes.append(mesh_from_quads(f"door{i}", q, "wood", rng, tex_cfg))
+        meshes.append(surf.mesh(f"door{i}", q, "wood", plain_ok=False))
     lights.append(Light("directional", direction=(0.3, 0.5, -1.0), intensity=1.5))
     return Scene(
         "indoor",
@@ -183,6 +206,7 @@ def build_indoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
         obstacles,
         ceiling=min(h for _, h in rooms),
         sky_color=(0.0, 0.0, 0.0),
+        objects=look is not None,  # version 2 labels every piece and object (object.png)
     )
 
 

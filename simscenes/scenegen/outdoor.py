@@ -11,7 +11,7 @@ PAVEMENT = 3.0
 GROUND_TILE = 12.0
 
 
-def _building(rng, x0, x1, y_face, side, height, tex_cfg, name):
+def _building(rng, x0, x1, y_face, side, height, tex_cfg, name, look=None):
     """Facade at y = y_face (side=+1: building extends to +y), with windows/doors/ledges."""
     depth = 10.0
     w = x1 - x0
@@ -23,6 +23,7 @@ def _building(rng, x0, x1, y_face, side, height, tex_cfg, name):
             str(rng.choice(["bricks", "plaster", "noise"])),
             rng,
             tex_cfg,
+            look,
         )
     ]
     floor_h = rng.uniform(2.8, 3.6)
@@ -41,14 +42,15 @@ def _building(rng, x0, x1, y_face, side, height, tex_cfg, name):
                 wins += box_quads((xc, y_face - side * 0.06, z + floor_h * 0.55), (win_w, 0.12, win_h))
         if f > 0:
             ledges += box_quads(((x0 + x1) / 2, y_face - side * 0.12, z), (w, 0.24, 0.18))
-    meshes.append(mesh_from_quads(f"{name}_windows", wins, "glass", rng, tex_cfg))
+    meshes.append(mesh_from_quads(f"{name}_windows", wins, "glass", rng, tex_cfg, look))
     if ledges:
-        meshes.append(mesh_from_quads(f"{name}_ledges", ledges, "plaster", rng, tex_cfg))
+        meshes.append(mesh_from_quads(f"{name}_ledges", ledges, "plaster", rng, tex_cfg, look))
     return meshes
 
 
-def build_outdoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
-    """Street along x in [0, L], facades at y = +-W/2, pavements, furniture, open sky."""
+def build_outdoor(cfg, tex_cfg, rng: np.random.Generator, look=None) -> Scene:
+    """Street along x in [0, L], facades at y = +-W/2, pavements, furniture, open sky; ``look``:
+    the scene's ``AppearanceConfig`` (config version 2: its surfaces; clutter is indoor only)."""
     L, W = cfg.street_length, cfg.street_width
     half = W / 2
     meshes = []
@@ -58,7 +60,9 @@ def build_outdoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
         for j, y in enumerate(gy):
             ex, ey = min(GROUND_TILE, L + 10.0 - x), min(GROUND_TILE, half + 2.0 - y)
             meshes.append(
-                mesh_from_quads(f"ground_{i}_{j}", [quad((x, y, 0), (ex, 0, 0), (0, ey, 0))], "asphalt", rng, tex_cfg)
+                mesh_from_quads(
+                    f"ground_{i}_{j}", [quad((x, y, 0), (ex, 0, 0), (0, ey, 0))], "asphalt", rng, tex_cfg, look
+                )
             )
     sides = (-1, 1) if cfg.both_sides else (1,)
     for side in sides:
@@ -69,7 +73,7 @@ def build_outdoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
             if x1 - x0 < 3.0:
                 continue
             h = rng.uniform(*cfg.building_height_range)
-            meshes += _building(rng, x0, x1, y_face, side, h, tex_cfg, f"bldg{side:+d}_{b}")
+            meshes += _building(rng, x0, x1, y_face, side, h, tex_cfg, f"bldg{side:+d}_{b}", look)
         meshes.append(
             mesh_from_quads(
                 f"pavement{side:+d}",
@@ -77,6 +81,7 @@ def build_outdoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
                 "tiles",
                 rng,
                 tex_cfg,
+                look,
             )
         )
     obstacles = []
@@ -91,7 +96,7 @@ def build_outdoor(cfg, tex_cfg, rng: np.random.Generator) -> Scene:
             quads, r, tex = box_quads((x, y, 0.25), (1.6, 0.5, 0.5)), 0.8, "wood"
         else:  # bin / bollard
             quads, r, tex = prism_quads((x, y, 0.0), 0.3, 1.0, 12), 0.3, "noise"
-        meshes.append(mesh_from_quads(f"furniture{k}", quads, tex, rng, tex_cfg))
+        meshes.append(mesh_from_quads(f"furniture{k}", quads, tex, rng, tex_cfg, look))
         obstacles.append(Box2D(x - r, y - r, x + r, y + r))
     region = Box2D(2.0, -half + 0.5 if -1 in sides else -half, L - 2.0, half - 0.5)
     sun = Light("directional", direction=(0.4, 0.3, -0.8), intensity=4.0)

@@ -10,6 +10,7 @@ import numpy as np
 
 from .. import geometry as geo
 from ..scene import Mesh
+from .surfaces import surface
 from .textures import texture
 
 
@@ -61,18 +62,21 @@ def prism_quads(center_base, radius: float, height: float, segments: int = 16) -
     return quads
 
 
-def mesh_from_quads(name: str, quads: list[Quad], kind: str, rng: np.random.Generator, tex_cfg) -> Mesh:
+def mesh_from_quads(name: str, quads: list[Quad], kind: str, rng: np.random.Generator, tex_cfg, look=None) -> Mesh:
     """One Mesh for a set of quads; each quad gets its own cell of one texture atlas.
 
-    ``tex_cfg.style``: rich = one non-repeating procedural image; plain = one flat colour;
-    repeated = every cell tiled with the same small tile, so patterns repeat.
+    ``tex_cfg.style``: rich = one procedural image (``look``, the scene's ``AppearanceConfig`` from
+    config version 2: ``surfaces.py`` at its repetition; None: version 1's ``textures.py``);
+    plain = one flat colour; repeated = every cell tiled with the same small tile.
     """
     n = len(quads)
     grid = int(np.ceil(np.sqrt(n)))
     largest = max(max(q.size_m) for q in quads)
     cell = int(np.clip(largest * tex_cfg.px_per_m, 8, max(8, tex_cfg.max_size // grid)))
     H = W = grid * cell
-    if tex_cfg.style == "rich":
+    if tex_cfg.style == "rich" and look is not None:
+        atlas = surface(rng, kind, H, W, tex_cfg.px_per_m, look.repetition)
+    elif tex_cfg.style == "rich":
         atlas = texture(rng, kind, H, W, tex_cfg.px_per_m)
     elif tex_cfg.style == "plain":
         atlas = np.broadcast_to(texture(rng, "plaster", 2, 2)[:1, :1], (H, W, 3)).copy()
@@ -98,3 +102,25 @@ def mesh_from_quads(name: str, quads: list[Quad], kind: str, rng: np.random.Gene
     # Snap to a 1e-9 m grid: corners computed as origin + edge (x0 + (x1 - x0)) differ from
     # their neighbours' in the last bit, and rays leak through such hairline gaps.
     return Mesh(name, np.round(np.concatenate(verts), 9), np.array(faces), np.concatenate(uvs), atlas)
+
+
+class Surfaces:
+    """Gives each mesh its texture. Version 1 (``look`` None): from the scene's stream in build
+    order, as ever. Version 2: each mesh from its own stream, named by the mesh, so an appearance
+    knob changes only what it names (the room's geometry and the other surfaces stay); a share
+    ``look.textureless`` of the surfaces that may be plain is one flat colour."""
+
+    def __init__(self, rng: np.random.Generator, tex_cfg, look=None):
+        self.rng, self.tex_cfg, self.look = rng, tex_cfg, look
+        self.base = None if look is None else int(rng.integers(0, 2**63))
+
+    def stream(self, *names: str) -> np.random.Generator:
+        """A stream of its own for the named part of a version-2 scene."""
+        return np.random.default_rng([self.base, *(zlib.crc32(n.encode()) for n in names)])
+
+    def mesh(self, name: str, quads: list[Quad], kind: str, plain_ok: bool = True) -> Mesh:
+        if self.look is None:
+            return mesh_from_quads(name, quads, kind, self.rng, self.tex_cfg)
+        if plain_ok and self.stream("textureless", name).random() < self.look.textureless:
+            kind = "flat"
+        return mesh_from_quads(name, quads, kind, self.stream("surface", name), self.tex_cfg, self.look)

@@ -31,17 +31,19 @@ def value_noise(rng: np.random.Generator, h: int, w: int, octaves: int = 5, base
     return (out - lo) / max(hi - lo, 1e-6)
 
 
-def _colour(rng: np.random.Generator, sat=(0.2, 0.8), val=(0.35, 0.95)) -> np.ndarray:
+def colour(rng: np.random.Generator, sat=(0.2, 0.8), val=(0.35, 0.95)) -> np.ndarray:
+    """A random RGB colour in [0, 1] of any hue, saturation and value in the given ranges."""
     hsv = np.uint8([[[rng.integers(0, 180), rng.uniform(*sat) * 255, rng.uniform(*val) * 255]]])
     return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0, 0].astype(np.float32) / 255.0
 
 
-def _mix(n: np.ndarray, c0: np.ndarray, c1: np.ndarray) -> np.ndarray:
+def mix(n: np.ndarray, c0: np.ndarray, c1: np.ndarray) -> np.ndarray:
+    """An (h, w, 3) image blending colour c0 (at n = 0) into c1 (at n = 1)."""
     return c0[None, None] * (1 - n[..., None]) + c1[None, None] * n[..., None]
 
 
 def _noise(rng, h, w):
-    return _mix(value_noise(rng, h, w), _colour(rng), _colour(rng))
+    return mix(value_noise(rng, h, w), colour(rng), colour(rng))
 
 
 def _bricks(rng, h, w, px_per_m):
@@ -50,7 +52,7 @@ def _bricks(rng, h, w, px_per_m):
     shift = (rows % 2) * (bw // 2)
     cols = (np.arange(w)[None, :] + shift) // bw
     brick_id = rows * 100003 + cols
-    palette = np.stack([_colour(rng, (0.4, 0.8), (0.35, 0.75)) for _ in range(8)])
+    palette = np.stack([colour(rng, (0.4, 0.8), (0.35, 0.75)) for _ in range(8)])
     jitter = rng.random(4096, dtype=np.float32) * 0.3 + 0.85
     base = palette[brick_id % 8] * jitter[brick_id % 4096][..., None]
     mortar = ((np.arange(h)[:, None] % bh) < 1) | (((np.arange(w)[None, :] + shift) % bw) < 1)
@@ -63,23 +65,24 @@ def _wood(rng, h, w):
     x = np.linspace(0, rng.uniform(6, 14), w)[None, :] + 3.0 * n
     rings = 0.5 + 0.5 * np.sin(2 * np.pi * x)
     c0 = np.array([0.45, 0.28, 0.13]) * rng.uniform(0.7, 1.2)
-    return np.clip(_mix(rings.astype(np.float32), c0, c0 * 1.6), 0, 1)
+    return np.clip(mix(rings.astype(np.float32), c0, c0 * 1.6), 0, 1)
 
 
 def _tiles(rng, h, w, px_per_m):
     t = max(4, int(rng.uniform(0.2, 0.5) * px_per_m))
     tid = (np.arange(h)[:, None] // t) * 7919 + (np.arange(w)[None, :] // t)
-    palette = np.stack([_colour(rng) for _ in range(5)])
+    palette = np.stack([colour(rng) for _ in range(5)])
     base = palette[(tid * 2654435761) % 5]
     grout = ((np.arange(h)[:, None] % t) < 1) | ((np.arange(w)[None, :] % t) < 1)
     img = np.where(grout[..., None], 0.25, base)
     return img * (0.85 + 0.15 * value_noise(rng, h, w)[..., None])
 
 
-def _posters(rng, h, w):
+def posters(rng, h, w):
+    """Noise covered with 6-15 random rectangles, discs and lines (float RGB)."""
     img = _noise(rng, h, w) * 0.6 + 0.2
     for _ in range(int(rng.integers(6, 16))):
-        c = tuple(float(x) for x in _colour(rng, (0.5, 1.0), (0.5, 1.0)))
+        c = tuple(float(x) for x in colour(rng, (0.5, 1.0), (0.5, 1.0)))
         x0, y0 = int(rng.integers(0, w)), int(rng.integers(0, h))
         shape = rng.integers(0, 3)
         if shape == 0:
@@ -103,23 +106,24 @@ def _asphalt(rng, h, w):
     return np.repeat((g + speck)[..., None], 3, axis=2)
 
 
-def _glass(rng, h, w):
+def glass(rng, h, w):
+    """Dark blue-grey reflections of low-frequency noise (float RGB)."""
     n = value_noise(rng, h, w, octaves=3, base_cells=2)
-    return _mix(n, np.array([0.10, 0.15, 0.22]), np.array([0.45, 0.55, 0.65]))
+    return mix(n, np.array([0.10, 0.15, 0.22]), np.array([0.45, 0.55, 0.65]))
 
 
 def _plaster(rng, h, w):
-    c = _colour(rng, (0.05, 0.35), (0.6, 0.95))
+    c = colour(rng, (0.05, 0.35), (0.6, 0.95))
     return c[None, None] * (0.75 + 0.25 * value_noise(rng, h, w, octaves=6, base_cells=6)[..., None])
 
 
-def _stripes(rng, h, w):
+def stripes(rng, h, w):
     """Saturated diagonal stripes: occluders only, so they never resemble the map."""
-    c0, c1 = _colour(rng, (0.8, 1.0), (0.8, 1.0)), _colour(rng, (0.8, 1.0), (0.2, 0.5))
+    c0, c1 = colour(rng, (0.8, 1.0), (0.8, 1.0)), colour(rng, (0.8, 1.0), (0.2, 0.5))
     period = rng.uniform(6, 16)
     yy, xx = np.mgrid[0:h, 0:w]
     s = (np.sin(2 * np.pi * (xx + yy * rng.uniform(0.3, 1.5)) / period) > 0).astype(np.float32)
-    return _mix(s, c0, c1)
+    return mix(s, c0, c1)
 
 
 def texture(rng: np.random.Generator, kind: str, h: int, w: int, px_per_m: float = 48.0) -> np.ndarray:
@@ -132,10 +136,10 @@ def texture(rng: np.random.Generator, kind: str, h: int, w: int, px_per_m: float
         "bricks": lambda: _bricks(rng, h, w, px_per_m),
         "wood": lambda: _wood(rng, h, w),
         "tiles": lambda: _tiles(rng, h, w, px_per_m),
-        "posters": lambda: _posters(rng, h, w),
+        "posters": lambda: posters(rng, h, w),
         "asphalt": lambda: _asphalt(rng, h, w),
-        "glass": lambda: _glass(rng, h, w),
+        "glass": lambda: glass(rng, h, w),
         "plaster": lambda: _plaster(rng, h, w),
-        "stripes": lambda: _stripes(rng, h, w),
+        "stripes": lambda: stripes(rng, h, w),
     }[kind]()
     return (np.clip(img, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)

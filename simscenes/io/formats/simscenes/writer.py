@@ -11,7 +11,7 @@ import numpy as np
 
 from .... import geometry as geo
 from ....scene import occluder_coverage, occluder_mask
-from ... import files
+from ... import distinctiveness, files
 from . import layout, manifest
 
 
@@ -105,7 +105,9 @@ def dataset_json(cfg, K, plans, status, stats=None, objects=None) -> dict:
     return d
 
 
-def stats(out: Path, plans) -> dict:
+def stats(out: Path, plans, K=None) -> dict:
+    """Per-split frame counts, labelled share, occluder coverage, depth range and, given ``K``,
+    the training frames' distinctiveness (``io/distinctiveness.py``; None where too plain or small)."""
     cov, valid, dmin, dmax = {s: [] for s in layout.SPLITS}, {s: [] for s in layout.SPLITS}, [], []
     per_seq = {}
     for sp in plans:
@@ -125,4 +127,16 @@ def stats(out: Path, plans) -> dict:
         "occluder_coverage_mean": {s: float(np.mean(v)) if v else 0.0 for s, v in cov.items()},
         "depth_range": [float(min(dmin)) if dmin else 0.0, float(max(dmax)) if dmax else 0.0],
         "per_sequence": per_seq,
+        **({"distinctiveness": _distinctiveness(out, plans, K)} if K is not None else {}),
     }
+
+
+def _distinctiveness(out: Path, plans, K) -> dict | None:
+    train = {sp.name: sp.poses for sp in plans if sp.split == "train"}
+
+    def read(seq, i):
+        p = lambda kind: layout.frame_path(out, "train", seq, i, kind)  # noqa: E731
+        depth = files.read_exr(p("depth.exr"), ("Z",))
+        return files.read_png(p("color.png"), 3, np.uint8), depth, geo.coords_from_depth(depth, K, train[seq][i])
+
+    return distinctiveness.measure(read, train, limit=distinctiveness.GENERATION_PAIRS)
