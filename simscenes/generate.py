@@ -157,7 +157,7 @@ def _write(cfg: DatasetConfig, out: Path, workers, overwrite: bool, progress: bo
     if _remove_temporaries(out, plans):  # writers killed mid-file (their chunks were retried)
         log.info("%s: removed temporary files of workers that died", out)
     stats = writer.stats(out, plans, K)
-    info = writer.seal(out, writer.dataset_json(cfg, K, plans, "complete", stats, objects))
+    info = writer.seal(out, writer.dataset_json(cfg, K, plans, layout.COMPLETE, stats, objects))
     files.write_json(out / layout.DATASET_FILE, info, durable=True)  # the dataset's completion marker
     return out
 
@@ -172,7 +172,7 @@ def _sealed_digest(out: Path) -> str | None:
     """The manifest digest a finished dataset in ``out`` recorded (None: none there)."""
     meta = out / layout.DATASET_FILE
     info = files.read_json(meta) if meta.is_file() else {}
-    return info.get("manifest_digest") if info.get("status") == "complete" else None
+    return info.get("manifest_digest") if layout.is_complete(info) else None
 
 
 class ChunkWorker:

@@ -95,7 +95,7 @@ def verify(
     rep.dataset += manifest.check_files(root, info)
     if deep:
         rep.dataset += manifest.cross_check(root, info)
-    if info.get("status") != "complete":
+    if not layout.is_complete(info):
         rep.dataset.append(f"status is {info.get('status')!r}, not 'complete' (generation did not finish)")
     elif "files" not in info:
         rep.notes.append(
@@ -103,7 +103,7 @@ def verify(
             "readers take the poses from the frames' checksummed pose.txt instead"
         )
     if (
-        info.get("status") == "complete"
+        layout.is_complete(info)
         and "manifest_digest" in info
         and not rep.damaged
         and manifest.manifest_digest(root, info) != info["manifest_digest"]

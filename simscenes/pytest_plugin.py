@@ -82,6 +82,7 @@ def simscenes_dataset(request, tmp_path_factory):
     from simscenes.config import DatasetConfig, parse_config, read_yaml
     from simscenes.generate import generate
     from simscenes.io import files
+    from simscenes.io.formats.simscenes import layout
 
     def make(config=None, **overrides) -> Path:
         if isinstance(config, DatasetConfig):
@@ -99,7 +100,7 @@ def simscenes_dataset(request, tmp_path_factory):
         where = Path(cache.mkdir("simscenes")) if cache is not None else tmp_path_factory.getbasetemp() / "simscenes"
         out = where / f"{cfg.digest()}-{_source_digest()}"
         meta = out / "dataset.json"
-        if meta.is_file() and files.read_json(meta).get("status") == "complete":
+        if meta.is_file() and layout.is_complete(files.read_json(meta)):
             return out
         return generate(cfg, out, progress=False)  # a partly written one resumes
 

@@ -27,3 +27,21 @@ def test_every_relative_link_of_readme_resolves():
     assert links
     missing = [m for m in links if not (REPO / m).exists()]
     assert not missing, missing
+
+
+def _paths(text: str) -> list[str]:
+    """Repository paths a doc names (``simscenes/a/{b,c}.py`` expanded), of the folders kept in git."""
+    out = []
+    for m in re.findall(r"\b((?:simscenes|train|benchmarks|experiments|scripts|configs|tests)/[\w./{},-]*\w)", text):
+        head, _, rest = m.partition("{")
+        alts, _, tail = rest.partition("}")
+        out += [head + a + tail for a in alts.split(",")] if rest else [m]
+    return out
+
+
+def test_every_path_architecture_names_exists():
+    text = (REPO / "docs/ARCHITECTURE.md").read_text()
+    paths = _paths(text)
+    assert len(paths) > 30
+    missing = sorted({p for p in paths if "NAME" not in p and not (REPO / p).exists()})  # NAME: a placeholder
+    assert not missing, missing

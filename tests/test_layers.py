@@ -124,3 +124,16 @@ def test_pyproject_lists_every_package_of_both_folders():
             rel = init.parent.relative_to(root).parts
             have.add(".".join((name, *rel)))
     assert listed == have, f"unlisted: {sorted(have - listed)}; listed but missing: {sorted(listed - have)}"
+
+
+def test_a_dataset_is_complete_by_one_function():
+    """No module compares a dataset.json's status itself: ``layout.is_complete`` is the one test."""
+    found = []
+    for root in ("simscenes", "train"):
+        for path in sorted((REPO / root).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.Compare) and any(
+                    isinstance(c, ast.Constant) and c.value == "complete" for c in [node.left, *node.comparators]
+                ):
+                    found.append(f"{path.relative_to(REPO)}:{node.lineno}")
+    assert not found, found

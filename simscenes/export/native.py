@@ -93,7 +93,7 @@ class NativeWriter(Writer):
         info = {
             "format": layout.FORMAT_NAME,
             "format_version": layout.FORMAT_VERSION,
-            "status": "complete",
+            "status": layout.COMPLETE,
             "conventions": geo.CONVENTIONS,
             "name": self.ds.name,
             "seed": 0,

@@ -21,6 +21,7 @@ from simscenes.errors import SweepError
 from simscenes.generate import generate
 from simscenes.hashing import digest
 from simscenes.io import files
+from simscenes.io.formats.simscenes.layout import is_complete
 
 from ..judge import judge
 from ..methods.views import query_view, read_queries, training_view
@@ -37,7 +38,7 @@ def dataset(plan: Plan, cfg, engine="local") -> Path:
     if isinstance(cfg, Captured):
         if not meta.is_file():
             _export(cfg.path, "simscenes", path)
-    elif not meta.is_file() or files.read_json(meta)["status"] != "complete":
+    elif not meta.is_file() or not is_complete(files.read_json(meta)):
         generate(cfg, path, progress=False, engine=engine, wait=True)  # another sweep process may be at it
     return path
 

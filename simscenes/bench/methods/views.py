@@ -71,7 +71,7 @@ def training_view(dataset: str | Path, cache: str | Path) -> Path:
     """A dataset folder with ``dataset``'s training split only (made once in ``cache``)."""
     dataset = Path(dataset)
     info = manifest.read_dataset_json(dataset)
-    if info.get("format") != layout.FORMAT_NAME or info.get("status") != "complete":
+    if info.get("format") != layout.FORMAT_NAME or not layout.is_complete(info):
         raise DataError(f"{dataset}: a method's training view needs a complete simscenes dataset")
 
     def build(tmp: Path) -> None:
@@ -93,7 +93,7 @@ def query_view(dataset: str | Path, split: str, cache: str | Path) -> Path:
     images (made once in ``cache``)."""
     dataset = Path(dataset)
     info = manifest.read_dataset_json(dataset)
-    if info.get("format") != layout.FORMAT_NAME or info.get("status") != "complete":
+    if info.get("format") != layout.FORMAT_NAME or not layout.is_complete(info):
         raise DataError(f"{dataset}: a method's query view needs a complete simscenes dataset")
 
     def build(tmp: Path) -> None:

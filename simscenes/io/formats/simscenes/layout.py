@@ -12,6 +12,7 @@ from ... import files
 
 FORMAT_NAME = "simscenes"
 FORMAT_VERSION = 2
+COMPLETE = "complete"  # dataset.json's status once generation has finished (else "in_progress")
 READABLE_VERSIONS = (1, 2)
 SPLITS = ("train", "test")
 DATASET_FILE = "dataset.json"
@@ -39,6 +40,11 @@ OPTIONAL_FILES = ("object.png",)  # mesh scenes: static object id per pixel
 #: Every name a frame's file may have (what meta.json may record): nothing else is ever opened.
 KINDS = frozenset(k for base, occ in FILES.values() for k in (*base, *occ)) | {META_FILE, *OPTIONAL_FILES}
 MAX_FRAMES = 10_000_000  # per sequence: a declared count beyond it is a hostile or corrupt dataset.json
+
+
+def is_complete(info) -> bool:
+    """Whether a dataset.json mapping says its generation finished (the one test of it)."""
+    return isinstance(info, dict) and info.get("status") == COMPLETE
 
 
 def frame_path(root: Path, split: str, seq: str, index: int, kind: str) -> Path:

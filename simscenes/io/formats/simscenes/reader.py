@@ -36,7 +36,7 @@ class SimscenesDataset(Dataset):
                 f"{self.root}: format version {self.version} is not supported (this simscenes reads "
                 f"{layout.READABLE_VERSIONS})"
             )
-        if self.meta.get("status") != "complete":
+        if not layout.is_complete(self.meta):
             raise files.DatasetFileError(
                 f"{self.root}: generation did not finish (status "
                 f"{self.meta.get('status')!r}); re-run `simscenes generate` to resume"
