@@ -66,6 +66,7 @@ def test_sweep_resumes_without_redoing(sparsity_sweep):
     stamp = {p: (p / "checkpoint.pt").stat().st_mtime_ns for p in runs}
     metrics = out / "cells/dense/full/seed0/metrics.json"
     m0 = metrics.stat().st_mtime_ns
+    assert all((p / "fit.done").read_text() == "ok\n" for p in runs)  # the bench's marker, whatever the method
     Sweep(SWEEPS / "sparsity.yaml", out, "quick", progress=False).run()
     assert sorted((out / "runs").iterdir()) == runs
     assert all((p / "checkpoint.pt").stat().st_mtime_ns == t for p, t in stamp.items())

@@ -28,6 +28,7 @@ from ..methods.views import query_view, read_queries, training_view
 from .plan import Captured, Cell, Plan
 
 VIEWS = "views"  # cache of the methods' views and exports, in the sweep folder
+FIT_DONE = "fit.done"  # the bench's marker of a finished fit in its run folder (written durably, once)
 
 
 def dataset(plan: Plan, cfg, engine="local") -> Path:
@@ -68,7 +69,9 @@ def run_cell(plan: Plan, cell: Cell, cpus: int = 1) -> Path:
         fit_data = _export(fit_data, method.layout, views / key, splits=("train",), **opts)
     run = plan.run_dir(cell)
     with files.exclusive(run, "a sweep fitting a method", wait=True):  # another sweep process's fit: reused
-        method.fit(fit_data, run, cell.seed)
+        if not (run / FIT_DONE).is_file():
+            method.fit(fit_data, run, cell.seed)
+            files.atomic_write_text(run / FIT_DONE, "ok\n", durable=True)
     split = plan.cfg.split
     qv = query_view(eval_data, split, views)
     loc_data = qv
