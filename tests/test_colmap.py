@@ -127,7 +127,7 @@ def test_an_exported_model_reads_back_as_a_dataset_with_the_same_poses_k_and_lab
             r, c = np.nonzero(f.label_mask)
             np.testing.assert_allclose(f.depth[r, c], g.observed_depth[r, c], rtol=0.02)  # the surface seen there
     r = CliRunner().invoke(app, ["info", str(exported["bin"])])
-    assert r.exit_code == 0 and "colmap" in r.output, r.output
+    assert r.exit_code == 0 and "colmap" in r.output and "\ndistinct    " in r.output, r.output  # measured on the spot
 
 
 def test_a_distorted_camera_is_refused_by_name_and_a_test_list_picks_the_test_split(exported, tmp_path):

@@ -141,6 +141,7 @@ def test_cli_info_and_preview(tiny_dataset, tmp_path):
     r = CliRunner().invoke(app, ["info", str(tiny_dataset), "--sparsity", "count:15"])
     assert r.exit_code == 0, r.output
     assert "train       2 sequences, 12 frames" in r.output and "labelled 1.172% of pixels" in r.output  # 15 / (32*40)
+    assert "distinct    too few SIFT matches" in r.output  # 40x32 frames: no figure, said so
     r = CliRunner().invoke(app, ["preview", str(tiny_dataset), "--out", str(tmp_path / "p.png")])
     assert r.exit_code == 0, r.output
     assert_figure_png(tmp_path / "p.png", (12, 2.4 * 4), 110)  # 4 frames: 2 per sequence
