@@ -120,8 +120,10 @@ def test_the_distinctiveness_figure_counts_wrong_places_exactly():
     poses = {"seq": np.stack([np.eye(4)] * 9)}
     right = dd.measure(lambda q, i: frames[i], poses, limit=4)
     assert right is not None and right["wrong_ratio_matches"] < 0.02 and right["wrong_nearest"] < 0.05
-    moved = _frames(np.random.default_rng(0), shift_m=1.0)
-    assert dd.measure(lambda q, i: moved[i], poses, limit=4)["wrong_ratio_matches"] > 0.98
+    moved = _frames(np.random.default_rng(0), shift_m=5.0)  # frame 4's points 5 m off: no correspondent
+    wrong = dd.measure(lambda q, i: moved[i], poses, limit=4)
+    assert wrong["wrong_ratio_matches"] > 0.98 and wrong["wrong_without_correspondent"] == 1.0
+    assert wrong["wrong_nearest"] is None and "no keypoint with a correspondent" in dd.describe(wrong)
     flat = {k: (np.full_like(v[0], 128), v[1], v[2]) for k, v in frames.items()}
     assert dd.measure(lambda q, i: flat[i], poses, limit=4) is None  # nothing to match: no figure
 

@@ -12,7 +12,10 @@ Keypoints on occluding edges (a depth in their neighbourhood departs from theirs
   points lie more than ``FAR_M`` apart: matches that join wrong places;
 - ``wrong_nearest``: of keypoints that have a true correspondent in the other frame (a keypoint
   there whose point lies within ``MATCHABLE_M``), those whose nearest descriptor there belongs to
-  a point more than ``FAR_M`` away.
+  a point more than ``FAR_M`` away;
+- ``wrong_without_correspondent``: of the wrong ratio matches, those whose keypoint has no true
+  correspondent there (nothing right to match: a part out of view or not detected again), as
+  against a confusion of two places.
 
 A room of repeating or textureless surfaces scores high on both; see docs/FORMAT.md ("stats").
 """
@@ -106,7 +109,7 @@ def measure(
         return cache[key]
 
     matcher = cv2.BFMatcher(cv2.NORM_L2)
-    n_ratio = n_ratio_wrong = n_matchable = n_nn_wrong = 0
+    n_ratio = n_ratio_wrong = n_matchable = n_nn_wrong = n_wrong_alone = 0
     chosen = pairs(poses, limit)
     for a, b in chosen:
         _, da, Xa = frame(a)
@@ -117,17 +120,19 @@ def measure(
         first = np.array([m[0].trainIdx for m in knn])
         ratio = np.array([m[0].distance < RATIO * m[1].distance for m in knn])
         far = np.linalg.norm(Xa - Xb[first], axis=1) > FAR_M
-        n_ratio += int(ratio.sum())
-        n_ratio_wrong += int((ratio & far).sum())
         gap = np.sqrt(((Xa[:, None, :] - Xb[None, :, :]) ** 2).sum(-1)).min(1)
         matchable = gap < MATCHABLE_M
+        n_ratio += int(ratio.sum())
+        n_ratio_wrong += int((ratio & far).sum())
+        n_wrong_alone += int((ratio & far & ~matchable).sum())
         n_matchable += int(matchable.sum())
         n_nn_wrong += int((matchable & far).sum())
-    if n_ratio < MIN_MATCHES or n_matchable == 0:
+    if n_ratio < MIN_MATCHES:
         return None
     return {
         "wrong_ratio_matches": n_ratio_wrong / n_ratio,
-        "wrong_nearest": n_nn_wrong / n_matchable,
+        "wrong_nearest": n_nn_wrong / n_matchable if n_matchable else None,  # None: no keypoint has a correspondent
+        "wrong_without_correspondent": n_wrong_alone / max(n_ratio_wrong, 1),
         "ratio_matches": n_ratio,
         "matchable_keypoints": n_matchable,
         "pairs": len(chosen),
@@ -151,8 +156,10 @@ def describe(fig: dict | None) -> str:
     """One line for ``info``."""
     if fig is None:
         return "too few SIFT matches between training frames to say (frames too small or too plain)"
+    nearest = fig["wrong_nearest"]
+    nearest = "no keypoint with a correspondent" if nearest is None else f"{100 * nearest:.1f}%"
     return (
         f"{100 * fig['wrong_ratio_matches']:.1f}% of SIFT ratio matches join places > {100 * fig['far_m']:.0f} cm "
-        f"apart, {100 * fig['wrong_nearest']:.1f}% of nearest descriptors are a wrong place ({fig['pairs']} pairs "
-        f"of training frames, {fig['ratio_matches']} matches)"
+        f"apart ({100 * fig['wrong_without_correspondent']:.0f}% of those had no right match), nearest descriptor "
+        f"wrong: {nearest} ({fig['pairs']} pairs of training frames, {fig['ratio_matches']} matches)"
     )
