@@ -57,8 +57,11 @@ def test_version_1_keeps_its_digest_and_version_2_fills_its_appearance():
         load_config("indoor-v1", ["scene.appearance.clutter=2"])
 
 
+SMALL = ["scene.textures.px_per_m=32", "scene.textures.max_size=256"]  # quicker to build, the same objects
+
+
 def _rooms(*sets):
-    return build_scene(load_config("indoor", ["seed=11", *sets]))
+    return build_scene(load_config("indoor", ["seed=11", *SMALL, *sets]))
 
 
 def test_appearance_knobs_change_only_what_they_name():
@@ -91,10 +94,13 @@ def test_more_clutter_adds_objects_and_keeps_the_others():
 
 def test_the_raster_lights_of_version_2_vary_in_colour_and_place():
     lights = [
-        lt for s in (1, 2, 3) for lt in build_scene(load_config("indoor", [f"seed={s}"])).lights if lt.kind == "point"
+        lt
+        for s in (1, 2, 3)
+        for lt in build_scene(load_config("indoor", [f"seed={s}", *SMALL])).lights
+        if lt.kind == "point"
     ]
     assert len({lt.color for lt in lights}) > 1 and len({lt.position for lt in lights}) == len(lights)
-    plain = build_scene(load_config("indoor", ["seed=1", "scene.appearance.light_variety=0"]))
+    plain = build_scene(load_config("indoor", ["seed=1", *SMALL, "scene.appearance.light_variety=0"]))
     assert {lt.color for lt in plain.lights if lt.kind == "point"} == {(1.0, 1.0, 1.0)}
 
 
@@ -172,11 +178,12 @@ def test_a_group_drawn_as_one_mesh_gives_the_pixels_of_its_meshes_drawn_one_by_o
     from simscenes.planning import plan
     from simscenes.renderers import RasterRenderer
 
-    cfg = load_config("indoor", ["seed=4", "camera.width=160", "camera.height=120"])
+    cfg = load_config("indoor", ["seed=4", "camera.width=160", "camera.height=120", "trajectory.train.sequences=2",
+                                 "trajectory.train.frames=40", "trajectory.test.frames=4"])  # fmt: skip
     scene, K, plans = plan(cfg)
     assert sum(m.group is not None for m in scene.static) > 10
     apart = dataclasses.replace(scene, static=[dataclasses.replace(m, group=None) for m in scene.static])
-    poses = np.concatenate([p.poses for p in plans])[::40]
+    poses = np.concatenate([p.poses for p in plans])[::10]
     got = {}
     for name, sc in (("one", scene), ("apart", apart)):
         rr = RasterRenderer(sc, K, 160, 120)
