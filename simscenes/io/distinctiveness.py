@@ -45,8 +45,8 @@ Reader = Callable[[str, int], tuple]
 
 
 def pairs(poses: dict[str, np.ndarray], limit: int, gap: int = GAP) -> list[tuple[tuple[str, int], tuple[str, int]]]:
-    """Up to ``limit`` frame pairs: half ``gap`` apart within sequences, half the nearest cameras
-    of two sequences (within ``ACROSS_M`` and ``ACROSS_DEG``), evenly spaced, deterministic."""
+    """Up to ``limit`` frame pairs: up to half the nearest cameras of two sequences (within
+    ``ACROSS_M`` and ``ACROSS_DEG``), the rest ``gap`` apart within sequences; evenly spaced."""
     within = [((q, i), (q, i + gap)) for q, T in sorted(poses.items()) for i in range(0, len(T) - gap, gap)]
     across = []
     names = sorted(poses)
