@@ -26,6 +26,7 @@ from typing import Callable
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
 FEATURES = 1500
 MAX_WIDTH = 320
@@ -120,7 +121,7 @@ def measure(
         first = np.array([m[0].trainIdx for m in knn])
         ratio = np.array([m[0].distance < RATIO * m[1].distance for m in knn])
         far = np.linalg.norm(Xa - Xb[first], axis=1) > FAR_M
-        gap = np.sqrt(((Xa[:, None, :] - Xb[None, :, :]) ** 2).sum(-1)).min(1)
+        gap = cKDTree(Xb).query(Xa)[0]  # each keypoint's true point to the nearest of the other frame's
         matchable = gap < MATCHABLE_M
         n_ratio += int(ratio.sum())
         n_ratio_wrong += int((ratio & far).sum())
